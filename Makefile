@@ -1,0 +1,72 @@
+# wheelflat_ros: set-up, run and test.
+#
+# `make run` and `make test` are all that a fresh machine needs: both first
+# create .venv (CPython 3.12, found on PATH or through pyenv, see
+# tools/find_python.sh) with everything in requirements.txt, then install the
+# package itself into it in editable mode.
+
+SHELL := /bin/bash
+
+VENV := .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.wheelflat_ros-installed
+COLCON_WS := build-colcon
+
+.PHONY: help venv run test test-quick bench bench-node params colcon clean distclean
+
+help:
+	@echo 'make run         set up .venv if needed, run the paper case offline (results/paper)'
+	@echo 'make test        set up .venv if needed, run every test (slow ones included)'
+	@echo 'make test-quick  the tests without the slow paper-length runs'
+	@echo 'make bench       time the solver (wheelflat-sim bench)'
+	@echo 'make bench-node  time the ROS node (tools/bench_node.py)'
+	@echo 'make params      regenerate config/params.yaml and the README table from the schema'
+	@echo 'make colcon      colcon-build the package into $(COLCON_WS)/ (manual check)'
+	@echo 'make clean       remove build outputs and caches; make distclean also .venv, results'
+
+venv: $(STAMP)
+
+# Re-runs when the pins or the packaging change.  A .venv that is not
+# Python 3.12 is replaced.  The editable install keeps the sources (and
+# numba's on-disk cache in their __pycache__) in this tree, so the tests,
+# the commands and numba all see the same files.
+$(STAMP): requirements.txt setup.py setup.cfg
+	@if ! { [ -x $(PY) ] && $(PY) -c 'import sys; sys.exit(sys.version_info[:2] != (3, 12))' 2>/dev/null; }; then \
+	    py="$$(bash tools/find_python.sh)" || exit 1; \
+	    rm -rf $(VENV); \
+	    echo "creating $(VENV) with $$py"; \
+	    "$$py" -m venv $(VENV) || exit 1; \
+	fi
+	$(PY) -m pip install -r requirements.txt
+	$(PY) -m pip install --no-deps --no-build-isolation -e .
+	@touch $@
+
+run: venv
+	$(VENV)/bin/wheelflat-sim run --out results/paper
+
+test: venv
+	$(PY) -m pytest -q
+
+test-quick: venv
+	$(PY) -m pytest -q -m "not slow"
+
+bench: venv
+	$(VENV)/bin/wheelflat-sim bench
+
+bench-node: venv
+	$(PY) tools/bench_node.py
+
+params: venv
+	$(PY) -c 'from wheelflat_ros import schema; print(schema.to_yaml(), end="")' > config/params.yaml.tmp
+	mv config/params.yaml.tmp config/params.yaml
+	$(PY) tools/sync_docs.py
+
+colcon: venv
+	$(PY) tools/colcon_build.py $(COLCON_WS)
+
+clean:
+	rm -rf build install log $(COLCON_WS) .pytest_cache .ruff_cache *.egg-info
+	find . -path ./$(VENV) -prune -o -type d -name __pycache__ -prune -exec rm -rf {} +
+
+distclean: clean
+	rm -rf $(VENV) results

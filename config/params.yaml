@@ -1,0 +1,157 @@
+# Generated from wheelflat_ros/schema.py by `wheelflat-sim params --yaml`.
+# Do not edit by hand: change the schema and regenerate.
+track_sim:
+  ros__parameters:
+    # -- scenario
+    # Train speed V. [km/h]
+    speed_kmh: 100.0
+    # Wheel position along the track at the start of a passage (sleeper 1 at 0 m; 5.435 m is sleeper 11). [m]
+    start_position_m: 5.435
+    # Wheel position at which a passage ends (the default gives the paper's 0.56 s at 100 km/h). [m]
+    end_position_m: 20.9906
+    # How the flat's angle at the start of a passage is chosen: 'fixed' uses flat_angle_deg, 'random' draws it uniformly from random_seed.
+    flat_angle_mode: 'fixed'
+    # Wheel rotation still needed, at the start, to bring the centre of the flat onto the rail (180 = flat at the top of the wheel). [deg]
+    flat_angle_deg: 180.0
+    # Seed of the flat's random entry angle.
+    random_seed: 1
+    # -- flat
+    # Length L_F of the flat (a chord of the wheel); 0 is a round wheel. [mm]
+    flat_length_mm: 100.0
+    # Number NH of harmonics of the wheel profile series (Eq. 30); 0 uses the exact chord.
+    fourier_harmonics: 401
+    # -- vehicle
+    # Mass of the wheel in contact, m_bg1. [kg]
+    contact_mass_kg: 110.0
+    # Half the wheel set mass, m_bg2. [kg]
+    wheelset_mass_kg: 640.0
+    # A quarter of the bogie mass, m_bg3. [kg]
+    bogie_mass_kg: 700.0
+    # An eighth of the car body with cargo, m_bg4. [kg]
+    car_body_mass_kg: 8743.0
+    # Spring k_bg12 between m_bg1 and m_bg2. [MN/m]
+    wheelset_stiffness_mn_m: 56.0
+    # Spring k_bg23 between m_bg2 and m_bg3 (primary suspension). [MN/m]
+    bogie_stiffness_mn_m: 6.5
+    # Spring k_bg34 between m_bg3 and m_bg4 (secondary suspension). [MN/m]
+    car_body_stiffness_mn_m: 2.55
+    # Damper c_bg12 between m_bg1 and m_bg2. [kNs/m]
+    wheelset_damping_kns_m: 50.0
+    # Damper c_bg23 between m_bg2 and m_bg3. [kNs/m]
+    bogie_damping_kns_m: 100.0
+    # Damper c_bg34 between m_bg3 and m_bg4. [kNs/m]
+    car_body_damping_kns_m: 10.0
+    # Extra damper between m_bg1 and m_bg2, the paper's C_bg1 (44.2 kNs/m in Table 1, absent from its Appendix 2, so 0 by default). [kNs/m]
+    contact_mass_damping_kns_m: 0.0
+    # Gravitational acceleration g. [m/s^2]
+    gravity_mps2: 9.81
+    # -- wheel
+    # Nominal wheel radius R_W0. [m]
+    wheel_radius_m: 0.495
+    # Elastic modulus E_W. [GPa]
+    wheel_youngs_modulus_gpa: 210.0
+    # Poisson's ratio nu_W.
+    wheel_poisson_ratio: 0.3
+    # -- contact
+    # Wheel-rail contact: 'distributed' (NP points of a window moving with the wheel, Eqs. 32-50) or 'hertz' (one point, Eq. 36).
+    contact_model: 'distributed'
+    # Number NP of points of the contact window.
+    contact_points: 1001
+    # Half-width of the contact window beyond half the flat length. [mm]
+    contact_margin_mm: 30.0
+    # Speed restitution coefficient e of the contact damping (Eq. 40).
+    restitution_coefficient: 0.65
+    # Penetration rate delta_max of the contact damping (Eq. 40). [m/s]
+    max_penetration_rate_mps: 10.0
+    # Wheel-rail friction coefficient mu.
+    friction_coefficient: 0.3
+    # Slip eps0 of the regularised friction law mu*tanh(eps/eps0).
+    friction_slip_scale: 0.001
+    # -- rail
+    # Elastic modulus E_R. [GPa]
+    rail_youngs_modulus_gpa: 206.0
+    # Poisson's ratio nu_R.
+    rail_poisson_ratio: 0.3
+    # Second moment of area J_yR of the rail. [m^4]
+    rail_second_moment_m4: 3.54e-05
+    # Cross-section area A_R of the rail. [m^2]
+    rail_area_m2: 0.008265
+    # Rail density rho_R. [kg/m^3]
+    rail_density_kg_m3: 7850.0
+    # Axial force F_a in the rail, tension positive (Eq. 5). [kN]
+    rail_axial_force_kn: 0.0
+    # Mass-proportional Rayleigh damping alpha of the rail (Eq. 7). [1/s]
+    rail_rayleigh_alpha_per_s: 0.0
+    # Stiffness-proportional Rayleigh damping beta of the rail (Eq. 7). [s]
+    rail_rayleigh_beta_s: 0.0
+    # Height h of the running surface above the rail neutral axis (R65 rail), used only for the slip output (Eq. 63). [mm]
+    rail_head_height_mm: 98.7
+    # -- track
+    # Number of sleepers.
+    n_sleepers: 41
+    # Sleeper spacing L_p. [m]
+    sleeper_spacing_m: 0.5435
+    # Rail beam elements between two sleepers.
+    elements_per_bay: 10
+    # Rail pad stiffness k_pad. [MN/m]
+    pad_stiffness_mn_m: 140.0
+    # Rail pad damping c_pad. [kNs/m]
+    pad_damping_kns_m: 45.0
+    # Sleeper mass m_sl (one rail). [kg]
+    sleeper_mass_kg: 265.0
+    # Ballast mass m_s1. [kg]
+    ballast_mass_1_kg: 500.0
+    # Ballast mass m_s2. [kg]
+    ballast_mass_2_kg: 300.0
+    # Ballast mass m_s3. [kg]
+    ballast_mass_3_kg: 200.0
+    # Spring sleeper - ballast 1. [MN/m]
+    k_s01_mn_m: 180.0
+    # Spring ballast 1 - ballast 2. [MN/m]
+    k_s12_mn_m: 170.0
+    # Spring ballast 2 - ballast 3. [MN/m]
+    k_s23_mn_m: 160.0
+    # Spring ballast 3 - ground. [MN/m]
+    k_s34_mn_m: 150.0
+    # Damper sleeper - ballast 1. [kNs/m]
+    c_s01_kns_m: 90.0
+    # Damper ballast 1 - ballast 2. [kNs/m]
+    c_s12_kns_m: 70.0
+    # Damper ballast 2 - ballast 3. [kNs/m]
+    c_s23_kns_m: 60.0
+    # Damper ballast 3 - ground. [kNs/m]
+    c_s34_kns_m: 50.0
+    # Shear spring between ballast 1 masses of neighbouring sleepers. [MN/m]
+    k_s11_mn_m: 15.0
+    # Shear spring between ballast 2 masses of neighbouring sleepers. [MN/m]
+    k_s22_mn_m: 16.0
+    # Shear spring between ballast 3 masses of neighbouring sleepers. [MN/m]
+    k_s33_mn_m: 17.0
+    # Shear damper between ballast 1 masses of neighbouring sleepers. [kNs/m]
+    c_s11_kns_m: 10.0
+    # Shear damper between ballast 2 masses of neighbouring sleepers. [kNs/m]
+    c_s22_kns_m: 13.0
+    # Shear damper between ballast 3 masses of neighbouring sleepers. [kNs/m]
+    c_s33_kns_m: 15.0
+    # Sleepers (1-based) hanging under the rail with a gap (Eqs. 15-17); their pads carry no tension.
+    voided_sleepers: []
+    # Gap Delta_sl at the voided sleepers. [mm]
+    void_gap_mm: 0.0
+    # Load the track with the weight of rail, sleepers and ballast too (the paper loads it with the vehicle only).
+    track_self_weight: false
+    # -- solver
+    # Newmark time step dt. [s]
+    time_step_s: 2.0e-05
+    # Newton-Raphson stops when no contact unknown moves by more than this. [m]
+    newton_tolerance_m: 1.0e-11
+    # Newton-Raphson iterations allowed in one step before the run fails.
+    newton_max_iterations: 30
+    # -- output
+    # Rate of the published sensor samples, in simulated time (at most 1/dt). [Hz]
+    sample_rate_hz: 2000.0
+    # Simulated seconds per wall-clock second the node holds; 0 runs as fast as possible.
+    real_time_factor: 1.0
+    # Publish /clock in simulated time.
+    publish_clock: true
+    # Sleepers (1-based) whose pad force is published on track/sleepers.
+    instrumented_sleepers: [27, 28, 29, 30, 31, 32, 33, 34, 35, 36]

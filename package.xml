@@ -1,0 +1,44 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>wheelflat_ros</name>
+  <version>0.1.0</version>
+  <description>
+    A virtual instrumented railway track: a wheel with a flat rolls over a
+    track of 41 sleepers, computed with the vertical vehicle-track model of
+    Bogdevičius et al. (2015) (rail as beam elements on pads, sleepers and a
+    multi-layer ballast, a four-mass vehicle and a distributed wheel-rail
+    contact).  The node publishes the rail-pad forces at instrumented sleepers,
+    the wheel-rail contact force and the axlebox acceleration in simulated
+    time, as a measuring site would; an offline command runs the same model
+    without ROS.
+  </description>
+  <maintainer email="maintainers@wheelflat-ros.invalid">The wheelflat_ros Authors</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
+  <exec_depend>std_msgs</exec_depend>
+  <exec_depend>geometry_msgs</exec_depend>
+  <exec_depend>sensor_msgs</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
+  <exec_depend>rosgraph_msgs</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-scipy</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-numba</exec_depend>
+  <exec_depend>python3-tqdm</exec_depend>
+  <!-- for the launch files in launch/ -->
+  <exec_depend>launch</exec_depend>
+  <exec_depend>launch_ros</exec_depend>
+
+  <test_depend>ament_copyright</test_depend>
+  <test_depend>ament_flake8</test_depend>
+  <test_depend>ament_pep257</test_depend>
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

@@ -1,0 +1,224 @@
+# Copyright 2026 The wheelflat_ros Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""Packaging: a colcon build, package.xml, and where dependencies are declared."""
+
+import ast
+import glob
+import importlib.metadata
+import importlib.util
+import os
+import re
+import subprocess
+import sys
+import xml.etree.ElementTree as ET
+
+import pytest
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+PACKAGE = 'wheelflat_ros'
+
+# ROS packages the node needs at run time (rosdep keys = import names).
+NODE_ROS_DEPENDS = {'rclpy', 'geometry_msgs', 'sensor_msgs', 'diagnostic_msgs',
+                    'rosgraph_msgs'}
+# Third-party Python imports: rosdep key in package.xml, name in requirements.txt.
+PYTHON_DEPENDS = {
+    'numpy': ('python3-numpy', 'numpy'),
+    'scipy': ('python3-scipy', 'scipy'),
+    'yaml': ('python3-yaml', 'PyYAML'),
+    'matplotlib': ('python3-matplotlib', 'matplotlib'),
+    'numba': ('python3-numba', 'numba'),
+    'tqdm': ('python3-tqdm', 'tqdm'),
+}
+
+
+def read(*parts):
+    with open(os.path.join(ROOT, *parts), encoding='utf-8') as stream:
+        return stream.read()
+
+
+def package_xml():
+    return ET.parse(os.path.join(ROOT, 'package.xml')).getroot()
+
+
+def depends(kind):
+    return {e.text.strip() for e in package_xml().findall(kind)}
+
+
+def setup_version():
+    match = re.search(r"""\bversion=['"]([^'"]+)['"]""", read('setup.py'))
+    assert match, 'no version=... in setup.py'
+    return match.group(1)
+
+
+def is_ros_module(name):
+    return (name in ('rclpy', 'launch', 'launch_ros', 'ament_index_python')
+            or name.endswith(('_msgs', '_srvs', '_interfaces')))
+
+
+def imported_modules(folder):
+    """Top-level modules imported by the .py files under ``folder``."""
+    found = {}
+    for path in glob.glob(os.path.join(ROOT, folder, '**', '*.py'), recursive=True):
+        try:
+            tree = ast.parse(read(path), filename=path)
+        except SyntaxError:
+            continue        # reported by the flake8 test
+        for node in ast.walk(tree):
+            if isinstance(node, ast.Import):
+                names = [alias.name for alias in node.names]
+            elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+                names = [node.module]
+            else:
+                continue
+            for name in names:
+                found.setdefault(name.split('.')[0], os.path.relpath(path, ROOT))
+    return found
+
+
+# -- colcon ------------------------------------------------------------------
+
+def test_colcon_build(tmp_path):
+    """Colcon installs the scripts where `ros2 run` looks, and the share files."""
+    pytest.importorskip('colcon_core', reason='colcon is installed by requirements.txt')
+    result = subprocess.run(
+        [sys.executable, os.path.join(ROOT, 'tools', 'colcon_build.py'), str(tmp_path)],
+        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, timeout=600)
+    assert result.returncode == 0, 'colcon build failed:\n' + result.stdout[-5000:]
+    prefix = tmp_path / 'install' / PACKAGE
+    for script in ('track_sim', 'wheelflat-sim'):
+        path = prefix / 'lib' / PACKAGE / script
+        assert path.is_file(), f'{path} missing; colcon output:\n{result.stdout[-3000:]}'
+        assert os.access(path, os.X_OK), f'{path} is not executable'
+    share = prefix / 'share' / PACKAGE
+    assert (share / 'package.xml').is_file()
+    assert (share / 'config' / 'params.yaml').read_text() == read('config', 'params.yaml')
+    assert (prefix / 'share' / 'ament_index' / 'resource_index' / 'packages'
+            / PACKAGE).is_file()
+    for launch_file in glob.glob(os.path.join(ROOT, 'launch', '*.launch.py')):
+        assert (share / 'launch' / os.path.basename(launch_file)).is_file()
+    installed = glob.glob(str(prefix / 'lib' / 'python3*' / 'site-packages' / PACKAGE
+                              / 'schema.py'))
+    assert installed, 'the Python package was not installed'
+    # The source copy leaves out the local environment and run outputs.
+    copied = tmp_path / 'src' / PACKAGE
+    assert (copied / 'package.xml').is_file()
+    for skipped in ('.venv', 'results', '.git'):
+        assert not (copied / skipped).exists()
+
+
+def test_pip_put_console_scripts_in_the_environment():
+    """`pip install -e .` (make venv) puts both scripts beside the interpreter."""
+    try:
+        importlib.metadata.distribution(PACKAGE)
+    except importlib.metadata.PackageNotFoundError:
+        pytest.skip('wheelflat_ros is not pip-installed in this environment')
+    bindir = os.path.dirname(sys.executable)
+    for script in ('track_sim', 'wheelflat-sim'):
+        path = os.path.join(bindir, script)
+        assert os.path.isfile(path) and os.access(path, os.X_OK), f'{path} missing'
+
+
+# -- package.xml -------------------------------------------------------------
+
+def test_package_xml_format_and_identity():
+    root = package_xml()
+    assert root.tag == 'package' and root.get('format') == '3'
+    assert root.findtext('name') == PACKAGE
+    assert root.findtext('license') == 'Apache-2.0'
+    assert root.find('maintainer') is not None and root.find('maintainer').get('email')
+    assert len(root.findtext('description').split()) > 10
+    assert root.findtext('export/build_type') == 'ament_python'
+
+
+def test_versions_agree():
+    import wheelflat_ros
+    version = package_xml().findtext('version')
+    assert re.fullmatch(r'\d+\.\d+\.\d+', version)
+    assert setup_version() == version, 'setup.py and package.xml versions differ'
+    assert wheelflat_ros.__version__ == version, 'wheelflat_ros.__version__ differs'
+
+
+def test_exec_depends_cover_the_node():
+    missing = NODE_ROS_DEPENDS - depends('exec_depend')
+    assert not missing, f'package.xml lacks exec_depend {sorted(missing)}'
+
+
+def test_test_depends():
+    assert {'ament_copyright', 'ament_flake8', 'ament_pep257',
+            'python3-pytest'} <= depends('test_depend')
+
+
+def test_imports_are_declared():
+    """Every package the code imports is an exec_depend (and pinned, for pip)."""
+    exec_depends = depends('exec_depend')
+    pinned = {line.split('==')[0].strip().lower()
+              for line in read('requirements.txt').splitlines()
+              if line.strip() and not line.lstrip().startswith('#')}
+    problems = []
+    for folder in (PACKAGE, 'launch'):
+        for module, where in sorted(imported_modules(folder).items()):
+            if module in sys.stdlib_module_names or module == PACKAGE:
+                continue
+            if is_ros_module(module):
+                if module not in exec_depends:
+                    problems.append(f'{where} imports {module}: add <exec_depend>'
+                                    f'{module}</exec_depend> to package.xml')
+                elif folder == PACKAGE and importlib.util.find_spec(module) is None:
+                    problems.append(f'{where} imports {module}, which requirements.txt '
+                                    'does not bring')
+            elif module in PYTHON_DEPENDS:
+                key, pip_name = PYTHON_DEPENDS[module]
+                if key not in exec_depends:
+                    problems.append(f'{where} imports {module}: add <exec_depend>'
+                                    f'{key}</exec_depend> to package.xml')
+                if pip_name.lower() not in pinned:
+                    problems.append(f'{where} imports {module}: pin {pip_name} in '
+                                    'requirements.txt')
+            else:
+                problems.append(f'{where} imports {module}, an undeclared dependency: '
+                                'declare it in package.xml and requirements.txt (and '
+                                'PYTHON_DEPENDS in test/test_packaging.py)')
+    assert not problems, '\n'.join(problems)
+
+
+# -- requirements.txt and setup.py ------------------------------------------
+
+def test_requirements_pin_every_package_exactly():
+    lines = [line.strip() for line in read('requirements.txt').splitlines()
+             if line.strip() and not line.lstrip().startswith('#')]
+    assert lines
+    loose = [line for line in lines if not re.fullmatch(r'[A-Za-z0-9_.\-]+==[\w.]+', line)]
+    assert not loose, f'requirements.txt entries not pinned with ==: {loose}'
+    names = [line.split('==')[0].lower() for line in lines]
+    assert len(names) == len(set(names)), 'a package is pinned twice'
+
+
+def test_setup_py_does_not_pin():
+    tree = ast.parse(read('setup.py'))
+    for node in ast.walk(tree):
+        if isinstance(node, ast.keyword) and node.arg == 'install_requires':
+            requires = ast.literal_eval(node.value)
+            break
+    else:
+        pytest.fail('setup.py has no install_requires')
+    pinned = [r for r in requires if re.search(r'[=<>~!]', r)]
+    assert not pinned, f'setup.py pins {pinned}: pins belong in requirements.txt'
+
+
+def test_setup_cfg_puts_scripts_where_ros2_run_looks():
+    text = read('setup.cfg')
+    assert re.search(r'^\[develop\]\s*\nscript_dir=\$base/lib/wheelflat_ros$', text, re.M)
+    assert re.search(r'^\[install\]\s*\ninstall_scripts=\$base/lib/wheelflat_ros$', text,
+                     re.M)

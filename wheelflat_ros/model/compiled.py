@@ -1,0 +1,144 @@
+# Copyright 2026 The wheelflat_ros Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""The compiled model: every constant array the step kernel reads.
+
+``compile_model(params)`` turns a validated parameter set into a
+:class:`Model`, an immutable bundle of plain arrays and numbers (assembled
+matrices in CSR form, the wheel-profile table, the contact window, the pad
+tables).  The mutable state lives in ``solver.newmark.State``.
+"""
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+
+from ..schema import contact_window_half_width_m
+from .contact import equivalent_modulus, window_directions
+from .track import along_track_order, assemble, Layout
+from .wheel import flat_depth, radius_table
+
+CONTACT_DISTRIBUTED = 0
+CONTACT_HERTZ = 1
+
+
+class Model(NamedTuple):
+    """Constant data of one parameter set (no time step in it)."""
+
+    # sizes
+    n_dofs: int
+    n_nodes: int
+    n_elements: int
+    n_sleepers: int
+    element_length: float
+    iq1: int                     # global index of m_bg1
+    first_vehicle: int
+    # linear system, CSR
+    mass_indptr: np.ndarray
+    mass_indices: np.ndarray
+    mass_data: np.ndarray
+    damp_indptr: np.ndarray
+    damp_indices: np.ndarray
+    damp_data: np.ndarray
+    stiff_indptr: np.ndarray
+    stiff_indices: np.ndarray
+    stiff_data: np.ndarray
+    solve_order: np.ndarray      # unknowns along the track (factorisation order)
+    load: np.ndarray             # weights (Eq. 68 F(t)), N
+    vehicle_weight: float
+    # pads
+    pad_rail: np.ndarray         # global rail w of each sleeper
+    pad_sleeper: np.ndarray      # global sleeper unknown
+    pad_voided: np.ndarray       # 1 where the pad is unilateral
+    pad_k: float
+    pad_c: float
+    void_gap: float
+    void_rail: np.ndarray        # global unknowns of the voided pads
+    void_sleeper: np.ndarray
+    # wheel and contact
+    contact_model: int
+    table: np.ndarray            # polar radius r(theta), uniform grid
+    nominal_radius: float
+    psi: np.ndarray              # directions of the window points
+    sin_psi: np.ndarray
+    cos_psi: np.ndarray
+    window_half: float           # half-width of the window, m
+    spacing: float               # nominal x spacing of the window points, m
+    kappa: float                 # Winkler bedding E_ekv / sqrt(2), N/m^2
+    hertz_coef: float            # 4/3 E_ekv for the Hertz model, 0 otherwise
+    exponent: float
+    e_ekv: float
+    damping_factor: float        # 3/4 (1 - e^2) / delta_max
+    speed: float                 # V, m/s
+    spin: float                  # Omega = V / R0
+    head_height: float
+    mu: float
+    slip_scale: float
+    flat_depth: float
+
+
+def compile_model(p) -> Model:
+    """Assemble and tabulate everything for the validated parameters ``p``."""
+    asm = assemble(p)
+    lay: Layout = asm.layout
+    radius = p['wheel_radius_m']
+    length = p['flat_length_mm'] * 1e-3
+    e_ekv = equivalent_modulus(p['rail_youngs_modulus_gpa'] * 1e9, p['rail_poisson_ratio'],
+                               p['wheel_youngs_modulus_gpa'] * 1e9,
+                               p['wheel_poisson_ratio'])
+    hertz = p['contact_model'] == 'hertz'
+    half = contact_window_half_width_m(p)
+    if hertz:
+        psi = np.zeros(1)
+        exponent = 1.5
+        spacing = 0.0
+    else:
+        psi = window_directions(half, p['contact_points'], radius)
+        exponent = 1.0
+        spacing = 2.0 * half / (p['contact_points'] - 1)
+    voided = np.zeros(lay.n_sleepers, dtype=np.int64)
+    for j in p['voided_sleepers']:
+        voided[j - 1] = 1
+    pad_rail = np.array([lay.rail_w(lay.sleeper_node(j)) for j in range(lay.n_sleepers)],
+                        dtype=np.int64)
+    pad_sleeper = np.array([lay.sleeper(j) for j in range(lay.n_sleepers)], dtype=np.int64)
+    speed = p['speed_kmh'] / 3.6
+    e = p['restitution_coefficient']
+    m, c, k = asm.mass, asm.damping, asm.stiffness
+    return Model(
+        n_dofs=lay.n_dofs, n_nodes=lay.n_nodes, n_elements=lay.n_elements,
+        n_sleepers=lay.n_sleepers, element_length=lay.element_length,
+        iq1=lay.vehicle(0), first_vehicle=lay.first_vehicle_dof,
+        mass_indptr=m.indptr.astype(np.int64), mass_indices=m.indices.astype(np.int64),
+        mass_data=m.data,
+        damp_indptr=c.indptr.astype(np.int64), damp_indices=c.indices.astype(np.int64),
+        damp_data=c.data,
+        stiff_indptr=k.indptr.astype(np.int64), stiff_indices=k.indices.astype(np.int64),
+        stiff_data=k.data,
+        solve_order=along_track_order(lay), load=asm.gravity_load,
+        vehicle_weight=asm.vehicle_weight,
+        pad_rail=pad_rail, pad_sleeper=pad_sleeper, pad_voided=voided,
+        pad_k=p['pad_stiffness_mn_m'] * 1e6, pad_c=p['pad_damping_kns_m'] * 1e3,
+        void_gap=p['void_gap_mm'] * 1e-3,
+        void_rail=pad_rail[voided == 1].copy(), void_sleeper=pad_sleeper[voided == 1].copy(),
+        contact_model=CONTACT_HERTZ if hertz else CONTACT_DISTRIBUTED,
+        table=radius_table(length, radius, p['fourier_harmonics']),
+        nominal_radius=radius, psi=psi, sin_psi=np.sin(psi), cos_psi=np.cos(psi),
+        window_half=half, spacing=spacing, kappa=e_ekv / math.sqrt(2.0),
+        hertz_coef=4.0 / 3.0 * e_ekv if hertz else 0.0, exponent=exponent, e_ekv=e_ekv,
+        damping_factor=0.75 * (1.0 - e * e) / p['max_penetration_rate_mps'],
+        speed=speed, spin=speed / radius,
+        head_height=p['rail_head_height_mm'] * 1e-3, mu=p['friction_coefficient'],
+        slip_scale=p['friction_slip_scale'], flat_depth=flat_depth(length, radius))

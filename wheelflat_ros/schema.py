@@ -1,0 +1,514 @@
+# Copyright 2026 The wheelflat_ros Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""The one parameter schema of wheelflat_ros.
+
+Every parameter is declared here once: name, type, unit, default, allowed
+range, meaning, and whether it may change while the node runs.  The shipped
+``config/params.yaml``, the offline command's ``--set``, the ROS parameter
+descriptors and the README table are all generated from :data:`PARAMETERS`.
+
+Defaults are Table 1 of the paper and its scenario (100 km/h, 100 mm flat,
+41 sleepers).  Units are in the names where a name alone would be ambiguous.
+"""
+
+from dataclasses import dataclass
+import math
+from typing import Any, Dict, List, Mapping, Optional, Tuple
+
+import yaml
+
+NODE_NAME = 'track_sim'
+
+
+class ParameterError(ValueError):
+    """A parameter value, name or file that cannot be accepted.
+
+    The message is one line that names the input and what is allowed.
+    """
+
+
+@dataclass(frozen=True)
+class Parameter:
+    """One entry of the schema."""
+
+    name: str
+    type: str            # 'float', 'int', 'bool', 'str', 'int_list'
+    default: Any
+    unit: str
+    description: str
+    group: str
+    live: bool = True    # may change while the node runs (next passage)
+    min: Optional[float] = None
+    max: Optional[float] = None
+    choices: Optional[Tuple[str, ...]] = None
+    exclusive_min: bool = False   # ``min`` itself not allowed
+
+    def allowed(self) -> str:
+        """Describe the allowed values in words, for error messages."""
+        if self.type == 'bool':
+            return 'true or false'
+        if self.choices:
+            return 'one of ' + ', '.join(self.choices)
+        lo = '(' if self.exclusive_min else '['
+        rng = f'{lo}{_fmt(self.min)}, {_fmt(self.max)}]'
+        if self.type == 'int_list':
+            return f'a list of integers in {rng}'
+        kind = 'an integer' if self.type == 'int' else 'a finite number'
+        return f'{kind} in {rng}' + (f' {self.unit}' if self.unit else '')
+
+    def validate(self, value: Any) -> Any:
+        """Return ``value`` converted to this parameter's type, or raise."""
+        where = f'parameter {self.name!r}'
+        if self.type == 'bool':
+            if isinstance(value, bool):
+                return value
+            if isinstance(value, str) and value.lower() in ('true', 'false'):
+                return value.lower() == 'true'
+            raise ParameterError(f'{where}: got {value!r}, allowed {self.allowed()}')
+        if self.type == 'str':
+            if not isinstance(value, str) or value not in self.choices:
+                raise ParameterError(
+                    f'{where}: got {value!r}, allowed {self.allowed()}')
+            return value
+        if self.type == 'int_list':
+            if isinstance(value, str):
+                value = _parse_int_list(value, where, self)
+            if not isinstance(value, (list, tuple)):
+                raise ParameterError(
+                    f'{where}: got {value!r}, allowed {self.allowed()}')
+            out = [self._number(v, where, integer=True) for v in value]
+            if len(set(out)) != len(out):
+                raise ParameterError(f'{where}: got {value!r}, entries must not repeat')
+            return sorted(out)
+        return self._number(value, where, integer=(self.type == 'int'))
+
+    def _number(self, value: Any, where: str, integer: bool):
+        if isinstance(value, str):
+            try:
+                value = int(value) if integer else float(value)
+            except ValueError:
+                raise ParameterError(
+                    f'{where}: got {value!r}, allowed {self.allowed()}') from None
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ParameterError(f'{where}: got {value!r}, allowed {self.allowed()}')
+        if integer:
+            if isinstance(value, float):
+                if not value.is_integer():
+                    raise ParameterError(
+                        f'{where}: got {value!r}, allowed {self.allowed()}')
+                value = int(value)
+        else:
+            value = float(value)
+            if not math.isfinite(value):
+                raise ParameterError(
+                    f'{where}: got {value!r}, allowed {self.allowed()}')
+        too_low = self.min is not None and (
+            value <= self.min if self.exclusive_min else value < self.min)
+        too_high = self.max is not None and value > self.max
+        if too_low or too_high:
+            raise ParameterError(f'{where}: got {value!r}, allowed {self.allowed()}')
+        return value
+
+
+def _fmt(x: Optional[float]) -> str:
+    if x is None:
+        return 'inf'
+    return f'{x:g}'
+
+
+def _parse_int_list(text: str, where: str, p: 'Parameter') -> List[int]:
+    text = text.strip().strip('[]')
+    if not text:
+        return []
+    try:
+        return [int(t) for t in text.split(',')]
+    except ValueError:
+        raise ParameterError(f'{where}: got {text!r}, allowed {p.allowed()}') from None
+
+
+def _p(name, type_, default, unit, description, group, live=True, **kw):
+    return Parameter(name, type_, default, unit, description, group, live, **kw)
+
+
+# ---------------------------------------------------------------------------
+# The schema.  Groups: scenario, flat, vehicle, wheel, contact, rail, track,
+# solver, output.  Symbols in brackets are the paper's (Table 1).
+# ---------------------------------------------------------------------------
+PARAMETERS: Tuple[Parameter, ...] = (
+    # -- scenario ----------------------------------------------------------
+    _p('speed_kmh', 'float', 100.0, 'km/h', 'Train speed V.', 'scenario',
+       min=0.0, max=300.0, exclusive_min=True),
+    _p('start_position_m', 'float', 5.435, 'm',
+       'Wheel position along the track at the start of a passage '
+       '(sleeper 1 at 0 m; 5.435 m is sleeper 11).', 'scenario', min=0.0, max=1e4),
+    _p('end_position_m', 'float', 20.9906, 'm',
+       'Wheel position at which a passage ends (the default gives the '
+       "paper's 0.56 s at 100 km/h).", 'scenario', min=0.0, max=1e4),
+    _p('flat_angle_mode', 'str', 'fixed', '',
+       "How the flat's angle at the start of a passage is chosen: 'fixed' uses "
+       "flat_angle_deg, 'random' draws it uniformly from random_seed.",
+       'scenario', choices=('fixed', 'random')),
+    _p('flat_angle_deg', 'float', 180.0, 'deg',
+       'Wheel rotation still needed, at the start, to bring the centre of the '
+       'flat onto the rail (180 = flat at the top of the wheel).',
+       'scenario', min=0.0, max=360.0),
+    _p('random_seed', 'int', 1, '', "Seed of the flat's random entry angle.",
+       'scenario', min=0, max=2**31 - 1),
+    # -- flat ---------------------------------------------------------------
+    _p('flat_length_mm', 'float', 100.0, 'mm',
+       'Length L_F of the flat (a chord of the wheel); 0 is a round wheel.',
+       'flat', min=0.0, max=400.0),
+    _p('fourier_harmonics', 'int', 401, '',
+       'Number NH of harmonics of the wheel profile series (Eq. 30); 0 uses the '
+       'exact chord.', 'flat', min=0, max=4000),
+    # -- vehicle (Appendix 2) ----------------------------------------------
+    _p('contact_mass_kg', 'float', 110.0, 'kg', 'Mass of the wheel in contact, m_bg1.',
+       'vehicle', min=0.0, max=1e4, exclusive_min=True),
+    _p('wheelset_mass_kg', 'float', 640.0, 'kg', 'Half the wheel set mass, m_bg2.',
+       'vehicle', min=0.0, max=1e5, exclusive_min=True),
+    _p('bogie_mass_kg', 'float', 700.0, 'kg', 'A quarter of the bogie mass, m_bg3.',
+       'vehicle', min=0.0, max=1e5, exclusive_min=True),
+    _p('car_body_mass_kg', 'float', 8743.0, 'kg',
+       'An eighth of the car body with cargo, m_bg4.', 'vehicle',
+       min=0.0, max=1e6, exclusive_min=True),
+    _p('wheelset_stiffness_mn_m', 'float', 56.0, 'MN/m',
+       'Spring k_bg12 between m_bg1 and m_bg2.', 'vehicle',
+       min=0.0, max=1e5, exclusive_min=True),
+    _p('bogie_stiffness_mn_m', 'float', 6.5, 'MN/m',
+       'Spring k_bg23 between m_bg2 and m_bg3 (primary suspension).', 'vehicle',
+       min=0.0, max=1e5, exclusive_min=True),
+    _p('car_body_stiffness_mn_m', 'float', 2.55, 'MN/m',
+       'Spring k_bg34 between m_bg3 and m_bg4 (secondary suspension).', 'vehicle',
+       min=0.0, max=1e5, exclusive_min=True),
+    _p('wheelset_damping_kns_m', 'float', 50.0, 'kNs/m',
+       'Damper c_bg12 between m_bg1 and m_bg2.', 'vehicle', min=0.0, max=1e5),
+    _p('bogie_damping_kns_m', 'float', 100.0, 'kNs/m',
+       'Damper c_bg23 between m_bg2 and m_bg3.', 'vehicle', min=0.0, max=1e5),
+    _p('car_body_damping_kns_m', 'float', 10.0, 'kNs/m',
+       'Damper c_bg34 between m_bg3 and m_bg4.', 'vehicle', min=0.0, max=1e5),
+    _p('contact_mass_damping_kns_m', 'float', 0.0, 'kNs/m',
+       "Extra damper between m_bg1 and m_bg2, the paper's C_bg1 (44.2 kNs/m in "
+       'Table 1, absent from its Appendix 2, so 0 by default).', 'vehicle',
+       min=0.0, max=1e5),
+    _p('gravity_mps2', 'float', 9.81, 'm/s^2', 'Gravitational acceleration g.',
+       'vehicle', min=0.0, max=20.0, exclusive_min=True),
+    # -- wheel ----------------------------------------------------------------
+    _p('wheel_radius_m', 'float', 0.495, 'm', 'Nominal wheel radius R_W0.', 'wheel',
+       min=0.1, max=1.5),
+    _p('wheel_youngs_modulus_gpa', 'float', 210.0, 'GPa', 'Elastic modulus E_W.',
+       'wheel', min=1.0, max=1000.0),
+    _p('wheel_poisson_ratio', 'float', 0.30, '', "Poisson's ratio nu_W.", 'wheel',
+       min=0.0, max=0.49),
+    # -- contact ---------------------------------------------------------------
+    _p('contact_model', 'str', 'distributed', '',
+       "Wheel-rail contact: 'distributed' (NP points of a window moving with the "
+       "wheel, Eqs. 32-50) or 'hertz' (one point, Eq. 36).", 'contact',
+       choices=('distributed', 'hertz')),
+    _p('contact_points', 'int', 1001, '',
+       'Number NP of points of the contact window.', 'contact', live=False,
+       min=3, max=20001),
+    _p('contact_margin_mm', 'float', 30.0, 'mm',
+       'Half-width of the contact window beyond half the flat length.', 'contact',
+       live=False, min=5.0, max=200.0),
+    _p('restitution_coefficient', 'float', 0.65, '',
+       'Speed restitution coefficient e of the contact damping (Eq. 40).', 'contact',
+       min=0.0, max=1.0),
+    _p('max_penetration_rate_mps', 'float', 10.0, 'm/s',
+       'Penetration rate delta_max of the contact damping (Eq. 40).', 'contact',
+       min=0.0, max=1e4, exclusive_min=True),
+    _p('friction_coefficient', 'float', 0.3, '', 'Wheel-rail friction coefficient mu.',
+       'contact', min=0.0, max=2.0),
+    _p('friction_slip_scale', 'float', 1e-3, '',
+       'Slip eps0 of the regularised friction law mu*tanh(eps/eps0).', 'contact',
+       min=0.0, max=1.0, exclusive_min=True),
+    # -- rail (Eqs. 1-14) -------------------------------------------------------
+    _p('rail_youngs_modulus_gpa', 'float', 206.0, 'GPa', 'Elastic modulus E_R.',
+       'rail', live=False, min=1.0, max=1000.0),
+    _p('rail_poisson_ratio', 'float', 0.30, '', "Poisson's ratio nu_R.", 'rail',
+       min=0.0, max=0.49),
+    _p('rail_second_moment_m4', 'float', 3.54e-5, 'm^4',
+       'Second moment of area J_yR of the rail.', 'rail', live=False,
+       min=0.0, max=1.0, exclusive_min=True),
+    _p('rail_area_m2', 'float', 82.65e-4, 'm^2', 'Cross-section area A_R of the rail.',
+       'rail', live=False, min=0.0, max=1.0, exclusive_min=True),
+    _p('rail_density_kg_m3', 'float', 7850.0, 'kg/m^3', 'Rail density rho_R.', 'rail',
+       live=False, min=0.0, max=1e5, exclusive_min=True),
+    _p('rail_axial_force_kn', 'float', 0.0, 'kN',
+       'Axial force F_a in the rail, tension positive (Eq. 5).', 'rail', live=False,
+       min=-5000.0, max=5000.0),
+    _p('rail_rayleigh_alpha_per_s', 'float', 0.0, '1/s',
+       'Mass-proportional Rayleigh damping alpha of the rail (Eq. 7).', 'rail',
+       live=False, min=0.0, max=1e4),
+    _p('rail_rayleigh_beta_s', 'float', 0.0, 's',
+       'Stiffness-proportional Rayleigh damping beta of the rail (Eq. 7).', 'rail',
+       live=False, min=0.0, max=1e-2),
+    _p('rail_head_height_mm', 'float', 98.7, 'mm',
+       'Height h of the running surface above the rail neutral axis (R65 rail), '
+       'used only for the slip output (Eq. 63).', 'rail', min=0.0, max=500.0),
+    # -- track (Eqs. 15-23, Appendix 1) ----------------------------------------
+    _p('n_sleepers', 'int', 41, '', 'Number of sleepers.', 'track', live=False,
+       min=3, max=2001),
+    _p('sleeper_spacing_m', 'float', 0.5435, 'm', 'Sleeper spacing L_p.', 'track',
+       live=False, min=0.1, max=2.0),
+    _p('elements_per_bay', 'int', 10, '', 'Rail beam elements between two sleepers.',
+       'track', live=False, min=1, max=100),
+    _p('pad_stiffness_mn_m', 'float', 140.0, 'MN/m', 'Rail pad stiffness k_pad.',
+       'track', live=False, min=0.0, max=1e5, exclusive_min=True),
+    _p('pad_damping_kns_m', 'float', 45.0, 'kNs/m', 'Rail pad damping c_pad.', 'track',
+       live=False, min=0.0, max=1e5),
+    _p('sleeper_mass_kg', 'float', 265.0, 'kg', 'Sleeper mass m_sl (one rail).',
+       'track', live=False, min=0.0, max=1e4, exclusive_min=True),
+    _p('ballast_mass_1_kg', 'float', 500.0, 'kg', 'Ballast mass m_s1.', 'track',
+       live=False, min=0.0, max=1e5, exclusive_min=True),
+    _p('ballast_mass_2_kg', 'float', 300.0, 'kg', 'Ballast mass m_s2.', 'track',
+       live=False, min=0.0, max=1e5, exclusive_min=True),
+    _p('ballast_mass_3_kg', 'float', 200.0, 'kg', 'Ballast mass m_s3.', 'track',
+       live=False, min=0.0, max=1e5, exclusive_min=True),
+    _p('k_s01_mn_m', 'float', 180.0, 'MN/m', 'Spring sleeper - ballast 1.', 'track',
+       live=False, min=0.0, max=1e5, exclusive_min=True),
+    _p('k_s12_mn_m', 'float', 170.0, 'MN/m', 'Spring ballast 1 - ballast 2.', 'track',
+       live=False, min=0.0, max=1e5, exclusive_min=True),
+    _p('k_s23_mn_m', 'float', 160.0, 'MN/m', 'Spring ballast 2 - ballast 3.', 'track',
+       live=False, min=0.0, max=1e5, exclusive_min=True),
+    _p('k_s34_mn_m', 'float', 150.0, 'MN/m', 'Spring ballast 3 - ground.', 'track',
+       live=False, min=0.0, max=1e5, exclusive_min=True),
+    _p('c_s01_kns_m', 'float', 90.0, 'kNs/m', 'Damper sleeper - ballast 1.', 'track',
+       live=False, min=0.0, max=1e5),
+    _p('c_s12_kns_m', 'float', 70.0, 'kNs/m', 'Damper ballast 1 - ballast 2.', 'track',
+       live=False, min=0.0, max=1e5),
+    _p('c_s23_kns_m', 'float', 60.0, 'kNs/m', 'Damper ballast 2 - ballast 3.', 'track',
+       live=False, min=0.0, max=1e5),
+    _p('c_s34_kns_m', 'float', 50.0, 'kNs/m', 'Damper ballast 3 - ground.', 'track',
+       live=False, min=0.0, max=1e5),
+    _p('k_s11_mn_m', 'float', 15.0, 'MN/m',
+       'Shear spring between ballast 1 masses of neighbouring sleepers.', 'track',
+       live=False, min=0.0, max=1e5),
+    _p('k_s22_mn_m', 'float', 16.0, 'MN/m',
+       'Shear spring between ballast 2 masses of neighbouring sleepers.', 'track',
+       live=False, min=0.0, max=1e5),
+    _p('k_s33_mn_m', 'float', 17.0, 'MN/m',
+       'Shear spring between ballast 3 masses of neighbouring sleepers.', 'track',
+       live=False, min=0.0, max=1e5),
+    _p('c_s11_kns_m', 'float', 10.0, 'kNs/m',
+       'Shear damper between ballast 1 masses of neighbouring sleepers.', 'track',
+       live=False, min=0.0, max=1e5),
+    _p('c_s22_kns_m', 'float', 13.0, 'kNs/m',
+       'Shear damper between ballast 2 masses of neighbouring sleepers.', 'track',
+       live=False, min=0.0, max=1e5),
+    _p('c_s33_kns_m', 'float', 15.0, 'kNs/m',
+       'Shear damper between ballast 3 masses of neighbouring sleepers.', 'track',
+       live=False, min=0.0, max=1e5),
+    _p('voided_sleepers', 'int_list', [], '',
+       'Sleepers (1-based) hanging under the rail with a gap (Eqs. 15-17); their pads '
+       'carry no tension.', 'track', live=False, min=1, max=2001),
+    _p('void_gap_mm', 'float', 0.0, 'mm', 'Gap Delta_sl at the voided sleepers.',
+       'track', live=False, min=0.0, max=20.0),
+    _p('track_self_weight', 'bool', False, '',
+       'Load the track with the weight of rail, sleepers and ballast too (the '
+       'paper loads it with the vehicle only).', 'track', live=False),
+    # -- solver (Eqs. 68-72) -------------------------------------------------------
+    _p('time_step_s', 'float', 2e-5, 's', 'Newmark time step dt.', 'solver', live=False,
+       min=1e-7, max=1e-4),
+    _p('newton_tolerance_m', 'float', 1e-11, 'm',
+       'Newton-Raphson stops when no contact unknown moves by more than this.',
+       'solver', live=False, min=1e-15, max=1e-6),
+    _p('newton_max_iterations', 'int', 30, '',
+       'Newton-Raphson iterations allowed in one step before the run fails.',
+       'solver', live=False, min=1, max=1000),
+    # -- output (node) -----------------------------------------------------------------
+    _p('sample_rate_hz', 'float', 2000.0, 'Hz',
+       'Rate of the published sensor samples, in simulated time (at most 1/dt).',
+       'output', live=False, min=0.0, max=1e7, exclusive_min=True),
+    _p('real_time_factor', 'float', 1.0, '',
+       'Simulated seconds per wall-clock second the node holds; 0 runs as fast as '
+       'possible.', 'output', min=0.0, max=1000.0),
+    _p('publish_clock', 'bool', True, '', 'Publish /clock in simulated time.', 'output',
+       live=False),
+    _p('instrumented_sleepers', 'int_list', list(range(27, 37)), '',
+       'Sleepers (1-based) whose pad force is published on track/sleepers.',
+       'output', live=False, min=1, max=2001),
+)
+
+BY_NAME: Dict[str, Parameter] = {p.name: p for p in PARAMETERS}
+
+
+def defaults() -> Dict[str, Any]:
+    """Return a fresh dict of every parameter at its default."""
+    return {p.name: (list(p.default) if isinstance(p.default, list) else p.default)
+            for p in PARAMETERS}
+
+
+def lookup(name: str) -> Parameter:
+    """Return the schema entry ``name`` or raise a ParameterError."""
+    try:
+        return BY_NAME[name]
+    except KeyError:
+        raise ParameterError(
+            f'unknown parameter {name!r}; see the parameter table in README.md '
+            f'or `wheelflat-sim params`') from None
+
+
+def contact_window_half_width_m(values: Mapping[str, Any]) -> float:
+    """Half-width of the contact window: half the flat plus the margin [m]."""
+    return 0.5e-3 * values['flat_length_mm'] + 1e-3 * values['contact_margin_mm']
+
+
+def check_consistency(values: Mapping[str, Any]) -> None:
+    """Check the combinations of parameters that single ranges cannot express."""
+    length_m = values['flat_length_mm'] * 1e-3
+    radius = values['wheel_radius_m']
+    if length_m >= 2.0 * radius * math.sin(math.radians(30.0)):
+        raise ParameterError(
+            f"parameter 'flat_length_mm': got {values['flat_length_mm']:g}, a flat "
+            f'on a wheel of radius {radius:g} m must be shorter than '
+            f'{2e3 * radius * math.sin(math.radians(30.0)):g} mm '
+            '(a chord of at most 60 degrees)')
+    half_window_mm = 1e3 * contact_window_half_width_m(values)
+    spacing_mm = 2.0 * half_window_mm / (values['contact_points'] - 1)
+    if values['contact_model'] == 'distributed' and spacing_mm > 0.5:
+        need = int(math.ceil(2.0 * half_window_mm / 0.5)) + 1
+        raise ParameterError(
+            f"parameter 'contact_points': got {values['contact_points']}, the "
+            f'{2 * half_window_mm:g} mm contact window needs at least {need} points '
+            '(spacing at most 0.5 mm)')
+    track_length = (values['n_sleepers'] - 1) * values['sleeper_spacing_m']
+    lo = half_window_mm * 1e-3
+    hi = track_length - lo
+    for name in ('start_position_m', 'end_position_m'):
+        if not lo <= values[name] <= hi:
+            raise ParameterError(
+                f'parameter {name!r}: got {values[name]:g}, allowed [{lo:g}, {hi:g}] m '
+                f'(the contact window must stay on the {track_length:g} m track)')
+    if values['end_position_m'] <= values['start_position_m']:
+        raise ParameterError(
+            f"parameter 'end_position_m': got {values['end_position_m']:g}, must be "
+            f"greater than start_position_m ({values['start_position_m']:g})")
+    for name in ('voided_sleepers', 'instrumented_sleepers'):
+        bad = [i for i in values[name] if i > values['n_sleepers']]
+        if bad:
+            raise ParameterError(
+                f'parameter {name!r}: sleeper {bad[0]} does not exist, allowed '
+                f"1..{values['n_sleepers']}")
+    rate_max = 1.0 / values['time_step_s']
+    if values['sample_rate_hz'] > rate_max * (1 + 1e-12):
+        raise ParameterError(
+            f"parameter 'sample_rate_hz': got {values['sample_rate_hz']:g}, allowed "
+            f'at most 1/time_step_s = {rate_max:g} Hz')
+
+
+def resolve(overrides: Mapping[str, Any], base: Optional[Mapping[str, Any]] = None
+            ) -> Dict[str, Any]:
+    """Validate ``overrides`` on top of ``base`` (the defaults if None).
+
+    Returns the complete, validated and consistent parameter set; raises
+    ParameterError naming the first bad input.
+    """
+    values = dict(base) if base is not None else defaults()
+    for name, value in overrides.items():
+        values[name] = lookup(name).validate(value)
+    check_consistency(values)
+    return values
+
+
+def parse_assignment(text: str) -> Tuple[str, Any]:
+    """Parse one ``name=value`` of the command line's ``--set``."""
+    if '=' not in text:
+        raise ParameterError(f'--set {text!r}: expected name=value')
+    name, _, raw = text.partition('=')
+    name = name.strip()
+    param = lookup(name)
+    return name, param.validate(raw.strip())
+
+
+def load_params_file(path: str) -> Dict[str, Any]:
+    """Read a parameters file: the ROS layout or a flat mapping.
+
+    Accepts ``{track_sim: {ros__parameters: {...}}}``, the wildcard ``/**``
+    node key, or a plain ``{name: value}`` mapping.  Returns the raw mapping
+    (validate it with :func:`resolve`).
+    """
+    try:
+        with open(path, encoding='utf-8') as stream:
+            data = yaml.safe_load(stream)
+    except OSError as exc:
+        raise ParameterError(f'params file {path!r}: {exc.strerror}') from None
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, 'problem_mark', None)
+        where = f' at line {mark.line + 1}' if mark is not None else ''
+        raise ParameterError(f'params file {path!r}: not valid YAML{where}') from None
+    if data is None:
+        return {}
+    if not isinstance(data, dict):
+        raise ParameterError(f'params file {path!r}: expected a mapping of parameters')
+    for key in (NODE_NAME, '/' + NODE_NAME, '/**'):
+        node = data.get(key)
+        if isinstance(node, dict) and 'ros__parameters' in node:
+            data = node['ros__parameters'] or {}
+            break
+    if not isinstance(data, dict):
+        raise ParameterError(f'params file {path!r}: ros__parameters must be a mapping')
+    for name in data:
+        if name not in BY_NAME:
+            raise ParameterError(
+                f'params file {path!r}: unknown parameter {name!r}')
+    return dict(data)
+
+
+def to_yaml() -> str:
+    """Render the defaults as the ROS parameters file ``config/params.yaml``."""
+    lines = ['# Generated from wheelflat_ros/schema.py by `wheelflat-sim params --yaml`.',
+             '# Do not edit by hand: change the schema and regenerate.',
+             f'{NODE_NAME}:', '  ros__parameters:']
+    group = None
+    for p in PARAMETERS:
+        if p.group != group:
+            group = p.group
+            lines.append(f'    # -- {group}')
+        unit = f' [{p.unit}]' if p.unit else ''
+        lines.append(f'    # {p.description}{unit}')
+        lines.append(f'    {p.name}: {_yaml_value(p)}')
+    return '\n'.join(lines) + '\n'
+
+
+def _yaml_value(p: Parameter) -> str:
+    if p.type == 'bool':
+        return 'true' if p.default else 'false'
+    if p.type == 'str':
+        return f"'{p.default}'"
+    if p.type == 'int_list':
+        return '[' + ', '.join(str(v) for v in p.default) + ']'
+    if p.type == 'float':
+        text = repr(float(p.default))
+        if 'e' in text and '.' not in text:     # YAML 1.1 floats need a '.'
+            mantissa, exponent = text.split('e')
+            text = f'{mantissa}.0e{exponent}'
+        return text
+    return str(p.default)
+
+
+def to_markdown_table() -> str:
+    """Render the schema as the README's parameter table."""
+    rows = ['| name | type | unit | default | allowed | live | meaning |',
+            '| --- | --- | --- | --- | --- | --- | --- |']
+    for p in PARAMETERS:
+        allowed = p.allowed().replace('|', '\\|')
+        rows.append(f'| `{p.name}` | {p.type} | {p.unit} | `{_yaml_value(p)}` | '
+                    f"{allowed} | {'yes' if p.live else 'no'} | {p.description} |")
+    return '\n'.join(rows) + '\n'
+
+
+def changed(old: Mapping[str, Any], new: Mapping[str, Any]) -> List[str]:
+    """Names whose values differ between two resolved parameter sets."""
+    return [n for n in BY_NAME if old.get(n) != new.get(n)]

@@ -1,0 +1,417 @@
+# Copyright 2026 The wheelflat_ros Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""Newmark integration with Newton-Raphson on the nonlinear forces (Eqs. 68-71).
+
+With beta = 1/4, gamma = 1/2 the step equation (Eq. 71) is
+
+    A u_{n+1} = b_n + F_nl(u_{n+1}),   A = K + gamma/(beta dt) C + 1/(beta dt^2) M,
+
+where ``b_n`` collects the weights and the Newmark predictor terms.  The
+nonlinear forces act only on a small set S of unknowns: the rail unknowns
+under the contact window, m_bg1, and the pads of voided sleepers.  Since A
+is constant, the step is solved by condensation:
+
+    u = A^-1 b_n + A^-1[:, S] F_nl(u_S),
+
+so Newton-Raphson iterates on the few unknowns u_S only, with the exact
+Jacobian I - A^-1[S, S] dF_nl/du_S (this is Eq. 71 restricted to S), and the
+full update is one envelope solve plus |S| precomputed columns of A^-1.
+Every step ends with a residual check; a step that does not converge stops
+the kernel with a status the caller turns into an error.
+"""
+
+import math
+from typing import NamedTuple
+
+import numba
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from .linalg import Envelope, envelope_factor, envelope_solve
+from .record import n_columns
+from ..model.compiled import Model
+from ..model.contact import friction_outputs, nonlinear_forces, window_geometry
+from ..model.rail import shape_at
+
+BETA = 0.25
+GAMMA = 0.5
+
+STATUS_OK = 0
+STATUS_NEWTON_FAILED = 1
+STATUS_NOT_FINITE = 2
+
+
+class Integrator(NamedTuple):
+    """Time-step dependent constants: Newmark coefficients and the factor of A."""
+
+    dt: float
+    a1: float        # 1 / (beta dt^2)
+    a2: float        # 1 / (beta dt)
+    a3: float        # 1 / (2 beta) - 1
+    a4: float        # gamma / (beta dt)
+    a5: float        # gamma / beta - 1
+    a6: float        # dt (gamma / (2 beta) - 1)
+    tolerance: float
+    max_iterations: int
+    env_perm: np.ndarray
+    env_first: np.ndarray
+    env_start: np.ndarray
+    env_lower: np.ndarray
+    env_diag: np.ndarray
+    inv_cols: np.ndarray     # columns of A^-1 for the unknowns that can be in S
+    inv_index: np.ndarray    # global unknown -> row of inv_cols, or -1
+
+
+class State(NamedTuple):
+    """Mutable state of one passage (arrays are updated in place)."""
+
+    u: np.ndarray
+    v: np.ndarray
+    a: np.ndarray
+    f_nl: np.ndarray         # nonlinear forces of the last step (warm start)
+    clock: np.ndarray        # [t, x_start, beta_start, steps]
+    status: np.ndarray       # [code, t, residual, iterations]
+
+
+def csr(model: Model, name: str) -> sp.csr_matrix:
+    """One of the model's matrices ('mass', 'damp', 'stiff') as scipy CSR."""
+    n = model.n_dofs
+    return sp.csr_matrix((getattr(model, name + '_data'), getattr(model, name + '_indices'),
+                          getattr(model, name + '_indptr')), shape=(n, n))
+
+
+def newmark_matrix(model: Model, dt: float) -> sp.csr_matrix:
+    """Assemble A of Eq. 71 without the nonlinear tangent terms."""
+    return (csr(model, 'stiff') + GAMMA / (BETA * dt) * csr(model, 'damp')
+            + 1.0 / (BETA * dt * dt) * csr(model, 'mass')).tocsr()
+
+
+def nonlinear_unknowns(model: Model) -> np.ndarray:
+    """Every unknown that can carry a nonlinear force: rail, m_bg1, voided pads."""
+    rail = np.arange(2 * model.n_nodes)
+    return np.unique(np.concatenate([rail, [model.iq1], model.void_sleeper]))
+
+
+def make_integrator(model: Model, dt: float, tolerance: float,
+                    max_iterations: int) -> Integrator:
+    """Factor A once and precompute its inverse columns on the nonlinear set."""
+    a = newmark_matrix(model, dt)
+    env: Envelope = envelope_factor(a, model.solve_order)
+    cols = nonlinear_unknowns(model)
+    unit = np.zeros((model.n_dofs, cols.size))
+    unit[cols, np.arange(cols.size)] = 1.0
+    inv = spla.splu(a.tocsc()).solve(unit)
+    index = np.full(model.n_dofs, -1, dtype=np.int64)
+    index[cols] = np.arange(cols.size)
+    return Integrator(
+        dt=dt, a1=1.0 / (BETA * dt * dt), a2=1.0 / (BETA * dt),
+        a3=1.0 / (2.0 * BETA) - 1.0, a4=GAMMA / (BETA * dt), a5=GAMMA / BETA - 1.0,
+        a6=dt * (GAMMA / (2.0 * BETA) - 1.0), tolerance=tolerance,
+        max_iterations=max_iterations, env_perm=env.perm, env_first=env.first,
+        env_start=env.start, env_lower=env.lower, env_diag=env.diag,
+        inv_cols=np.ascontiguousarray(inv.T), inv_index=index)
+
+
+def new_state(model: Model, u, x_start: float, beta_start: float) -> State:
+    """Make a state at rest in displacement ``u`` (zero accelerations: equilibrium)."""
+    n = model.n_dofs
+    return State(u=np.array(u, dtype=float), v=np.zeros(n), a=np.zeros(n),
+                 f_nl=np.zeros(n), clock=np.array([0.0, x_start, beta_start, 0.0]),
+                 status=np.zeros(4))
+
+
+@numba.njit(cache=True, nogil=True, inline='always')
+def _csr_matvec_add(indptr, indices, data, x, out):
+    for i in range(out.shape[0]):
+        s = 0.0
+        for p in range(indptr[i], indptr[i + 1]):
+            s += data[p] * x[indices[p]]
+        out[i] += s
+
+
+@numba.njit(cache=True, nogil=True)
+def _solve_dense(a, b, x):
+    """Solve a x = b by Gaussian elimination with partial pivoting (a, b destroyed)."""
+    m = b.shape[0]
+    for c in range(m):
+        piv = c
+        big = abs(a[c, c])
+        for r in range(c + 1, m):
+            if abs(a[r, c]) > big:
+                big = abs(a[r, c])
+                piv = r
+        if big == 0.0:
+            return False
+        if piv != c:
+            for j in range(m):
+                tmp = a[c, j]
+                a[c, j] = a[piv, j]
+                a[piv, j] = tmp
+            tmp = b[c]
+            b[c] = b[piv]
+            b[piv] = tmp
+        for r in range(c + 1, m):
+            f = a[r, c] / a[c, c]
+            if f != 0.0:
+                for j in range(c, m):
+                    a[r, j] -= f * a[c, j]
+                b[r] -= f * b[c]
+    for r in range(m - 1, -1, -1):
+        s = b[r]
+        for j in range(r + 1, m):
+            s -= a[r, j] * x[j]
+        x[r] = s / a[r, r]
+    return True
+
+
+@numba.njit(cache=True, nogil=True)
+def window_unknowns(model, x_centre, dofs):
+    """Fill ``dofs`` with the nonlinear set S at wheel position ``x_centre``.
+
+    Returns (m, first rail node, local index of m_bg1 (= number of rail
+    unknowns), local rail index of each voided pad, local sleeper index of
+    each voided pad).
+    """
+    le = model.element_length
+    e_lo = min(max(int((x_centre - model.window_half) / le), 0), model.n_elements - 1)
+    e_hi = min(max(int((x_centre + model.window_half) / le), 0), model.n_elements - 1)
+    node_first = e_lo
+    n_rail = 2 * (e_hi + 2 - e_lo)
+    for i in range(n_rail):
+        dofs[i] = 2 * node_first + i
+    iq1 = n_rail
+    dofs[iq1] = model.iq1
+    m = n_rail + 1
+    nv = model.void_rail.shape[0]
+    void_r = np.empty(nv, dtype=np.int64)
+    void_s = np.empty(nv, dtype=np.int64)
+    for p in range(nv):
+        g = model.void_rail[p]
+        if 2 * node_first <= g < 2 * node_first + n_rail:
+            void_r[p] = g - 2 * node_first
+        else:
+            dofs[m] = g
+            void_r[p] = m
+            m += 1
+        dofs[m] = model.void_sleeper[p]
+        void_s[p] = m
+        m += 1
+    return m, node_first, iq1, void_r, void_s
+
+
+@numba.njit(cache=True, nogil=True)
+def advance(model, integ, state, n_steps, x_end, out):
+    """Advance ``state`` by up to ``n_steps`` Newmark steps; one record row each.
+
+    Stops early when the wheel centre reaches ``x_end`` or a step fails
+    (``state.status[0]`` then says why).  Returns the number of steps done.
+    """
+    n = model.n_dofs
+    dt = integ.dt
+    n_pts = model.psi.shape[0]
+    offset = np.empty(n_pts)
+    offset_rate = np.empty(n_pts)
+    gap = np.empty(n_pts)
+    gap_rate = np.empty(n_pts)
+    radius = np.empty(n_pts)
+    stiffness = np.empty(n_pts)
+    max_m = 2 * (model.n_elements + 2) + 1 + 2 * model.void_rail.shape[0]
+    max_m = min(max_m, n)
+    dofs = np.empty(max_m, dtype=np.int64)
+    rhs = np.empty(n)
+    u_lin = np.empty(n)
+    work = np.empty(n)
+    pvec = np.empty(n)
+    qvec = np.empty(n)
+    u_new = np.empty(n)
+    sh = np.empty(4)
+    dsh = np.empty(4)
+    ddsh = np.empty(4)
+    u, v, a = state.u, state.v, state.a
+    ns = model.n_sleepers
+    width = out.shape[1]
+    done = 0
+    for step in range(n_steps):
+        t = state.clock[0] + dt
+        xc = state.clock[1] + model.speed * t
+        if xc > x_end + 1e-12:
+            break
+        beta = state.clock[2] - model.spin * t
+        window_geometry(model.table, model.nominal_radius, model.psi, model.sin_psi,
+                        model.cos_psi, beta, model.spin, model.kappa, model.hertz_coef,
+                        offset, offset_rate, gap, gap_rate, radius, stiffness)
+        m, node_first, iq1, void_r, void_s = window_unknowns(model, xc, dofs)
+
+        # b_n: weights + Newmark predictor (Eq. 71), then u_lin = A^-1 b_n
+        for i in range(n):
+            pvec[i] = integ.a1 * u[i] + integ.a2 * v[i] + integ.a3 * a[i]
+            qvec[i] = integ.a4 * u[i] + integ.a5 * v[i] + integ.a6 * a[i]
+            rhs[i] = model.load[i]
+        _csr_matvec_add(model.mass_indptr, model.mass_indices, model.mass_data, pvec, rhs)
+        _csr_matvec_add(model.damp_indptr, model.damp_indices, model.damp_data, qvec, rhs)
+        envelope_solve(integ.env_perm, integ.env_first, integ.env_start, integ.env_lower,
+                       integ.env_diag, rhs, u_lin, work)
+
+        # condensed Newton-Raphson on S
+        g = np.empty((m, m))
+        for i in range(m):
+            for j in range(m):
+                g[i, j] = integ.inv_cols[integ.inv_index[dofs[j]], dofs[i]]
+        u_s = np.empty(m)
+        v_s = np.empty(m)
+        lin_s = np.empty(m)
+        un_s = np.empty(m)
+        vel_const = np.empty(m)
+        for i in range(m):
+            lin_s[i] = u_lin[dofs[i]]
+            un_s[i] = u[dofs[i]]
+            vel_const[i] = -integ.a5 * v[dofs[i]] - integ.a6 * a[dofs[i]]
+        for i in range(m):
+            s = lin_s[i]
+            for j in range(m):
+                s += g[i, j] * state.f_nl[dofs[j]]
+            u_s[i] = s
+        force = np.empty(m)
+        jac = np.empty((m, m))
+        resid = np.empty(m)
+        newton = np.empty((m, m))
+        delta = np.empty(m)
+        iterations = 0
+        converged = False
+        res_norm = 0.0
+        total = 0.0
+        max_pen = 0.0
+        touching = 0
+        while True:
+            for i in range(m):
+                v_s[i] = integ.a4 * (u_s[i] - un_s[i]) + vel_const[i]
+            total, max_pen, touching = nonlinear_forces(
+                u_s, v_s, node_first, iq1, iq1, xc, model.element_length,
+                model.n_elements, offset, offset_rate, gap, gap_rate, stiffness,
+                model.exponent, model.damping_factor, integ.a4, model.speed, void_r,
+                void_s, model.void_gap, model.pad_k, model.pad_c, force, jac)
+            res_norm = 0.0
+            for i in range(m):
+                s = u_s[i] - lin_s[i]
+                for j in range(m):
+                    s -= g[i, j] * force[j]
+                resid[i] = -s
+                if abs(s) > res_norm:
+                    res_norm = abs(s)
+            if not (res_norm == res_norm):      # NaN
+                break
+            if res_norm <= integ.tolerance:
+                converged = True
+                break
+            if iterations >= integ.max_iterations:
+                break
+            for i in range(m):
+                for j in range(m):
+                    s = 0.0
+                    for k in range(m):
+                        s -= g[i, k] * jac[k, j]
+                    newton[i, j] = s
+                newton[i, i] += 1.0
+            if not _solve_dense(newton, resid, delta):
+                break
+            for i in range(m):
+                u_s[i] += delta[i]
+            iterations += 1
+        if not converged:
+            state.status[0] = STATUS_NEWTON_FAILED
+            state.status[1] = t
+            state.status[2] = res_norm
+            state.status[3] = iterations
+            break
+
+        # full update and Newmark velocities/accelerations
+        for i in range(n):
+            u_new[i] = u_lin[i]
+            state.f_nl[i] = 0.0
+        for j in range(m):
+            fj = force[j]
+            state.f_nl[dofs[j]] = fj
+            if fj != 0.0:
+                col = integ.inv_cols[integ.inv_index[dofs[j]]]
+                for i in range(n):
+                    u_new[i] += fj * col[i]
+        finite = True
+        for i in range(n):
+            a_new = integ.a1 * (u_new[i] - u[i]) - integ.a2 * v[i] - integ.a3 * a[i]
+            v[i] = v[i] + dt * ((1.0 - GAMMA) * a[i] + GAMMA * a_new)
+            a[i] = a_new
+            u[i] = u_new[i]
+            if not math.isfinite(a_new):
+                finite = False
+        state.clock[0] = t
+        state.clock[3] += 1.0
+        if not finite:
+            state.status[0] = STATUS_NOT_FINITE
+            state.status[1] = t
+            break
+
+        # record: the virtual sensors of this step
+        for i in range(m):
+            u_s[i] = u[dofs[i]]
+            v_s[i] = v[dofs[i]]
+        fx, my = friction_outputs(
+            u_s, v_s, node_first, iq1, iq1, xc, model.element_length, model.n_elements,
+            offset, offset_rate, gap, gap_rate, stiffness, model.exponent,
+            model.damping_factor, model.speed, model.spin, radius, model.cos_psi,
+            model.sin_psi, model.head_height, model.mu, model.slip_scale)
+        row = out[done]
+        for c in range(width):
+            row[c] = 0.0
+        row[0] = t
+        row[1] = total
+        row[2] = fx
+        row[3] = my
+        row[4] = max_pen
+        row[5] = touching * model.spacing
+        row[6] = xc
+        row[7] = beta - 2.0 * math.pi * math.floor(beta / (2.0 * math.pi))
+        e = min(max(int(xc / model.element_length), 0), model.n_elements - 1)
+        shape_at(xc / model.element_length - e, model.element_length, sh, dsh, ddsh)
+        w = 0.0
+        for k in range(4):
+            w += sh[k] * u[2 * e + k]
+        row[8] = w
+        row[9] = iterations
+        col = 10
+        for k in range(4):
+            row[col + k] = u[model.first_vehicle + k]
+            row[col + 4 + k] = v[model.first_vehicle + k]
+            row[col + 8 + k] = a[model.first_vehicle + k]
+        col += 12
+        for j in range(ns):
+            r = model.pad_rail[j]
+            q = model.pad_sleeper[j]
+            if model.pad_voided[j] == 1:
+                f = model.pad_k * (u[q] - u[r] - model.void_gap) + model.pad_c * (v[q] - v[r])
+                if u[q] - u[r] - model.void_gap <= 0.0 or f < 0.0:
+                    f = 0.0
+            else:
+                f = -(model.pad_k * (u[r] - u[q]) + model.pad_c * (v[r] - v[q]))
+            row[col + j] = f
+            row[col + ns + j] = u[q]
+            row[col + 2 * ns + j] = v[q]
+        done += 1
+    return done
+
+
+def record_width(model: Model) -> int:
+    """Columns of one record row for this model."""
+    return n_columns(model.n_sleepers)

@@ -1,0 +1,188 @@
+# Copyright 2026 The wheelflat_ros Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""Passages of the wheel over the track: the one entry point to the solver.
+
+``Simulation(params)`` compiles the model and factors the Newmark matrix
+once.  ``start_passage()`` solves the static equilibrium (Eq. 72) at the
+start position and returns a :class:`Passage`, whose ``advance(n)`` runs up
+to n Newmark steps inside numba with the GIL released and returns their
+:class:`~wheelflat_ros.solver.record.Record`.  ``run()`` does a whole
+passage for the offline command.  Nothing here imports ROS.
+"""
+
+import math
+import time
+from typing import Any, Callable, Dict, NamedTuple, Optional
+
+import numpy as np
+
+from .newmark import (advance, make_integrator, new_state, record_width, State,
+                      STATUS_NEWTON_FAILED, STATUS_OK)
+from .record import Record
+from .static import StaticSolver
+from ..model.compiled import compile_model, Model
+from ..model.track import vehicle_static_offsets
+from ..schema import resolve
+
+
+class SolverError(RuntimeError):
+    """The integration failed (Newton-Raphson or a non-finite state)."""
+
+
+class RunResult(NamedTuple):
+    """One offline passage."""
+
+    params: Dict[str, Any]
+    model: Model
+    record: Record
+    static_contact_force: float      # N
+    static_rail_displacement: np.ndarray   # rail w at every node at t = 0, m
+    static_pad_force: np.ndarray     # N, compression positive, per sleeper
+    wall_time_s: float
+    steps: int
+    dt_s: float
+
+
+class Passage:
+    """The mutable state of one passage of the wheel over the track."""
+
+    def __init__(self, sim: 'Simulation', index: int, flat_angle_rad: float):
+        self.sim = sim
+        self.index = index
+        self.flat_angle_rad = flat_angle_rad
+        p = sim.params
+        x0 = p['start_position_m']
+        u0, self.static_contact_force = sim.static.solve(x0, flat_angle_rad)
+        self.state: State = new_state(sim.model, u0, x0, flat_angle_rad)
+        self.x_end = p['end_position_m']
+        self.static_u = u0
+        self._chunk = None
+
+    @property
+    def time_s(self) -> float:
+        """Return the simulated time since the start of the passage."""
+        return float(self.state.clock[0])
+
+    @property
+    def steps(self) -> int:
+        """Return the time steps done."""
+        return int(self.state.clock[3])
+
+    @property
+    def position_m(self) -> float:
+        """Return the wheel centre's position along the track."""
+        return float(self.state.clock[1] + self.sim.model.speed * self.state.clock[0])
+
+    @property
+    def done(self) -> bool:
+        """Tell whether the next step would take the wheel past the end position."""
+        return self.position_m + self.sim.model.speed * self.sim.integrator.dt > \
+            self.x_end + 1e-12
+
+    def advance(self, n_steps: int) -> Record:
+        """Run up to ``n_steps`` steps (fewer at the end); raise SolverError on failure.
+
+        The returned record's arrays are fresh copies.
+        """
+        model = self.sim.model
+        if self._chunk is None or self._chunk.shape[0] < n_steps:
+            self._chunk = np.empty((n_steps, record_width(model)))
+        done = advance(model, self.sim.integrator, self.state, n_steps, self.x_end,
+                       self._chunk)
+        status = int(self.state.status[0])
+        if status != STATUS_OK:
+            raise SolverError(self._failure(status))
+        return Record.from_rows(self._chunk[:done].copy(), model.n_sleepers)
+
+    def _failure(self, status: int) -> str:
+        t, res, its = self.state.status[1:4]
+        p = self.sim.params
+        if status == STATUS_NEWTON_FAILED:
+            return (f'Newton-Raphson did not converge at t = {t:.6f} s of passage '
+                    f'{self.index}: residual {res:.3g} m after {int(its)} iterations '
+                    f"(newton_tolerance_m = {p['newton_tolerance_m']:g}, "
+                    f"newton_max_iterations = {p['newton_max_iterations']}); "
+                    f'try a smaller time_step_s')
+        return (f'the state became non-finite at t = {t:.6f} s of passage {self.index}; '
+                f"try a smaller time_step_s (now {p['time_step_s']:g} s)")
+
+
+class Simulation:
+    """A compiled model, its integrator and static solver, and passages over it."""
+
+    def __init__(self, params: Dict[str, Any]):
+        self.params = resolve(params)
+        p = self.params
+        self.model = compile_model(p)
+        self.integrator = make_integrator(self.model, p['time_step_s'],
+                                          p['newton_tolerance_m'],
+                                          p['newton_max_iterations'])
+        self.static = StaticSolver(self.model, vehicle_static_offsets(p))
+        self._rng = np.random.default_rng(p['random_seed'])
+        self._passages = 0
+
+    def entry_flat_angle(self) -> float:
+        """Return the flat angle for the next passage, fixed or drawn (rad)."""
+        if self.params['flat_angle_mode'] == 'random':
+            return float(self._rng.uniform(0.0, 2.0 * math.pi))
+        return math.radians(self.params['flat_angle_deg'])
+
+    def start_passage(self, flat_angle_rad: Optional[float] = None) -> Passage:
+        """Solve the static equilibrium at the start position; return the new passage."""
+        if flat_angle_rad is None:
+            flat_angle_rad = self.entry_flat_angle()
+        passage = Passage(self, self._passages, flat_angle_rad)
+        self._passages += 1
+        return passage
+
+    def passage_steps(self) -> int:
+        """Return the number of time steps of a whole passage."""
+        p = self.params
+        span = p['end_position_m'] - p['start_position_m']
+        return int(math.floor(span / (self.model.speed * self.integrator.dt) + 1e-9))
+
+    def run(self, duration_s: Optional[float] = None,
+            progress: Optional[Callable[[int, int], None]] = None,
+            chunk_steps: int = 2000) -> RunResult:
+        """Run one passage (or ``duration_s`` of it) and record every step."""
+        t0 = time.perf_counter()
+        passage = self.start_passage()
+        total = self.passage_steps()
+        if duration_s is not None:
+            total = min(total, int(round(duration_s / self.integrator.dt)))
+        rail_w, pads = self.static_outputs(passage.static_u)
+        pieces = []
+        done = 0
+        while done < total:
+            rec = passage.advance(min(chunk_steps, total - done))
+            if rec.n_samples == 0:
+                break
+            pieces.append(rec)
+            done += rec.n_samples
+            if progress is not None:
+                progress(done, total)
+        record = Record.concatenate(pieces) if pieces else Record.from_rows(
+            np.empty((0, record_width(self.model))), self.model.n_sleepers)
+        return RunResult(self.params, self.model, record, passage.static_contact_force,
+                         rail_w, pads, time.perf_counter() - t0, done, self.integrator.dt)
+
+    def static_outputs(self, u):
+        """Rail displacement at every node and pad forces (compression +) of ``u``."""
+        m = self.model
+        rail_w = u[0:2 * m.n_nodes:2].copy()
+        closing = u[m.pad_sleeper] - u[m.pad_rail]
+        pad = np.where(m.pad_voided == 1, m.pad_k * np.maximum(closing - m.void_gap, 0.0),
+                       m.pad_k * closing)
+        return rail_w, pad
