@@ -1,0 +1,45 @@
+# Copyright 2026 The wheelflat_ros Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""The fast step kernel against the slow full-system Newton (solver.reference)."""
+
+import math
+
+import numpy as np
+import pytest
+
+from wheelflat_ros import schema
+from wheelflat_ros.solver.reference import reference_steps
+from wheelflat_ros.solver.simulation import Simulation
+
+
+@pytest.mark.parametrize('contact_model', ['distributed', 'hertz'])
+def test_condensed_newton_equals_full_newton_through_an_impact(contact_model):
+    # The flat reaches the rail 8 degrees after the start (2.5 ms = 125 steps):
+    # the 400 steps cover the drop, the loss of contact and the impact.
+    sim = Simulation(schema.resolve({'contact_model': contact_model,
+                                     'flat_angle_deg': 8.0}))
+    angle = math.radians(8.0)
+    ref = reference_steps(sim, 400, angle)
+    fast = sim.start_passage(angle).advance(400)
+    assert ref['contact_force'].max() > 2.0 * sim.model.vehicle_weight   # an impact
+    assert np.any(ref['contact_force'] == 0.0)                           # a loss
+    np.testing.assert_allclose(fast.t, ref['t'], rtol=0, atol=1e-15)
+    for fast_series, ref_series in ((fast.contact_force, ref['contact_force']),
+                                    (fast.pad_force, ref['pad_force']),
+                                    (fast.vehicle_acceleration,
+                                     ref['vehicle_acceleration'])):
+        assert fast_series.max() == pytest.approx(ref_series.max(), rel=1e-6)
+        scale = np.abs(ref_series).max()
+        np.testing.assert_allclose(fast_series, ref_series, atol=1e-6 * scale)

@@ -1,0 +1,285 @@
+# Copyright 2026 The wheelflat_ros Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""Exact and independent checks of the model's parts."""
+
+import math
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from wheelflat_ros import schema
+from wheelflat_ros.model.compiled import compile_model
+from wheelflat_ros.model.contact import (equivalent_modulus, hertz_force, nonlinear_forces,
+                                         window_geometry)
+from wheelflat_ros.model.rail import element_matrices
+from wheelflat_ros.model.track import assemble
+from wheelflat_ros.model.wheel import exact_radius, flat_depth, radius_table
+from wheelflat_ros.solver.newmark import advance, csr, new_state, window_unknowns
+from wheelflat_ros.solver.record import Record
+from wheelflat_ros.solver.simulation import Simulation, SolverError
+
+
+def params(**overrides):
+    """Return the defaults with ``overrides``, validated."""
+    return schema.resolve(overrides)
+
+
+@pytest.fixture(scope='module')
+def paper():
+    """The paper's case, compiled once."""
+    return Simulation(params())
+
+
+def test_paper_mesh_has_970_unknowns(paper):
+    # 401 rail nodes x 2 + 41 x (sleeper + 3 ballast) + 4 vehicle masses
+    assert paper.model.n_dofs == 970
+
+
+def test_flat_depth_is_eq31_and_the_table_reaches_it():
+    assert flat_depth(0.1, 0.495) * 1e3 == pytest.approx(2.53, abs=0.005)
+    table = radius_table(0.1, 0.495, 0)
+    # the chord's midpoint lies at R0 - depth; the table has a node at theta = 0
+    assert table[0] == pytest.approx(0.495 - flat_depth(0.1, 0.495), abs=1e-12)
+    assert table.max() == pytest.approx(0.495, abs=1e-15)
+
+
+def test_fourier_profile_converges_to_the_chord():
+    # the chord's slope jumps, so the series error decays like 1/NH (max norm)
+    theta = 2 * np.pi * np.arange(2 ** 20 + 1) / 2 ** 20
+    exact = exact_radius(theta, 0.1, 0.495)
+    err = [np.max(np.abs(radius_table(0.1, 0.495, nh) - exact)) for nh in (100, 400, 1600)]
+    assert err[0] > err[1] > err[2]
+    assert err[1] < 0.05 * flat_depth(0.1, 0.495)      # NH = 401 within 5 % of the depth
+
+
+def test_beam_element_matches_closed_form():
+    le, ei, rho_a, fa = 0.05435, 7.2924e6, 64.88, 1.0e5
+    m, k = element_matrices(le, ei, rho_a, fa)
+    l2 = le * le
+    k_bend = ei / le ** 3 * np.array([[12, 6 * le, -12, 6 * le], [6 * le, 4 * l2, -6 * le, 2 * l2],
+                                      [-12, -6 * le, 12, -6 * le],
+                                      [6 * le, 2 * l2, -6 * le, 4 * l2]])
+    k_geo = fa / (30 * le) * np.array([[36, 3 * le, -36, 3 * le], [3 * le, 4 * l2, -3 * le, -l2],
+                                       [-36, -3 * le, 36, -3 * le],
+                                       [3 * le, -l2, -3 * le, 4 * l2]])
+    m_cons = rho_a * le / 420 * np.array([[156, 22 * le, 54, -13 * le],
+                                         [22 * le, 4 * l2, 13 * le, -3 * l2],
+                                         [54, 13 * le, 156, -22 * le],
+                                         [-13 * le, -3 * l2, -22 * le, 4 * l2]])
+    np.testing.assert_allclose(k, k_bend + k_geo, rtol=1e-12, atol=1e-6)
+    np.testing.assert_allclose(m, m_cons, rtol=1e-12, atol=1e-15)
+
+
+@pytest.mark.parametrize('radius', [0.3, 0.495, 1.2])
+@pytest.mark.parametrize('penetration', [30e-6, 95e-6, 250e-6])
+def test_distributed_contact_equals_hertz_for_a_round_wheel(radius, penetration):
+    # Winkler bedding kappa = E/sqrt(2) integrated over the overlap of a circle
+    # with a straight rail gives (4/3) E sqrt(R) d^1.5 exactly; the quadrature
+    # (trapezoid over 0.16 mm spacing) errs by (h/a)^2 ~ 1e-4, far below 0.5 %.
+    p = params(wheel_radius_m=radius, flat_length_mm=0.0)
+    model = compile_model(p)
+    n = model.psi.shape[0]
+    geo = [np.empty(n) for _ in range(6)]
+    window_geometry(model.table, model.nominal_radius, model.psi, model.sin_psi,
+                    model.cos_psi, 1.0, 0.0, model.kappa, model.hertz_coef, *geo)
+    dofs = np.empty(model.n_dofs, dtype=np.int64)
+    x = 10.0
+    m, node_first, iq1, vr, vs = window_unknowns(model, x, dofs)
+    u = np.zeros(m)
+    u[iq1] = -penetration                   # rigid rail, wheel pressed down
+    force, jac = np.zeros(m), np.zeros((m, m))
+    total, max_pen, _ = nonlinear_forces(
+        u, np.zeros(m), node_first, iq1, iq1, x, model.element_length, model.n_elements,
+        geo[0], geo[1], geo[2], geo[3], geo[5], model.exponent, 0.0, 0.0, 0.0, vr, vs,
+        0.0, model.pad_k, 0.0, force, jac)
+    e_ekv = equivalent_modulus(206e9, 0.3, 210e9, 0.3)
+    assert total == pytest.approx(hertz_force(e_ekv, radius, penetration), rel=5e-3)
+    assert max_pen == pytest.approx(penetration, rel=1e-9)
+    # the rail receives the opposite resultant (Eq. 50): the shape functions sum to 1
+    assert force[iq1] == pytest.approx(total, rel=1e-12)
+    assert force[:iq1:2].sum() == pytest.approx(-total, rel=1e-9)
+
+
+def test_contact_jacobian_matches_finite_differences():
+    p = params()
+    model = compile_model(p)
+    n = model.psi.shape[0]
+    geo = [np.empty(n) for _ in range(6)]
+    window_geometry(model.table, model.nominal_radius, model.psi, model.sin_psi,
+                    model.cos_psi, 0.01, model.spin, model.kappa, model.hertz_coef, *geo)
+    dofs = np.empty(model.n_dofs, dtype=np.int64)
+    x = 8.0
+    m, node_first, iq1, vr, vs = window_unknowns(model, x, dofs)
+    rng = np.random.default_rng(3)
+    u = rng.normal(0, 2e-5, m)
+    u[iq1] = -1.5e-4
+    rate_coef = 1e5
+    u_prev = u - rng.normal(0, 1e-6, m)
+
+    def evaluate(uu):
+        f, j = np.zeros(m), np.zeros((m, m))
+        nonlinear_forces(uu, rate_coef * (uu - u_prev), node_first, iq1, iq1, x,
+                         model.element_length, model.n_elements, geo[0], geo[1], geo[2],
+                         geo[3], geo[5], model.exponent, model.damping_factor, rate_coef,
+                         model.speed, vr, vs, 0.0, model.pad_k, 0.0, f, j)
+        return f, j
+
+    f0, j0 = evaluate(u)
+    h = 1e-10
+    fd = np.column_stack([(evaluate(u + h * e)[0] - evaluate(u - h * e)[0]) / (2 * h)
+                          for e in np.eye(m)])
+    np.testing.assert_allclose(j0, fd, rtol=1e-4, atol=1e-4 * np.abs(j0).max())
+
+
+def _independent_beam_on_supports(p, x_load, load, per_element=20):
+    """Finite differences for EI w'''' with the pad-sleeper-ballast network.
+
+    Written without the model's code: the rail energy EI/2 (w'')^2 on a grid
+    20 times finer than the elements, free ends; the support network
+    assembled from Table 1 directly.
+    """
+    n_sl = p['n_sleepers']
+    spacing = p['sleeper_spacing_m']
+    n_int = (n_sl - 1) * p['elements_per_bay'] * per_element
+    h = (n_sl - 1) * spacing / n_int
+    ei = p['rail_youngs_modulus_gpa'] * 1e9 * p['rail_second_moment_m4']
+    npt = n_int + 1
+    d2 = sp.diags([np.ones(npt - 2), -2 * np.ones(npt - 2), np.ones(npt - 2)], [0, 1, 2],
+                  shape=(npt - 2, npt))
+    k_rail = (ei / h ** 3) * (d2.T @ d2)
+    n = npt + 4 * n_sl
+    k = sp.lil_matrix((n, n))
+    k[:npt, :npt] = k_rail
+
+    def spring(i, j, value):
+        k[i, i] += value
+        if j is not None:
+            k[j, j] += value
+            k[i, j] -= value
+            k[j, i] -= value
+
+    step = n_int // (n_sl - 1)
+    for s in range(n_sl):
+        node, sl = s * step, npt + 4 * s
+        spring(node, sl, p['pad_stiffness_mn_m'] * 1e6)
+        spring(sl, sl + 1, p['k_s01_mn_m'] * 1e6)
+        spring(sl + 1, sl + 2, p['k_s12_mn_m'] * 1e6)
+        spring(sl + 2, sl + 3, p['k_s23_mn_m'] * 1e6)
+        spring(sl + 3, None, p['k_s34_mn_m'] * 1e6)
+        if s + 1 < n_sl:
+            for layer, name in ((1, 'k_s11'), (2, 'k_s22'), (3, 'k_s33')):
+                spring(sl + layer, sl + 4 + layer, p[name + '_mn_m'] * 1e6)
+    f = np.zeros(n)
+    f[int(round(x_load / h))] = -load
+    u = spla.spsolve(k.tocsc(), f)
+    rail = u[:npt]
+    pads = p['pad_stiffness_mn_m'] * 1e6 * np.array(
+        [u[npt + 4 * s] - rail[s * step] for s in range(n_sl)])
+    return rail[int(round(x_load / h))], pads
+
+
+def test_static_track_matches_an_independent_beam_calculation(paper):
+    # The FE rail (Hermite cubics, exact for nodal loads) and a second-order
+    # finite-difference beam 20x finer must agree to the FD error, O((h beta)^2)
+    # with h = 2.7 mm and 1/beta = 0.84 m the track's length scale: ~1e-5.
+    p = paper.params
+    x = p['start_position_m']
+    model = paper.model
+    weight = model.vehicle_weight
+    nt = model.first_vehicle
+    k = csr(model, 'stiff')[:nt, :nt].tocsc()
+    f = np.zeros(nt)
+    node = int(round(x / model.element_length))
+    f[2 * node] = -weight
+    u = spla.spsolve(k, f)
+    w_fd, pads_fd = _independent_beam_on_supports(p, x, weight)
+    pads_fe = model.pad_k * (u[model.pad_sleeper] - u[model.pad_rail])
+    assert u[2 * node] == pytest.approx(w_fd, rel=1e-4)
+    np.testing.assert_allclose(pads_fe, pads_fd, atol=1e-4 * pads_fd.max())
+    assert pads_fe.sum() == pytest.approx(weight, rel=1e-9)      # free rail ends
+
+    # the full static equilibrium (Eq. 72) with the distributed contact spreads
+    # the load over a = +-9.7 mm; against the point load that changes the rail
+    # deflection under the wheel and the shares by O((a beta)^2) ~ 1.4e-4.
+    passage = paper.start_passage()
+    rail_w, pads = paper.static_outputs(passage.static_u)
+    assert rail_w[node] == pytest.approx(w_fd, rel=5e-4)
+    np.testing.assert_allclose(pads, pads_fd, atol=5e-4 * pads_fd.max())
+
+
+def test_static_contact_force_carries_the_vehicle_weight(paper):
+    passage = paper.start_passage()
+    weight = paper.model.vehicle_weight
+    assert weight == pytest.approx(99_993.33, rel=1e-6)       # 10193 kg x 9.81
+    # by the contact law (Eqs. 36, 49-50) and, independently, by the pads
+    assert passage.static_contact_force == pytest.approx(weight, rel=1e-3)
+    _, pads = paper.static_outputs(passage.static_u)
+    assert pads.sum() == pytest.approx(weight, rel=1e-3)
+
+
+def test_hertz_and_distributed_models_agree_on_a_round_wheel():
+    # on a round wheel both contact models carry the same static load with
+    # the same approach: Winkler over the overlap integrates to Hertz.
+    results = {}
+    for model in ('distributed', 'hertz'):
+        sim = Simulation(params(flat_length_mm=0.0, contact_model=model))
+        passage = sim.start_passage()
+        u = passage.static_u
+        results[model] = u[sim.model.iq1]
+        assert passage.static_contact_force == pytest.approx(sim.model.vehicle_weight,
+                                                             rel=1e-3)
+    assert results['distributed'] == pytest.approx(results['hertz'], abs=0.5e-6)
+
+
+def test_undamped_linear_run_conserves_energy():
+    # Newmark's average acceleration rule conserves the energy of an undamped
+    # linear system exactly (up to round-off): E = v'Mv/2 + u'Ku/2 - F'u.
+    zero = {name: 0.0 for name in schema.BY_NAME if name.endswith('_kns_m')}
+    sim = Simulation(params(**zero))
+    model, integ = sim.model, sim.integrator
+    rng = np.random.default_rng(7)
+    u0 = rng.normal(0.0, 1e-5, model.n_dofs)
+    u0[model.first_vehicle:] += 0.05          # wheel lifted: no contact, linear
+    state = new_state(model, u0, 5.435, math.pi)
+    state.v[:] = rng.normal(0.0, 1e-3, model.n_dofs)
+    mass, stiff = csr(model, 'mass'), csr(model, 'stiff')
+    state.a[:] = spla.spsolve(mass.tocsc(), model.load - stiff @ state.u)
+
+    def energy(st):
+        return 0.5 * st.v @ (mass @ st.v) + 0.5 * st.u @ (stiff @ st.u) - model.load @ st.u
+
+    e0 = energy(state)
+    scale = 0.5 * state.v @ (mass @ state.v) + 0.5 * state.u @ (stiff @ state.u)
+    out = np.empty((500, 10 + 12 + 3 * model.n_sleepers))
+    drift = []
+    for _ in range(4):
+        assert advance(model, integ, state, 500, 1e9, out) == 500
+        drift.append(abs(energy(state) - e0) / scale)
+    rec = Record.from_rows(out, model.n_sleepers)
+    assert np.all(rec.contact_force == 0.0)
+    assert max(drift) < 1e-9
+
+
+def test_failing_newton_names_time_and_residual():
+    sim = Simulation(params(newton_max_iterations=1, newton_tolerance_m=1e-15))
+    passage = sim.start_passage()
+    with pytest.raises(SolverError) as info:
+        passage.advance(50)
+    message = str(info.value)
+    assert '\n' not in message
+    assert 'Newton-Raphson did not converge at t = 0.0000' in message
+    assert 'residual' in message and 'newton_max_iterations = 1' in message

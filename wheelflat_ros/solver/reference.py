@@ -1,0 +1,94 @@
+# Copyright 2026 The wheelflat_ros Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""A slow, obviously correct integrator to check the fast one against.
+
+It solves Eq. 71 on the whole system at every Newton iteration, with the
+full Newmark matrix and the full tangent, by a sparse direct solve (scipy).
+No condensation, no envelope factor, no precomputed inverse columns: only
+the contact law itself (model.contact) is shared with the fast path.
+"""
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from .newmark import BETA, csr, GAMMA, newmark_matrix, window_unknowns
+from ..model.contact import nonlinear_forces, window_geometry
+
+
+def reference_steps(sim, n_steps, flat_angle_rad=None, tolerance=1e-12,
+                    max_iterations=50):
+    """Integrate ``n_steps`` from the static state; return per-step arrays.
+
+    Returns a dict of t, contact_force, pad_force (n, n_sleepers, compression
+    positive), vehicle_acceleration (n, 4).
+    """
+    model = sim.model
+    dt = sim.integrator.dt
+    passage = sim.start_passage(flat_angle_rad)
+    u = passage.static_u.copy()
+    v = np.zeros_like(u)
+    a = np.zeros_like(u)
+    x0, beta0 = float(passage.state.clock[1]), float(passage.state.clock[2])
+    mass, damp = csr(model, 'mass'), csr(model, 'damp')
+    a_mat = newmark_matrix(model, dt).tocsc()
+    a1, a2, a3 = 1 / (BETA * dt * dt), 1 / (BETA * dt), 1 / (2 * BETA) - 1
+    a4, a5, a6 = GAMMA / (BETA * dt), GAMMA / BETA - 1, dt * (GAMMA / (2 * BETA) - 1)
+    n_pts = model.psi.shape[0]
+    geo = [np.empty(n_pts) for _ in range(6)]
+    dofs = np.empty(model.n_dofs, dtype=np.int64)
+    out = {'t': [], 'contact_force': [], 'pad_force': [], 'vehicle_acceleration': []}
+    for step in range(1, n_steps + 1):
+        t = step * dt
+        xc = x0 + model.speed * t
+        window_geometry(model.table, model.nominal_radius, model.psi, model.sin_psi,
+                        model.cos_psi, beta0 - model.spin * t, model.spin, model.kappa,
+                        model.hertz_coef, *geo)
+        m, node_first, iq1, void_r, void_s = window_unknowns(model, xc, dofs)
+        s = dofs[:m].copy()
+        b = model.load + mass @ (a1 * u + a2 * v + a3 * a) + damp @ (a4 * u + a5 * v + a6 * a)
+        u_new = u.copy()
+        force = np.zeros(m)
+        jac = np.zeros((m, m))
+        for _ in range(max_iterations):
+            v_new = a4 * (u_new - u) - a5 * v - a6 * a
+            total, _, _ = nonlinear_forces(
+                u_new[s], v_new[s], node_first, iq1, iq1, xc, model.element_length,
+                model.n_elements, geo[0], geo[1], geo[2], geo[3], geo[5], model.exponent,
+                model.damping_factor, a4, model.speed, void_r, void_s, model.void_gap,
+                model.pad_k, model.pad_c, force, jac)
+            f_full = np.zeros(model.n_dofs)
+            f_full[s] = force
+            residual = a_mat @ u_new - b - f_full
+            rows, cols = np.meshgrid(s, s, indexing='ij')
+            tangent = a_mat - sp.csc_matrix((jac.ravel(), (rows.ravel(), cols.ravel())),
+                                            shape=a_mat.shape)
+            du = spla.spsolve(tangent.tocsc(), -residual)
+            u_new = u_new + du
+            if np.max(np.abs(du)) <= tolerance:
+                break
+        else:
+            raise RuntimeError(f'reference Newton did not converge at t = {t:g} s')
+        a_new = a1 * (u_new - u) - a2 * v - a3 * a
+        v = v + dt * ((1 - GAMMA) * a + GAMMA * a_new)
+        a = a_new
+        u = u_new
+        closing = u[model.pad_sleeper] - u[model.pad_rail]
+        rate = v[model.pad_sleeper] - v[model.pad_rail]
+        out['t'].append(t)
+        out['contact_force'].append(total)
+        out['pad_force'].append(model.pad_k * closing + model.pad_c * rate)
+        out['vehicle_acceleration'].append(a[model.first_vehicle:model.first_vehicle + 4])
+    return {k: np.array(val) for k, val in out.items()}
