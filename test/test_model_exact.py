@@ -26,7 +26,6 @@ from wheelflat_ros.model.compiled import compile_model
 from wheelflat_ros.model.contact import (equivalent_modulus, hertz_force, nonlinear_forces,
                                          window_geometry)
 from wheelflat_ros.model.rail import element_matrices
-from wheelflat_ros.model.track import assemble
 from wheelflat_ros.model.wheel import exact_radius, flat_depth, radius_table
 from wheelflat_ros.solver.newmark import advance, csr, new_state, window_unknowns
 from wheelflat_ros.solver.record import Record
@@ -40,7 +39,7 @@ def params(**overrides):
 
 @pytest.fixture(scope='module')
 def paper():
-    """The paper's case, compiled once."""
+    """Compile the paper's case once."""
     return Simulation(params())
 
 

@@ -128,7 +128,10 @@ class _Triplets:
         self.vals.append(value)
 
     def csr(self, n):
-        return sp.csr_matrix((self.vals, (self.rows, self.cols)), shape=(n, n))
+        matrix = sp.csr_matrix((self.vals, (self.rows, self.cols)), shape=(n, n))
+        matrix.eliminate_zeros()     # e.g. the rail blocks of C when alpha = beta = 0
+        matrix.sort_indices()
+        return matrix
 
 
 class Assembled(NamedTuple):

@@ -89,20 +89,17 @@ def _factor(indptr, indices, data, first, start, lower, diag):
 def envelope_solve(env_perm, env_first, env_start, env_lower, env_diag, rhs, out, work):
     """Solve A out = rhs with the factor; ``work`` is scratch of length n."""
     n = env_diag.shape[0]
-    for i in range(n):
-        work[i] = rhs[env_perm[i]]
-    for i in range(n):                      # L y = b
+    for i in range(n):                      # L y = P b, then z = D^-1 y
         row = env_start[i] - env_first[i]
-        s = work[i]
+        s = rhs[env_perm[i]]
         for k in range(env_first[i], i):
             s -= env_lower[row + k] * work[k]
         work[i] = s
-    for i in range(n):                      # D z = y
+    for i in range(n):
         work[i] /= env_diag[i]
-    for i in range(n - 1, -1, -1):          # L^T x = z
+    for i in range(n - 1, -1, -1):          # L^T x = z, x = P^T out
         row = env_start[i] - env_first[i]
         x = work[i]
+        out[env_perm[i]] = x
         for k in range(env_first[i], i):
             work[k] -= env_lower[row + k] * x
-    for i in range(n):
-        out[env_perm[i]] = work[i]

@@ -1,0 +1,242 @@
+# Copyright 2026 The wheelflat_ros Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""The offline command ``wheelflat-sim``: a short run, bad input, ``params``.
+
+The run goes through ``python -m wheelflat_ros.cli`` in a subprocess (what a
+user types); the bad-input cases call :func:`main` in-process: each must end
+with exit status 2, one stderr line naming the input, and the output
+directory as it was.
+"""
+
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from wheelflat_ros import schema
+from wheelflat_ros.analysis.plots import FIGURES
+from wheelflat_ros.analysis.timeseries import read_timeseries
+from wheelflat_ros.cli import main
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+OUTPUTS = {'summary.json', 'params.yaml', 'timeseries.npz', *FIGURES}
+PREFIX = 'wheelflat-sim: error:'
+
+
+def write(path, text):
+    path.write_text(text, encoding='utf-8')
+    return str(path)
+
+
+@pytest.fixture(scope='module')
+def short_run(tmp_path_factory):
+    """Run 10 ms through a subprocess: a params file, then --set on top of it."""
+    base = tmp_path_factory.mktemp('cli')
+    params = write(base / 'in.yaml', 'track_sim:\n  ros__parameters:\n'
+                   '    speed_kmh: 80.0\n    flat_angle_deg: 45.0\n')
+    out = base / 'results' / 'short'           # its parent does not exist either
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(
+        [ROOT] + [p for p in os.environ.get('PYTHONPATH', '').split(os.pathsep) if p]))
+    proc = subprocess.run(
+        [sys.executable, '-m', 'wheelflat_ros.cli', 'run', '--params', params,
+         '--set', 'flat_angle_deg=90', '--duration', '0.01', '--out', str(out)],
+        capture_output=True, text=True, env=env, timeout=600)
+    return proc, out
+
+
+def test_run_succeeds_quietly(short_run):
+    proc, _ = short_run
+    assert proc.returncode == 0, proc.stderr
+    assert 'Traceback' not in proc.stderr and 'error' not in proc.stderr
+    assert 'passage:' not in proc.stderr        # no progress bar without a terminal
+
+
+def test_run_writes_every_output(short_run):
+    _, out = short_run
+    assert set(os.listdir(out)) == OUTPUTS
+    assert [n for n in os.listdir(out.parent) if n != out.name] == []   # no temp left
+    for name in FIGURES:
+        assert (out / name).read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
+
+
+def test_run_summary(short_run):
+    proc, out = short_run
+    summary = json.loads((out / 'summary.json').read_text())
+    assert {'flat_depth_mm', 'static_contact_force_kN', 'peak_contact_force_kN',
+            'contact_loss_intervals_s', 'impact_times_s', 'peak_pad_force_kN',
+            'peak_sleeper', 'pad_forces_at_peak_kN', 'peak_axlebox_accel_mps2',
+            'peak_body_accel_mps2', 'contact_force_spectrum_peak_hz',
+            'axlebox_accel_spectrum_peak_hz', 'n_dofs', 'dt_s', 'steps', 'sim_time_s',
+            'wall_time_s', 'contact_points'} <= set(summary)
+    assert summary['steps'] == 500
+    assert summary['sim_time_s'] == pytest.approx(0.01)
+    assert summary['speed_kmh'] == 80.0                 # from the file
+    assert len(summary['peak_pad_force_kN']) == summary['n_sleepers'] == 41
+    for text in ('static contact force', 'peak contact force', 'hardest-hit sleeper',
+                 'real-time factor', f"{summary['peak_contact_force_kN']:.2f} kN"):
+        assert text in proc.stdout
+
+
+def test_run_params_yaml_is_the_resolved_set(short_run):
+    _, out = short_run
+    loaded = schema.load_params_file(str(out / 'params.yaml'))
+    expected = schema.resolve({'speed_kmh': 80.0, 'flat_angle_deg': 90.0})
+    assert schema.resolve(loaded) == expected
+    assert loaded == expected
+
+
+def test_run_timeseries(short_run):
+    _, out = short_run
+    record, sleepers = read_timeseries(str(out / 'timeseries.npz'))
+    assert record.n_samples == 500
+    assert list(sleepers) == list(range(1, 42))
+    assert record.pad_force.shape == (500, 41)
+    assert np.all(np.diff(record.t) > 0)
+
+
+# -- bad input ---------------------------------------------------------------------
+
+def bad_files(tmp_path):
+    (tmp_path / 'binary.yaml').write_bytes(b'\xff\xfe\x00speed_kmh: 1\n')
+    return {
+        'missing': str(tmp_path / 'missing.yaml'),
+        'malformed': write(tmp_path / 'malformed.yaml', 'track_sim: [unclosed\n'),
+        'bad_value': write(tmp_path / 'bad_value.yaml',
+                           'track_sim:\n  ros__parameters:\n    speed_kmh: fast\n'),
+        'unknown': write(tmp_path / 'unknown.yaml', 'speed_kph: 100.0\n'),
+        'not_a_mapping': write(tmp_path / 'list.yaml', '- 1\n- 2\n'),
+        'binary': str(tmp_path / 'binary.yaml'),
+    }
+
+
+BAD_INPUT = [
+    (['--set', 'speed_kph=100'], "'speed_kph'"),                     # unknown name
+    (['--set', 'speed_kmh=400'], "'speed_kmh'"),                     # out of range
+    (['--set', 'n_sleepers=many'], "'n_sleepers'"),                  # wrong type
+    (['--set', 'n_sleepers=41.5'], "'n_sleepers'"),
+    (['--set', 'speed_kmh=nan'], "'speed_kmh'"),                     # NaN
+    (['--set', 'flat_angle_deg=inf'], "'flat_angle_deg'"),
+    (['--set', 'wheel_radius_m=0.2', '--set', 'flat_length_mm=250'],
+     "'flat_length_mm'"),                                            # flat too long
+    (['--set', 'speed_kmh'], 'speed_kmh'),                           # no '='
+    (['--params', '{missing}'], 'missing.yaml'),
+    (['--params', '{malformed}'], 'malformed.yaml'),
+    (['--params', '{bad_value}'], 'bad_value.yaml'),
+    (['--params', '{unknown}'], 'speed_kph'),
+    (['--params', '{not_a_mapping}'], 'list.yaml'),
+    (['--params', '{binary}'], 'binary.yaml'),
+    (['--params', '{missing}', '--set', 'speed_kmh=90'], 'missing.yaml'),
+    (['--duration', '0'], '--duration'),
+    (['--duration', '-1'], '--duration'),
+    (['--duration', 'nan'], '--duration'),
+    (['--duration', 'inf'], '--duration'),
+    (['--duration', 'soon'], '--duration'),
+]
+
+
+def run_main(capsys, argv):
+    status = main(argv)
+    captured = capsys.readouterr()
+    return status, captured.out, captured.err.splitlines()
+
+
+def check_one_error_line(err, named):
+    assert len(err) == 1, err
+    assert err[0].startswith(PREFIX)
+    assert named in err[0]
+
+
+def snapshot(folder):
+    """Every file under ``folder`` (relative path -> bytes) and every folder (-> None)."""
+    found = {}
+    for path in sorted(folder.rglob('*')):
+        found[str(path.relative_to(folder))] = None if path.is_dir() else path.read_bytes()
+    return found
+
+
+@pytest.mark.parametrize('extra, named', BAD_INPUT, ids=[' '.join(a) for a, _ in BAD_INPUT])
+@pytest.mark.parametrize('existing', [False, True], ids=['new_dir', 'existing_dir'])
+def test_bad_input(capsys, tmp_path, extra, named, existing):
+    files = bad_files(tmp_path)
+    extra = [a.format(**files) for a in extra]
+    out = tmp_path / 'out'
+    if existing:
+        out.mkdir()
+        (out / 'summary.json').write_text('{"old": true}\n')
+    before = snapshot(tmp_path)
+    status, stdout, err = run_main(capsys, ['run', *extra, '--out', str(out)])
+    assert status == 2
+    check_one_error_line(err, named)
+    assert stdout == ''
+    assert out.exists() == existing
+    assert snapshot(tmp_path) == before
+    if existing:
+        assert snapshot(out) == {'summary.json': b'{"old": true}\n'}
+
+
+def test_out_is_a_file(capsys, tmp_path):
+    out = tmp_path / 'taken'
+    out.write_text('keep')
+    status, _, err = run_main(capsys, ['run', '--duration', '0.01', '--out', str(out)])
+    assert status == 2
+    check_one_error_line(err, 'taken')
+    assert out.read_text() == 'keep'
+
+
+def test_usage_errors_are_one_line(capsys, tmp_path):
+    for argv, named in ((['run'], '--out'), ([], 'COMMAND'), (['fly'], 'fly')):
+        status, _, err = run_main(capsys, argv)
+        assert status == 2
+        check_one_error_line(err, named)
+
+
+@pytest.mark.parametrize('existing', [False, True], ids=['new_dir', 'existing_dir'])
+def test_solver_failure(capsys, tmp_path, existing):
+    # One Newton iteration per step cannot converge at the default tolerance.
+    out = tmp_path / 'out'
+    if existing:
+        out.mkdir()
+        (out / 'keep.txt').write_text('keep')
+    before = snapshot(tmp_path)
+    status, stdout, err = run_main(capsys, [
+        'run', '--set', 'newton_max_iterations=1', '--duration', '0.002', '--quiet',
+        '--out', str(out)])
+    assert status == 1
+    check_one_error_line(err, 'Newton-Raphson')
+    assert stdout == ''
+    assert out.exists() == existing
+    assert snapshot(tmp_path) == before
+    if existing:
+        assert snapshot(out) == {'keep.txt': b'keep'}
+
+
+# -- params ----------------------------------------------------------------------------
+
+@pytest.mark.parametrize('flags, render', [
+    (['--yaml'], schema.to_yaml), ([], schema.to_yaml),
+    (['--markdown'], schema.to_markdown_table)])
+def test_params(capsys, flags, render):
+    status, stdout, err = main(['params', *flags]), *capsys.readouterr()
+    assert status == 0
+    assert stdout == render()
+    assert err == ''
+
+
+def test_params_formats_exclude_each_other(capsys):
+    status, _, err = run_main(capsys, ['params', '--yaml', '--markdown'])
+    assert status == 2
+    check_one_error_line(err, '--markdown')

@@ -1,0 +1,145 @@
+# Copyright 2026 The wheelflat_ros Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""The numbers of one run: peaks, impacts, contact losses and spectra peaks.
+
+:func:`summarize` turns a :class:`~wheelflat_ros.solver.simulation.RunResult`
+into a dict of plain JSON values (``summary.json``); docs/OUTPUTS.md lists
+its keys.  Forces are in kN, compression positive.  The rules:
+
+* A contact loss is a maximal run of steps with ``contact_force == 0``; it
+  starts at the time of its first step without contact and ends at the time
+  of the first step back in contact (the last time of the run if the run
+  ends without contact).
+* A flat passage is a step at which ``flat_angle`` jumps up by more than pi
+  from the step before (it runs down to 0 as the flat's centre comes onto the
+  rail, then wraps to about 2 pi).  Its impact is the largest contact force
+  within half a wheel revolution (pi / spin) before or after the first step
+  after the jump; the impact counts only if that force exceeds
+  :data:`IMPACT_FACTOR` times the static contact force.  A passage before the
+  first recorded step is not seen.
+* Spectra peaks are the largest line of
+  :func:`~wheelflat_ros.analysis.spectra.amplitude_spectrum` at or above
+  :data:`~wheelflat_ros.analysis.spectra.PEAK_MIN_HZ`, up to the Nyquist
+  frequency; None (JSON null) if there is no such line.
+"""
+
+import math
+from typing import Any, Dict, List, Optional, Sequence
+
+import numpy as np
+
+from .spectra import PEAK_MIN_HZ, spectrum_peak
+
+#: An impact is a maximum above this many times the static contact force.
+IMPACT_FACTOR = 1.2
+
+
+def _time(t) -> float:
+    """Return a time as a float rounded to 1 ns (drops summation noise)."""
+    return round(float(t), 9)
+
+
+def _hz(freq) -> Optional[float]:
+    """Return a frequency rounded to 1 uHz, or None."""
+    return None if freq is None else round(float(freq), 6)
+
+
+def _kn(force_n) -> float:
+    return float(force_n) / 1e3
+
+
+def contact_loss_intervals(t: np.ndarray, contact_force: np.ndarray) -> List[List[float]]:
+    """Return ``[start, end]`` of each maximal run of steps without contact [s]."""
+    n = t.shape[0]
+    off = (np.asarray(contact_force) == 0.0).astype(np.int8)
+    edges = np.diff(np.concatenate(([0], off, [0])))
+    starts = np.flatnonzero(edges == 1)
+    stops = np.flatnonzero(edges == -1)     # first step back in contact, or n
+    return [[_time(t[a]), _time(t[min(b, n - 1)])] for a, b in zip(starts, stops)]
+
+
+def impact_indices(t: np.ndarray, contact_force: np.ndarray, flat_angle: np.ndarray,
+                   revolution_s: float, threshold_n: float) -> List[int]:
+    """Return the step index of the impact of each flat passage (see the module rules)."""
+    force = np.asarray(contact_force)
+    passages = np.flatnonzero(np.diff(flat_angle) > math.pi) + 1
+    found: List[int] = []
+    for k in passages:
+        lo = int(np.searchsorted(t, t[k] - 0.5 * revolution_s, side='left'))
+        hi = int(np.searchsorted(t, t[k] + 0.5 * revolution_s, side='right'))
+        peak = lo + int(np.argmax(force[lo:hi]))
+        if force[peak] > threshold_n and peak not in found:
+            found.append(peak)
+    return found
+
+
+def _per_sleeper(values_n: Sequence[float]) -> Dict[str, float]:
+    """Key forces by the 1-based sleeper number (as a string), in kN."""
+    return {str(j + 1): _kn(v) for j, v in enumerate(values_n)}
+
+
+def summarize(result) -> Dict[str, Any]:
+    """Return the summary of a run as a dict of plain JSON values."""
+    rec, model, p = result.record, result.model, result.params
+    if rec.n_samples == 0:
+        raise ValueError('the run recorded no time step')
+    t, force = rec.t, rec.contact_force
+    dt = float(result.dt_s)
+    static = float(result.static_contact_force)
+    i_peak = int(np.argmax(force))
+    impacts = impact_indices(t, force, rec.flat_angle, 2.0 * math.pi / model.spin,
+                             IMPACT_FACTOR * static)
+    pads = rec.pad_force
+    pad_row, pad_col = np.unravel_index(int(np.argmax(pads)), pads.shape)
+    axlebox = rec.vehicle_acceleration[:, 1]
+    body = rec.vehicle_acceleration[:, 3]
+    f_hz, f_amp = spectrum_peak(force, dt, PEAK_MIN_HZ)
+    a_hz, a_amp = spectrum_peak(axlebox, dt, PEAK_MIN_HZ)
+    return {
+        # scenario
+        'speed_kmh': float(p['speed_kmh']),
+        'flat_length_mm': float(p['flat_length_mm']),
+        'flat_depth_mm': float(model.flat_depth) * 1e3,
+        'contact_model': str(p['contact_model']),
+        'n_sleepers': int(model.n_sleepers),
+        # contact force
+        'static_contact_force_kN': _kn(static),
+        'peak_contact_force_kN': _kn(force[i_peak]),
+        't_peak_contact_force_s': _time(t[i_peak]),
+        'impact_times_s': [_time(t[k]) for k in impacts],
+        'impact_forces_kN': [_kn(force[k]) for k in impacts],
+        'contact_loss_intervals_s': contact_loss_intervals(t, force),
+        # rail pads
+        'peak_pad_force_kN': _per_sleeper(pads.max(axis=0)),
+        'peak_sleeper': int(pad_col) + 1,
+        't_peak_pad_force_s': _time(t[pad_row]),
+        'pad_forces_at_peak_kN': _per_sleeper(pads[pad_row]),
+        # vehicle
+        'peak_axlebox_accel_mps2': float(np.max(np.abs(axlebox))),
+        'peak_body_accel_mps2': float(np.max(np.abs(body))),
+        # spectra
+        'spectrum_min_hz': PEAK_MIN_HZ,
+        'contact_force_spectrum_peak_hz': _hz(f_hz),
+        'contact_force_spectrum_peak_kN': None if f_amp is None else f_amp / 1e3,
+        'axlebox_accel_spectrum_peak_hz': _hz(a_hz),
+        'axlebox_accel_spectrum_peak_mps2': a_amp,
+        # run
+        'n_dofs': int(model.n_dofs),
+        'contact_points': int(len(model.psi)),
+        'dt_s': dt,
+        'steps': int(result.steps),
+        'sim_time_s': _time(t[-1]),
+        'wall_time_s': float(result.wall_time_s),
+    }

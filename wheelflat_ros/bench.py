@@ -1,0 +1,128 @@
+# Copyright 2026 The wheelflat_ros Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""The solver benchmark behind ``wheelflat-sim bench`` (one thread, wall time).
+
+Each case builds a Simulation, lets numba load or compile its kernels with a
+short warm-up, then times repeats of ``Passage.advance`` over a fixed span
+of steps.  The full-model case starts 2 ms before the flat meets the rail,
+so the timed steps include the drop, the loss of contact and the impact.
+"""
+
+import json
+import math
+import statistics
+import time
+from typing import Dict, Iterator, List, NamedTuple
+
+from .schema import resolve
+
+
+class Case(NamedTuple):
+    """One benchmark case."""
+
+    name: str
+    overrides: Dict
+    steps: int
+    repeats: int
+
+
+def standard_cases(quick: bool = False) -> List[Case]:
+    """Full model at the default dt, the paper's dt, and the scaling series."""
+    # the flat meets the rail 2 ms after the start (6.4 degrees at 100 km/h)
+    impact = {'flat_angle_deg': math.degrees(0.002 * (100 / 3.6) / 0.495)}
+    repeats = 2 if quick else 5
+    cases = [Case('full_dt2e-5', impact, 2000, repeats)]
+    cases.append(Case('paper_dt1e-6_0.56s', {'time_step_s': 1e-6}, 560_000 if not quick
+                      else 20_000, 1))
+    for n in (41, 81, 161, 321):
+        end = (n - 1) * 0.5435 - 0.2
+        cases.append(Case(f'sleepers_{n}', dict(impact, n_sleepers=n, end_position_m=end),
+                          1000, repeats))
+    for npts in (501, 1001, 2001, 4001):
+        cases.append(Case(f'contact_points_{npts}', dict(impact, contact_points=npts), 1000,
+                          repeats))
+    return cases
+
+
+def run_case(case: Case) -> Dict:
+    """Time one case; return the row of ``wheelflat-sim bench --json``."""
+    from .solver.simulation import Simulation     # numba only when benchmarking
+    sim = Simulation(resolve(case.overrides))
+    dt = sim.integrator.dt
+    sim.start_passage().advance(5)          # load or compile the kernels
+    per_step = []
+    wall = 0.0
+    for _ in range(case.repeats):
+        passage = sim.start_passage()
+        t0 = time.perf_counter()
+        done = 0
+        while done < case.steps:
+            rec = passage.advance(min(20_000, case.steps - done))
+            if rec.n_samples == 0:
+                break
+            done += rec.n_samples
+        elapsed = time.perf_counter() - t0
+        wall += elapsed
+        per_step.append(elapsed / max(done, 1) * 1e6)
+    median = statistics.median(per_step)
+    return {'case': case.name, 'us_per_step': median, 'us_per_step_min': min(per_step),
+            'us_per_step_max': max(per_step), 'rtf': dt / (median * 1e-6),
+            'n_dofs': sim.model.n_dofs, 'contact_points': int(sim.model.psi.shape[0]),
+            'dt_s': dt, 'wall_s': wall, 'steps': case.steps, 'repeats': case.repeats}
+
+
+def run_all(quick: bool = False) -> Iterator[Dict]:
+    """Yield the result row of every standard case in turn."""
+    for case in standard_cases(quick):
+        yield run_case(case)
+
+
+def format_row(row: Dict) -> str:
+    """One human-readable line of the benchmark table."""
+    return (f"{row['case']:<22} {row['us_per_step']:8.2f} {row['us_per_step_min']:8.2f} "
+            f"{row['us_per_step_max']:8.2f} {row['rtf']:7.3f} {row['n_dofs']:6d} "
+            f"{row['contact_points']:6d} {row['dt_s']:8.1e} {row['wall_s']:8.2f}")
+
+
+HEADER = (f"{'case':<22} {'us/step':>8} {'min':>8} {'max':>8} {'rtf':>7} {'dofs':>6} "
+          f"{'NP':>6} {'dt_s':>8} {'wall_s':>8}")
+
+
+def bench_command(args) -> int:
+    """``wheelflat-sim bench``: print the table, or one JSON object per line."""
+    if not args.json:
+        print(HEADER, flush=True)
+    for row in run_all(quick=args.quick):
+        if args.json:
+            keys = ('case', 'us_per_step', 'rtf', 'n_dofs', 'contact_points', 'dt_s', 'wall_s')
+            print(json.dumps({k: row[k] for k in keys}), flush=True)
+        else:
+            print(format_row(row), flush=True)
+    return 0
+
+
+def add_bench(subparsers) -> None:
+    """Register ``bench``."""
+    p = subparsers.add_parser(
+        'bench', help='time the solver on the standard cases (one thread)',
+        description='Time the solver: the full model at dt 2e-5 s through a flat impact, '
+                    "the paper's dt 1e-6 s over 0.56 s, and the scaling series in track "
+                    'length and contact points.  Medians over repeats.')
+    p.add_argument('--json', action='store_true',
+                   help='one JSON object a line: case, us_per_step, rtf, n_dofs, '
+                        'contact_points, dt_s, wall_s')
+    p.add_argument('--quick', action='store_true',
+                   help='fewer repeats and a shorter paper-dt case (a smoke run)')
+    p.set_defaults(handler=bench_command)

@@ -1,0 +1,322 @@
+# Copyright 2026 The wheelflat_ros Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""The offline command ``wheelflat-sim``: the model without ROS.
+
+``wheelflat-sim run --out DIR`` runs one passage as fast as the solver goes
+and writes summary.json, params.yaml, timeseries.npz and the figures into
+DIR (docs/OUTPUTS.md); ``wheelflat-sim params`` prints the parameter schema.
+
+Bad input ends with one line ``wheelflat-sim: error: ...`` on stderr and exit
+status 2, a failed run with one such line and exit status 1; either way DIR
+is left as it was.  Everything is validated before the run, and the run's
+files are written into a temporary sibling of DIR and moved into DIR last.
+"""
+
+import argparse
+import json
+import math
+import os
+import shutil
+import sys
+import tempfile
+from typing import Any, Dict, Optional
+
+import yaml
+
+from . import __version__, schema
+from .schema import ParameterError
+
+PROG = 'wheelflat-sim'
+EXIT_FAILED = 1
+EXIT_USAGE = 2
+
+
+class CommandError(Exception):
+    """An error that ends the command with a one-line message and ``status``."""
+
+    status = EXIT_FAILED
+
+
+class UsageError(CommandError):
+    """Bad command-line input."""
+
+    status = EXIT_USAGE
+
+
+class _Parser(argparse.ArgumentParser):
+    """An ArgumentParser whose errors are one line, printed by :func:`main`."""
+
+    def error(self, message):
+        raise UsageError(message)
+
+
+# -- run ---------------------------------------------------------------------
+
+def resolve_params(params_file: Optional[str], assignments) -> Dict[str, Any]:
+    """Return the parameters: the file's, then each ``name=value`` in order, validated."""
+    values: Dict[str, Any] = {}
+    if params_file is not None:
+        try:
+            raw = schema.load_params_file(params_file)
+        except UnicodeDecodeError:      # schema reads the file as UTF-8 text
+            raise ParameterError(f'params file {params_file!r}: not UTF-8 text') from None
+        for name, value in raw.items():
+            try:
+                values[name] = schema.lookup(name).validate(value)
+            except ParameterError as exc:
+                raise ParameterError(f'params file {params_file!r}: {exc}') from None
+    for text in assignments:
+        try:
+            name, value = schema.parse_assignment(text)
+        except ParameterError as exc:
+            message = str(exc)
+            if not message.startswith('--set'):
+                message = f'--set {text!r}: {message}'
+            raise ParameterError(message) from None
+        values[name] = value
+    return schema.resolve(values)
+
+
+def parse_duration(text: Optional[str]) -> Optional[float]:
+    """Return ``--duration`` in seconds (None: the whole passage), or raise UsageError."""
+    if text is None:
+        return None
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not (math.isfinite(value) and value > 0.0):
+        raise UsageError(f'--duration: got {text!r}, allowed a finite number of seconds > 0')
+    return value
+
+
+def check_out_dir(path: str) -> str:
+    """Return the absolute output directory if it can be written, or raise UsageError."""
+    if not path:
+        raise UsageError('--out: got an empty path, allowed a directory')
+    out = os.path.abspath(path)
+    if os.path.exists(out) and not os.path.isdir(out):
+        raise UsageError(f'--out {path!r}: exists and is not a directory')
+    existing = os.path.dirname(out)
+    while not os.path.exists(existing):
+        existing = os.path.dirname(existing)
+    for folder in ((out, existing) if os.path.isdir(out) else (existing,)):
+        if not os.path.isdir(folder):
+            raise UsageError(f'--out {path!r}: {folder!r} is not a directory')
+        if not os.access(folder, os.W_OK | os.X_OK):
+            raise UsageError(f'--out {path!r}: {folder!r} is not writable')
+    return out
+
+
+def params_yaml(params: Dict[str, Any]) -> str:
+    """Render resolved parameters as a ROS parameters file of the node."""
+    head = ('# The resolved parameters of a wheelflat-sim run: a ROS parameters file of\n'
+            f'# the {schema.NODE_NAME} node, and a valid `wheelflat-sim run --params`.\n')
+    body = {schema.NODE_NAME: {'ros__parameters': dict(params)}}
+    return head + yaml.safe_dump(body, sort_keys=False, default_flow_style=None)
+
+
+def write_outputs(out: str, result, summary: Dict[str, Any]) -> list:
+    """Write every output file into a temporary sibling of ``out``, then move them in."""
+    from .analysis.plots import write_plots
+    from .analysis.timeseries import FILE_NAME, write_timeseries
+
+    parent = os.path.dirname(out)
+    os.makedirs(parent, exist_ok=True)
+    tmp = tempfile.mkdtemp(prefix=f'.{os.path.basename(out)}.tmp-', dir=parent)
+    try:
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o777 & ~umask)
+        with open(os.path.join(tmp, 'summary.json'), 'w', encoding='utf-8') as stream:
+            json.dump(summary, stream, indent=2, allow_nan=False)
+            stream.write('\n')
+        with open(os.path.join(tmp, 'params.yaml'), 'w', encoding='utf-8') as stream:
+            stream.write(params_yaml(result.params))
+        write_timeseries(result.record, os.path.join(tmp, FILE_NAME))
+        write_plots(result.record, result.params, tmp)
+        names = sorted(os.listdir(tmp))
+        if os.path.isdir(out):
+            for name in names:
+                os.replace(os.path.join(tmp, name), os.path.join(out, name))
+            os.rmdir(tmp)
+        else:
+            os.rename(tmp, out)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return names
+
+
+def _seconds(values) -> str:
+    return ', '.join(f'{v:.5f}' for v in values) + ' s' if values else 'none'
+
+
+def format_summary(s: Dict[str, Any]) -> str:
+    """Return the human-readable summary of a run printed by ``run``."""
+    losses = ', '.join(f'{a:.5f}-{b:.5f}' for a, b in s['contact_loss_intervals_s'])
+    peak = s['peak_sleeper']
+    rtf = s['sim_time_s'] / s['wall_time_s'] if s['wall_time_s'] > 0 else math.inf
+    rows = [
+        ('scenario', f"{s['speed_kmh']:g} km/h, {s['flat_length_mm']:g} mm flat, "
+                     f"{s['contact_model']} contact, {s['n_sleepers']} sleepers"),
+        ('flat depth', f"{s['flat_depth_mm']:.3f} mm"),
+        ('static contact force', f"{s['static_contact_force_kN']:.2f} kN"),
+        ('peak contact force', f"{s['peak_contact_force_kN']:.2f} kN at "
+                               f"{s['t_peak_contact_force_s']:.5f} s"),
+        (f"impacts ({len(s['impact_times_s'])})",
+         ', '.join(f'{t:.5f} s ({f:.0f} kN)'
+                   for t, f in zip(s['impact_times_s'], s['impact_forces_kN'])) or 'none'),
+        (f"contact losses ({len(s['contact_loss_intervals_s'])})",
+         losses + ' s' if losses else 'none'),
+        ('hardest-hit sleeper', f"{peak}: {s['peak_pad_force_kN'][str(peak)]:.2f} kN at "
+                                f"{s['t_peak_pad_force_s']:.5f} s"),
+        ('peak axlebox accel', f"{s['peak_axlebox_accel_mps2']:.1f} m/s^2 (m_bg2)"),
+        ('peak car body accel', f"{s['peak_body_accel_mps2']:.3f} m/s^2 (m_bg4)"),
+        ('wall time', f"{s['wall_time_s']:.2f} s for {s['sim_time_s']:.4f} s simulated "
+                      f"({s['steps']} steps of {s['dt_s']:g} s, {s['n_dofs']} DOFs)"),
+        ('real-time factor', f'{rtf:.2f} (simulated s per wall-clock s)'),
+    ]
+    return '\n'.join(f'{label:<24}{value}' for label, value in rows)
+
+
+def run_command(args) -> int:
+    """``wheelflat-sim run``: validate everything, run one passage, write DIR."""
+    params = resolve_params(args.params, args.set or [])
+    duration = parse_duration(args.duration)
+    out = check_out_dir(args.out)
+    # The solver (numba) and matplotlib load only when a run is due.
+    from tqdm import tqdm
+
+    from .analysis.summary import summarize
+    from .solver.simulation import Simulation, SolverError
+
+    sim = Simulation(params)
+    steps = sim.passage_steps()
+    if duration is not None:
+        steps = min(steps, int(round(duration / sim.integrator.dt)))
+    if steps < 1:
+        raise UsageError(f'the run would have no time step of {params["time_step_s"]:g} s '
+                         '(check --duration, start_position_m and end_position_m)')
+    quiet = args.quiet or not getattr(sys.stderr, 'isatty', lambda: False)()
+    bar = tqdm(total=steps, unit='step', desc='passage', file=sys.stderr, disable=quiet,
+               leave=False, dynamic_ncols=True)
+    shown = [0]
+
+    def progress(done, total):
+        bar.update(done - shown[0])
+        shown[0] = done
+
+    try:
+        result = sim.run(duration_s=duration, progress=progress)
+    except SolverError as exc:
+        raise CommandError(f'the run failed: {exc}') from None
+    finally:
+        bar.close()
+    summary = summarize(result)
+    try:
+        names = write_outputs(out, result, summary)
+    except OSError as exc:
+        raise CommandError(f'--out {args.out!r}: cannot write the results: '
+                           f'{exc.strerror or exc}') from None
+    print(format_summary(summary))
+    print(f"{'written':<24}{os.path.join(args.out, '')}: {', '.join(names)}")
+    return 0
+
+
+def add_run(subparsers) -> None:
+    """Register ``run``."""
+    p = subparsers.add_parser(
+        'run', help='run one passage and write its results into a directory',
+        description='Run one passage of the wheel over the track (as fast as the solver '
+                    'goes) and write summary.json, params.yaml, timeseries.npz and the '
+                    'figures into DIR.')
+    p.add_argument('--params', metavar='FILE',
+                   help='parameters file (ROS layout or a flat mapping), applied first')
+    p.add_argument('--set', metavar='NAME=VALUE', action='append',
+                   help='set one parameter (repeatable, applied in order after --params)')
+    p.add_argument('--duration', metavar='S',
+                   help='simulate only the first S seconds of the passage')
+    p.add_argument('--out', metavar='DIR', required=True, help='output directory')
+    p.add_argument('--quiet', action='store_true', help='no progress bar')
+    p.set_defaults(handler=run_command)
+
+
+# -- params ------------------------------------------------------------------
+
+def params_command(args) -> int:
+    """``wheelflat-sim params``: print the schema."""
+    text = schema.to_markdown_table() if args.markdown else schema.to_yaml()
+    sys.stdout.write(text)
+    return 0
+
+
+def add_params(subparsers) -> None:
+    """Register ``params``."""
+    p = subparsers.add_parser(
+        'params', help='print the parameters with their defaults',
+        description='Print every parameter with its default: as the ROS parameters file '
+                    'config/params.yaml (default) or as the README table.')
+    form = p.add_mutually_exclusive_group()
+    form.add_argument('--yaml', action='store_true', help='ROS parameters file (default)')
+    form.add_argument('--markdown', action='store_true', help='Markdown table')
+    p.set_defaults(handler=params_command)
+
+
+def add_bench(subparsers) -> None:
+    """Register ``bench`` (wheelflat_ros/bench.py, the solver benchmark)."""
+    from .bench import add_bench as register
+    register(subparsers)
+
+
+# -- the subcommands -----------------------------------------------------------
+# Each subcommand is one function that takes argparse's subparsers object,
+# adds its parser and sets ``handler`` (parsed args -> exit status; raise
+# CommandError or ParameterError for a one-line error).  A new subcommand is
+# one more such function, here or in its own module, added to this tuple.
+SUBCOMMANDS = (add_run, add_params, add_bench)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """Return the parser of ``wheelflat-sim`` with every subcommand."""
+    parser = _Parser(prog=PROG, description='Wheel-flat vehicle-track model (Bogdevicius '
+                     'et al. 2015) offline, without ROS.')
+    parser.add_argument('--version', action='version', version=f'%(prog)s {__version__}')
+    subparsers = parser.add_subparsers(dest='command', metavar='COMMAND', required=True)
+    for register in SUBCOMMANDS:
+        register(subparsers)
+    return parser
+
+
+def main(argv=None) -> int:
+    """Run ``wheelflat-sim`` with ``argv`` (default sys.argv[1:]); return the exit status."""
+    try:
+        try:
+            args = build_parser().parse_args(argv)
+        except SystemExit as exc:       # --help, --version
+            return exc.code if isinstance(exc.code, int) else 0
+        return args.handler(args)
+    except (CommandError, ParameterError) as exc:
+        status = exc.status if isinstance(exc, CommandError) else EXIT_USAGE
+        message = ' '.join(str(exc).split())
+        print(f'{PROG}: error: {message}', file=sys.stderr)
+        return status
+    except KeyboardInterrupt:
+        print(f'{PROG}: error: interrupted', file=sys.stderr)
+        return 130
+
+
+if __name__ == '__main__':
+    sys.exit(main())
