@@ -43,3 +43,20 @@ def test_condensed_newton_equals_full_newton_through_an_impact(contact_model):
         assert fast_series.max() == pytest.approx(ref_series.max(), rel=1e-6)
         scale = np.abs(ref_series).max()
         np.testing.assert_allclose(fast_series, ref_series, atol=1e-6 * scale)
+
+
+def test_decimated_record_equals_every_kth_step():
+    # record_every only skips writing rows (and the outputs only rows need):
+    # the recorded rows must be the same steps of the same trajectory.
+    sim = Simulation(schema.resolve({'flat_angle_deg': 8.0}))
+    angle = math.radians(8.0)
+    full = sim.start_passage(angle).advance(300)
+    passage = sim.start_passage(angle)
+    parts = [passage.advance(n, record_every=7) for n in (100, 13, 187)]
+    t = np.concatenate([p.t for p in parts])
+    force = np.concatenate([p.contact_force for p in parts])
+    pads = np.concatenate([p.pad_force for p in parts])
+    np.testing.assert_array_equal(t, full.t[6::7])
+    np.testing.assert_array_equal(force, full.contact_force[6::7])
+    np.testing.assert_array_equal(pads, full.pad_force[6::7])
+    assert passage.steps == 300

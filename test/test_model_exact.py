@@ -27,7 +27,7 @@ from wheelflat_ros.model.contact import (equivalent_modulus, hertz_force, nonlin
                                          window_geometry)
 from wheelflat_ros.model.rail import element_matrices
 from wheelflat_ros.model.wheel import exact_radius, flat_depth, radius_table
-from wheelflat_ros.solver.newmark import advance, csr, new_state, window_unknowns
+from wheelflat_ros.solver.newmark import advance, csr, new_state, window_set
 from wheelflat_ros.solver.record import Record
 from wheelflat_ros.solver.simulation import Simulation, SolverError
 
@@ -94,17 +94,16 @@ def test_distributed_contact_equals_hertz_for_a_round_wheel(radius, penetration)
     n = model.psi.shape[0]
     geo = [np.empty(n) for _ in range(6)]
     window_geometry(model.table, model.nominal_radius, model.psi, model.sin_psi,
-                    model.cos_psi, 1.0, 0.0, model.kappa, model.hertz_coef, *geo)
-    dofs = np.empty(model.n_dofs, dtype=np.int64)
+                    model.cos_psi, 1.0, 0.0, model.kappa, model.hertz_coef, *geo, 0, n - 1)
     x = 10.0
-    m, node_first, iq1, vr, vs = window_unknowns(model, x, dofs)
+    dofs, node_first, iq1, vr, vs = window_set(model, x)
+    m = dofs.size
     u = np.zeros(m)
     u[iq1] = -penetration                   # rigid rail, wheel pressed down
     force, jac = np.zeros(m), np.zeros((m, m))
     total, max_pen, _ = nonlinear_forces(
-        u, np.zeros(m), node_first, iq1, iq1, x, model.element_length, model.n_elements,
-        geo[0], geo[1], geo[2], geo[3], geo[5], model.exponent, 0.0, 0.0, 0.0, vr, vs,
-        0.0, model.pad_k, 0.0, force, jac)
+        model, u, np.zeros(m), node_first, iq1, iq1, x, geo[0], geo[1], geo[2], geo[3],
+        geo[5], 0.0, 0.0, 0.0, vr, vs, force, jac, 0, n - 1)
     e_ekv = equivalent_modulus(206e9, 0.3, 210e9, 0.3)
     assert total == pytest.approx(hertz_force(e_ekv, radius, penetration), rel=5e-3)
     assert max_pen == pytest.approx(penetration, rel=1e-9)
@@ -119,10 +118,11 @@ def test_contact_jacobian_matches_finite_differences():
     n = model.psi.shape[0]
     geo = [np.empty(n) for _ in range(6)]
     window_geometry(model.table, model.nominal_radius, model.psi, model.sin_psi,
-                    model.cos_psi, 0.01, model.spin, model.kappa, model.hertz_coef, *geo)
-    dofs = np.empty(model.n_dofs, dtype=np.int64)
+                    model.cos_psi, 0.01, model.spin, model.kappa, model.hertz_coef, *geo, 0,
+                    n - 1)
     x = 8.0
-    m, node_first, iq1, vr, vs = window_unknowns(model, x, dofs)
+    dofs, node_first, iq1, vr, vs = window_set(model, x)
+    m = dofs.size
     rng = np.random.default_rng(3)
     u = rng.normal(0, 2e-5, m)
     u[iq1] = -1.5e-4
@@ -131,10 +131,9 @@ def test_contact_jacobian_matches_finite_differences():
 
     def evaluate(uu):
         f, j = np.zeros(m), np.zeros((m, m))
-        nonlinear_forces(uu, rate_coef * (uu - u_prev), node_first, iq1, iq1, x,
-                         model.element_length, model.n_elements, geo[0], geo[1], geo[2],
-                         geo[3], geo[5], model.exponent, model.damping_factor, rate_coef,
-                         model.speed, vr, vs, 0.0, model.pad_k, 0.0, f, j)
+        nonlinear_forces(model, uu, rate_coef * (uu - u_prev), node_first, iq1, iq1, x,
+                         geo[0], geo[1], geo[2], geo[3], geo[5], model.damping_factor,
+                         rate_coef, 0.0, vr, vs, f, j, 0, n - 1)
         return f, j
 
     f0, j0 = evaluate(u)
@@ -266,7 +265,7 @@ def test_undamped_linear_run_conserves_energy():
     out = np.empty((500, 10 + 12 + 3 * model.n_sleepers))
     drift = []
     for _ in range(4):
-        assert advance(model, integ, state, 500, 1e9, out) == 500
+        assert advance(model, integ, state, 500, 1e9, 1, out) == (500, 500)
         drift.append(abs(energy(state) - e0) / scale)
     rec = Record.from_rows(out, model.n_sleepers)
     assert np.all(rec.contact_force == 0.0)

@@ -69,10 +69,10 @@ def run_case(case: Case) -> Dict:
         t0 = time.perf_counter()
         done = 0
         while done < case.steps:
-            rec = passage.advance(min(20_000, case.steps - done))
-            if rec.n_samples == 0:
+            passage.advance(min(20_000, case.steps - done))
+            if passage.steps == done:
                 break
-            done += rec.n_samples
+            done = passage.steps
         elapsed = time.perf_counter() - t0
         wall += elapsed
         per_step.append(elapsed / max(done, 1) * 1e6)

@@ -27,7 +27,8 @@ import numpy as np
 
 from ..schema import contact_window_half_width_m
 from .contact import equivalent_modulus, window_directions
-from .track import along_track_order, assemble, Layout
+from .rail import shape_polynomials
+from .track import assemble, bay_blocks, Layout
 from .wheel import flat_depth, radius_table
 
 CONTACT_DISTRIBUTED = 0
@@ -43,6 +44,10 @@ class Model(NamedTuple):
     n_elements: int
     n_sleepers: int
     element_length: float
+    poly_n: np.ndarray           # shape functions as polynomials in xi (rail.py)
+    poly_dn: np.ndarray
+    poly_nn: np.ndarray
+    poly_ndn: np.ndarray
     iq1: int                     # global index of m_bg1
     first_vehicle: int
     # linear system, CSR
@@ -55,7 +60,7 @@ class Model(NamedTuple):
     stiff_indptr: np.ndarray
     stiff_indices: np.ndarray
     stiff_data: np.ndarray
-    solve_order: np.ndarray      # unknowns along the track (factorisation order)
+    block_dofs: np.ndarray       # (n_blocks, width) unknowns by bay, -1 = padding
     load: np.ndarray             # weights (Eq. 68 F(t)), N
     vehicle_weight: float
     # pads
@@ -70,6 +75,8 @@ class Model(NamedTuple):
     # wheel and contact
     contact_model: int
     table: np.ndarray            # polar radius r(theta), uniform grid
+    flat_zone: float             # |theta| beyond which r departs from R0 by <= ripple
+    ripple: float                # largest |r - R0| outside the flat's zone, m
     nominal_radius: float
     psi: np.ndarray              # directions of the window points
     sin_psi: np.ndarray
@@ -116,10 +123,14 @@ def compile_model(p) -> Model:
     pad_sleeper = np.array([lay.sleeper(j) for j in range(lay.n_sleepers)], dtype=np.int64)
     speed = p['speed_kmh'] / 3.6
     e = p['restitution_coefficient']
+    table = radius_table(length, radius, p['fourier_harmonics'])
+    poly = shape_polynomials(lay.element_length)
+    zone, ripple = profile_zone(table, length, radius)
     m, c, k = asm.mass, asm.damping, asm.stiffness
     return Model(
         n_dofs=lay.n_dofs, n_nodes=lay.n_nodes, n_elements=lay.n_elements,
         n_sleepers=lay.n_sleepers, element_length=lay.element_length,
+        poly_n=poly[0], poly_dn=poly[1], poly_nn=poly[2], poly_ndn=poly[3],
         iq1=lay.vehicle(0), first_vehicle=lay.first_vehicle_dof,
         mass_indptr=m.indptr.astype(np.int64), mass_indices=m.indices.astype(np.int64),
         mass_data=m.data,
@@ -127,14 +138,14 @@ def compile_model(p) -> Model:
         damp_data=c.data,
         stiff_indptr=k.indptr.astype(np.int64), stiff_indices=k.indices.astype(np.int64),
         stiff_data=k.data,
-        solve_order=along_track_order(lay), load=asm.gravity_load,
+        block_dofs=_padded(bay_blocks(lay)), load=asm.gravity_load,
         vehicle_weight=asm.vehicle_weight,
         pad_rail=pad_rail, pad_sleeper=pad_sleeper, pad_voided=voided,
         pad_k=p['pad_stiffness_mn_m'] * 1e6, pad_c=p['pad_damping_kns_m'] * 1e3,
         void_gap=p['void_gap_mm'] * 1e-3,
         void_rail=pad_rail[voided == 1].copy(), void_sleeper=pad_sleeper[voided == 1].copy(),
         contact_model=CONTACT_HERTZ if hertz else CONTACT_DISTRIBUTED,
-        table=radius_table(length, radius, p['fourier_harmonics']),
+        table=table, flat_zone=zone, ripple=ripple,
         nominal_radius=radius, psi=psi, sin_psi=np.sin(psi), cos_psi=np.cos(psi),
         window_half=half, spacing=spacing, kappa=e_ekv / math.sqrt(2.0),
         hertz_coef=4.0 / 3.0 * e_ekv if hertz else 0.0, exponent=exponent, e_ekv=e_ekv,
@@ -142,3 +153,30 @@ def compile_model(p) -> Model:
         speed=speed, spin=speed / radius,
         head_height=p['rail_head_height_mm'] * 1e-3, mu=p['friction_coefficient'],
         slip_scale=p['friction_slip_scale'], flat_depth=flat_depth(length, radius))
+
+
+def profile_zone(table, length, radius):
+    """Return the flat's zone (twice the chord's half-angle) and the ripple outside it.
+
+    The exact chord differs from the circle only on |theta| < theta0; a
+    truncated series rounds its edges and ripples all around (about 1 um
+    beyond 2 theta0 for the paper's NH = 401).  The contact screening uses
+    both numbers (contact.candidate_range).
+    """
+    if length == 0.0:
+        return 0.0, float(np.max(np.abs(table - radius)))
+    zone = 2.0 * math.asin(length / (2.0 * radius))
+    n = table.shape[0] - 1
+    theta = 2.0 * np.pi * np.arange(n + 1) / n
+    theta = np.where(theta > np.pi, theta - 2.0 * np.pi, theta)
+    outside = np.abs(theta) > zone
+    return zone, float(np.max(np.abs(table[outside] - radius)))
+
+
+def _padded(blocks):
+    """Stack index arrays into one (n, width) array padded with -1."""
+    width = max(len(b) for b in blocks)
+    out = np.full((len(blocks), width), -1, dtype=np.int64)
+    for j, b in enumerate(blocks):
+        out[j, :len(b)] = b
+    return out

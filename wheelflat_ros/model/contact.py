@@ -77,9 +77,10 @@ def trapezoid_weights(points):
     return h
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, fastmath={'contract'})
 def window_geometry(table, nominal_radius, psi, sin_psi, cos_psi, beta, spin, kappa,
-                    hertz_coef, offset, offset_rate, gap, gap_rate, radius, stiffness):
+                    hertz_coef, offset, offset_rate, gap, gap_rate, radius, stiffness,
+                    k_lo, k_hi):
     """Wheel surface over the window at flat angle ``beta``; contact stiffnesses.
 
     Fills, per window point, the horizontal offset and gap of the wheel
@@ -87,9 +88,13 @@ def window_geometry(table, nominal_radius, psi, sin_psi, cos_psi, beta, spin, ka
     and the point stiffness: ``kappa h_k`` (distributed) or, for the
     single-point Hertz model (``hertz_coef`` = 4/3 E_ekv > 0),
     ``hertz_coef sqrt(R_W)`` with R_W the polar radius (Eqs. 37, 39).
+    Only points ``k_lo..k_hi`` are filled (their neighbours' offsets too, for
+    the weights); ``candidate_range`` says which points can touch.
     """
     n = psi.shape[0]
-    for k in range(n):
+    g_lo = max(k_lo - 1, 0)
+    g_hi = min(k_hi + 1, n - 1)
+    for k in range(g_lo, g_hi + 1):
         s, g, s_rate, g_rate, r = surface_point(table, nominal_radius, sin_psi[k],
                                                 cos_psi[k], psi[k] - beta, spin)
         offset[k] = s
@@ -100,39 +105,81 @@ def window_geometry(table, nominal_radius, psi, sin_psi, cos_psi, beta, spin, ka
     if hertz_coef > 0.0:
         stiffness[0] = hertz_coef * math.sqrt(radius[0])
         return
-    for k in range(n):
+    for k in range(k_lo, k_hi + 1):
         lo = offset[k - 1] if k > 0 else offset[k]
         hi = offset[k + 1] if k < n - 1 else offset[k]
         stiffness[k] = kappa * 0.5 * (hi - lo)
 
 
 @numba.njit(cache=True, nogil=True, inline='always')
-def _rail_bound(u, n_rail, element_length):
-    """Bound the rail height over the window's elements from above.
+def rail_reach(u, n_rail, iq1, element_length):
+    """Bound from above how far the rail reaches into the wheel's nominal circle.
 
     On a Hermite element |N2|, |N4| <= 4/27 L, so w <= max w_i + 0.3 L max|theta_i|;
-    L max|theta| is used.  Points whose gap exceeds bound - q_bg1 cannot touch.
+    L max|theta| is used.  A window point whose gap exceeds max w - q_bg1
+    cannot touch.
     """
     top = -1e30
     for i in range(n_rail // 2):
         h = u[2 * i] + abs(u[2 * i + 1]) * element_length
         if h > top:
             top = h
-    return top
+    return top - u[iq1]
 
 
 @numba.njit(cache=True, nogil=True)
-def nonlinear_forces(u, v, node_first, n_rail, iq1, x_centre, element_length, n_elements,
-                     offset, offset_rate, gap, gap_rate, stiffness, exponent,
-                     damping_factor, rate_coef, speed, void_rail, void_sleeper, void_gap,
-                     pad_k, pad_c, force, jac):
+def candidate_range(reach, beta, nominal_radius, window_half, spacing, n_points, ripple,
+                    flat_zone, psi_first, psi_last):
+    """Window points that can touch when the rail reaches ``reach`` into the circle.
+
+    Off the flat's zone (|theta| > flat_zone) the profile departs from the
+    circle by at most ``ripple``, so a point can touch only where the circle's
+    own gap R0 (1 - cos psi) < reach + ripple: a band around the centre.  The
+    flat's zone, where it crosses the window, is always included.  Point k
+    sits at s = -window_half + k spacing.  Returns (k_lo, k_hi), empty when
+    k_lo > k_hi.
+    """
+    if n_points == 1:
+        return 0, 0
+    k_lo = n_points
+    k_hi = -1
+    depth = reach + ripple
+    if depth > 0.0:
+        c = 1.0 - depth / nominal_radius
+        s_max = nominal_radius * math.sqrt(max(1.0 - c * c, 0.0)) if c > 0.0 \
+            else nominal_radius
+        k_lo = max(int(math.floor((window_half - s_max) / spacing)) - 1, 0)
+        k_hi = min(int(math.ceil((window_half + s_max) / spacing)) + 1, n_points - 1)
+    if flat_zone > 0.0:
+        centre = beta - 2.0 * math.pi * math.floor((beta + math.pi) / (2.0 * math.pi))
+        lo = max(centre - flat_zone, psi_first)
+        hi = min(centre + flat_zone, psi_last)
+        if lo <= hi:
+            f_lo = int(math.floor((window_half + nominal_radius * math.sin(lo)) / spacing))
+            f_hi = int(math.ceil((window_half + nominal_radius * math.sin(hi)) / spacing))
+            k_lo = min(k_lo, max(f_lo - 1, 0))
+            k_hi = max(k_hi, min(f_hi + 1, n_points - 1))
+    return k_lo, k_hi
+
+
+@numba.njit(cache=True, nogil=True, fastmath={'contract'})
+def nonlinear_forces(model, u, v, node_first, n_rail, iq1, x_centre, offset, offset_rate,
+                     gap, gap_rate, stiffness, damping_factor, rate_coef, pad_c, void_rail,
+                     void_sleeper, force, jac, k_lo, k_hi):
     """Nonlinear forces on the local unknowns and their Jacobian.
 
     ``u``, ``v``: local displacements and velocities (the first ``n_rail``
     are the rail unknowns from node ``node_first`` on); ``rate_coef`` is
     d(velocity)/d(displacement) of the integrator (gamma / (beta dt) for
     Newmark, 0 for statics); ``damping_factor`` is 3/4 (1 - e^2) / delta_max
-    (0 disables Eq. 40).  Fills ``force`` and ``jac`` = d force / d u.
+    (0 disables Eq. 40); ``pad_c`` the voided pads' damping (0 for statics).
+    Fills ``force`` and ``jac`` = d force / d u.  Only window points
+    ``k_lo..k_hi`` are visited.
+
+    On an element w, w_dot and w' are polynomials in xi, and the point
+    contributions enter the element's forces and Jacobian only through the
+    moments sum f xi^p, sum ds xi^p, sum dv xi^p, combined at the end of the
+    element with the shape-function product tables (rail.shape_polynomials).
 
     Returns (normal contact force, largest penetration, points in contact).
     """
@@ -141,35 +188,76 @@ def nonlinear_forces(u, v, node_first, n_rail, iq1, x_centre, element_length, n_
         force[i] = 0.0
         for j in range(m):
             jac[i, j] = 0.0
-    n = np.empty(4)
-    dn = np.empty(4)
-    ddn = np.empty(4)
+    le = model.element_length
+    inv_le = 1.0 / le
+    speed = model.speed
+    exponent = model.exponent
+    pn = model.poly_n
+    pdn = model.poly_dn
     total = 0.0
     max_pen = -1e30
     touching = 0
-    reach = _rail_bound(u, n_rail, element_length) - u[iq1]
-    for k in range(offset.shape[0]):
-        if gap[k] >= reach:
-            if reach - gap[k] > max_pen:
-                max_pen = reach - gap[k]
-            continue
-        x = x_centre + offset[k]
-        e = min(max(int(x / element_length), 0), n_elements - 1)
-        shape_at(x / element_length - e, element_length, n, dn, ddn)
-        base = 2 * (e - node_first)
-        advect = speed + offset_rate[k]
-        w = 0.0
-        w_rate = 0.0
-        for a in range(4):
-            w += n[a] * u[base + a]
-            w_rate += n[a] * v[base + a] + advect * dn[a] * u[base + a]
-        pen = w - u[iq1] - gap[k]
+    q1 = u[iq1]
+    vq1 = v[iq1]
+    reach = rail_reach(u, n_rail, iq1, le)
+    e_cur = -1
+    base = 0
+    c0 = c1 = c2 = c3 = 0.0         # w(xi)
+    v0 = v1 = v2 = v3 = 0.0         # w_dot(xi)
+    s0 = s1 = s2 = 0.0              # w'(xi)
+    mf0 = mf1 = mf2 = mf3 = 0.0
+    md0 = md1 = md2 = md3 = md4 = md5 = md6 = 0.0
+    mv0 = mv1 = mv2 = mv3 = mv4 = mv5 = 0.0
+    for k in range(k_lo, k_hi + 2):
+        last = k > k_hi
+        if not last:
+            if gap[k] >= reach:
+                if reach - gap[k] > max_pen:
+                    max_pen = reach - gap[k]
+                continue
+            xu = (x_centre + offset[k]) * inv_le
+            e = min(max(int(xu), 0), model.n_elements - 1)
+        else:
+            e = -2
+        if e != e_cur:
+            if e_cur >= 0 and (md0 != 0.0 or mf0 != 0.0):
+                _add_element(model, base, iq1, force, jac, mf0, mf1, mf2, mf3,
+                             md0, md1, md2, md3, md4, md5, md6,
+                             mv0, mv1, mv2, mv3, mv4, mv5)
+            if last:
+                break
+            e_cur = e
+            base = 2 * (e - node_first)
+            c0 = c1 = c2 = c3 = 0.0
+            v0 = v1 = v2 = v3 = 0.0
+            s0 = s1 = s2 = 0.0
+            for a in range(4):
+                ua = u[base + a]
+                va = v[base + a]
+                c0 += pn[a, 0] * ua
+                c1 += pn[a, 1] * ua
+                c2 += pn[a, 2] * ua
+                c3 += pn[a, 3] * ua
+                v0 += pn[a, 0] * va
+                v1 += pn[a, 1] * va
+                v2 += pn[a, 2] * va
+                v3 += pn[a, 3] * va
+                s0 += pdn[a, 0] * ua
+                s1 += pdn[a, 1] * ua
+                s2 += pdn[a, 2] * ua
+            mf0 = mf1 = mf2 = mf3 = 0.0
+            md0 = md1 = md2 = md3 = md4 = md5 = md6 = 0.0
+            mv0 = mv1 = mv2 = mv3 = mv4 = mv5 = 0.0
+        xi = xu - e
+        pen = ((c3 * xi + c2) * xi + c1) * xi + c0 - q1 - gap[k]
         if pen > max_pen:
             max_pen = pen
         if pen <= 0.0:
             continue
         touching += 1
-        d = 1.0 + damping_factor * (w_rate - v[iq1] - gap_rate[k])
+        advect = speed + offset_rate[k]
+        w_rate = ((v3 * xi + v2) * xi + v1) * xi + v0 + advect * ((s2 * xi + s1) * xi + s0)
+        d = 1.0 + damping_factor * (w_rate - vq1 - gap_rate[k])
         if d <= 0.0:
             continue
         kp = stiffness[k]
@@ -184,29 +272,40 @@ def nonlinear_forces(u, v, node_first, n_rail, iq1, x_centre, element_length, n_
         # df/du = (slope D + elastic c_e rate_coef) B + elastic c_e advect B'
         ds = slope * d + elastic * damping_factor * rate_coef
         dv = elastic * damping_factor * advect
-        for a in range(4):
-            force[base + a] -= f * n[a]
-        force[iq1] += f
-        for a in range(4):
-            ga = ds * n[a] + dv * dn[a]
-            for b in range(4):
-                jac[base + b, base + a] -= n[b] * ga
-            jac[iq1, base + a] += ga
-        for b in range(4):
-            jac[base + b, iq1] += n[b] * ds
-        jac[iq1, iq1] -= ds
+        x2 = xi * xi
+        x3 = x2 * xi
+        x4 = x2 * x2
+        x5 = x4 * xi
+        x6 = x3 * x3
+        mf0 += f
+        mf1 += f * xi
+        mf2 += f * x2
+        mf3 += f * x3
+        md0 += ds
+        md1 += ds * xi
+        md2 += ds * x2
+        md3 += ds * x3
+        md4 += ds * x4
+        md5 += ds * x5
+        md6 += ds * x6
+        mv0 += dv
+        mv1 += dv * xi
+        mv2 += dv * x2
+        mv3 += dv * x3
+        mv4 += dv * x4
+        mv5 += dv * x5
     for p in range(void_rail.shape[0]):
         r = void_rail[p]
         s = void_sleeper[p]
-        pen = u[s] - u[r] - void_gap
+        pen = u[s] - u[r] - model.void_gap
         if pen <= 0.0:
             continue
-        f = pad_k * pen + pad_c * (v[s] - v[r])
+        f = model.pad_k * pen + pad_c * (v[s] - v[r])
         if f <= 0.0:
             continue
         force[r] += f
         force[s] -= f
-        kk = pad_k + pad_c * rate_coef
+        kk = model.pad_k + pad_c * rate_coef
         jac[r, s] += kk
         jac[r, r] -= kk
         jac[s, s] -= kk
@@ -214,11 +313,45 @@ def nonlinear_forces(u, v, node_first, n_rail, iq1, x_centre, element_length, n_
     return total, max_pen, touching
 
 
+@numba.njit(cache=True, nogil=True, inline='always')
+def _add_element(model, base, iq1, force, jac, mf0, mf1, mf2, mf3, md0, md1, md2, md3,
+                 md4, md5, md6, mv0, mv1, mv2, mv3, mv4, mv5):
+    """Add one element's contact moments to the forces and the Jacobian.
+
+    F_a = -sum f N_a; J_ba = -sum N_b (ds N_a + dv N_a'); the m_bg1 row and
+    column follow from B = [N, -1] (Eqs. 49-50, 55-57).
+    """
+    pn = model.poly_n
+    pdn = model.poly_dn
+    nn = model.poly_nn
+    ndn = model.poly_ndn
+    md = (md0, md1, md2, md3, md4, md5, md6)
+    mv = (mv0, mv1, mv2, mv3, mv4, mv5, 0.0)
+    for a in range(4):
+        fa = pn[a, 0] * mf0 + pn[a, 1] * mf1 + pn[a, 2] * mf2 + pn[a, 3] * mf3
+        force[base + a] -= fa
+        ga = 0.0                       # sum ds N_a + dv N_a'
+        for p in range(4):
+            ga += pn[a, p] * md[p] + pdn[a, p] * mv[p]
+        jac[iq1, base + a] += ga
+        hb = 0.0                       # sum N_a ds
+        for p in range(4):
+            hb += pn[a, p] * md[p]
+        jac[base + a, iq1] += hb
+        for b in range(4):
+            s = 0.0
+            for p in range(7):
+                s += nn[b, a, p] * md[p] + ndn[b, a, p] * mv[p]
+            jac[base + b, base + a] -= s
+    force[iq1] += mf0
+    jac[iq1, iq1] -= md0
+
+
 @numba.njit(cache=True, nogil=True)
 def friction_outputs(u, v, node_first, n_rail, iq1, x_centre, element_length, n_elements,
                      offset, offset_rate, gap, gap_rate, stiffness, exponent,
                      damping_factor, speed, spin, radius, cos_psi, sin_psi, head_height,
-                     mu, slip_scale):
+                     mu, slip_scale, k_lo, k_hi):
     """Friction force and torque on the wheel (Eqs. 61-66); outputs only.
 
     Slip at each point in contact (Eqs. 61-63):
@@ -230,33 +363,34 @@ def friction_outputs(u, v, node_first, n_rail, iq1, x_centre, element_length, n_
     n = np.empty(4)
     dn = np.empty(4)
     ddn = np.empty(4)
+    inv_length = 1.0 / element_length
     fx = 0.0
     my = 0.0
-    reach = _rail_bound(u, n_rail, element_length) - u[iq1]
-    for k in range(offset.shape[0]):
+    reach = rail_reach(u, n_rail, iq1, element_length)
+    for k in range(k_lo, k_hi + 1):
         if gap[k] >= reach:
             continue
         x = x_centre + offset[k]
-        e = min(max(int(x / element_length), 0), n_elements - 1)
-        shape_at(x / element_length - e, element_length, n, dn, ddn)
+        e = shape_at(x, element_length, inv_length, n_elements, n, dn, ddn)
         base = 2 * (e - node_first)
-        advect = speed + offset_rate[k]
         w = 0.0
-        w_rate = 0.0
-        surface_rate = 0.0
         for a in range(4):
             w += n[a] * u[base + a]
-            w_rate += n[a] * v[base + a] + advect * dn[a] * u[base + a]
-            surface_rate += head_height * (dn[a] * v[base + a]
-                                           + speed * ddn[a] * u[base + a])
         pen = w - u[iq1] - gap[k]
         if pen <= 0.0:
             continue
+        advect = speed + offset_rate[k]
+        w_rate = 0.0
+        surface_rate = 0.0
+        for a in range(4):
+            w_rate += n[a] * v[base + a] + advect * dn[a] * u[base + a]
+            surface_rate += dn[a] * v[base + a] + speed * ddn[a] * u[base + a]
         d = 1.0 + damping_factor * (w_rate - v[iq1] - gap_rate[k])
         if d <= 0.0:
             continue
-        f = stiffness[k] * pen ** exponent * d
-        slip = (speed - spin * radius[k] * cos_psi[k] - surface_rate) / speed
+        elastic = stiffness[k] * pen if exponent == 1.0 else stiffness[k] * pen ** exponent
+        f = elastic * d
+        slip = (speed - spin * radius[k] * cos_psi[k] - head_height * surface_rate) / speed
         mu_k = mu * math.tanh(slip / slip_scale)
         fx -= f * mu_k * cos_psi[k]
         my += f * mu_k * radius[k] + f * radius[k] * sin_psi[k]

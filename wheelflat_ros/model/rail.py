@@ -64,19 +64,55 @@ def element_matrices(length, bending_stiffness, mass_per_length, axial_force):
 
 
 @numba.njit(cache=True, nogil=True, inline='always')
-def shape_at(xi, length, n, dn, ddn):
-    """Fill N, N' and N'' (x-derivatives) at local coordinate ``xi``."""
+def shape_at(x, length, inv_length, n_elements, n, dn, ddn):
+    """Locate x on the rail; fill N, N', N'' (x-derivatives) there.
+
+    Returns the element holding x (clamped to the rail).  ``inv_length`` is
+    1 / length, so the step kernel multiplies instead of dividing.
+    """
+    u = x * inv_length
+    e = min(max(int(u), 0), n_elements - 1)
+    xi = u - e
     xi2 = xi * xi
     xi3 = xi2 * xi
+    inv2 = inv_length * inv_length
     n[0] = 1.0 - 3.0 * xi2 + 2.0 * xi3
     n[1] = length * (xi - 2.0 * xi2 + xi3)
     n[2] = 3.0 * xi2 - 2.0 * xi3
     n[3] = length * (xi3 - xi2)
-    dn[0] = (6.0 * xi2 - 6.0 * xi) / length
+    dn[0] = (6.0 * xi2 - 6.0 * xi) * inv_length
     dn[1] = 1.0 - 4.0 * xi + 3.0 * xi2
-    dn[2] = (6.0 * xi - 6.0 * xi2) / length
+    dn[2] = (6.0 * xi - 6.0 * xi2) * inv_length
     dn[3] = 3.0 * xi2 - 2.0 * xi
-    ddn[0] = (12.0 * xi - 6.0) / (length * length)
-    ddn[1] = (6.0 * xi - 4.0) / length
-    ddn[2] = (6.0 - 12.0 * xi) / (length * length)
-    ddn[3] = (6.0 * xi - 2.0) / length
+    ddn[0] = (12.0 * xi - 6.0) * inv2
+    ddn[1] = (6.0 * xi - 4.0) * inv_length
+    ddn[2] = (6.0 - 12.0 * xi) * inv2
+    ddn[3] = (6.0 * xi - 2.0) * inv_length
+    return e
+
+
+def shape_polynomials(length):
+    """Coefficients (in powers of xi) of N, dN/dx and the products the contact needs.
+
+    Returns (n (4, 4), dn (4, 4), n_n (4, 4, 7), n_dn (4, 4, 7)): ``n[a, p]``
+    is the coefficient of xi^p in N_a, ``dn[a, p]`` that of dN_a/dx, and
+    ``n_n[b, a, p]``, ``n_dn[b, a, p]`` those of N_b N_a and N_b dN_a/dx.
+    With them the contact sums moments of xi over an element's points instead
+    of evaluating and scattering shape functions point by point.
+    """
+    le = length
+    n = np.array([[1.0, 0.0, -3.0, 2.0],
+                  [0.0, le, -2.0 * le, le],
+                  [0.0, 0.0, 3.0, -2.0],
+                  [0.0, 0.0, -le, le]])
+    dn = np.array([[0.0, -6.0 / le, 6.0 / le, 0.0],
+                   [1.0, -4.0, 3.0, 0.0],
+                   [0.0, 6.0 / le, -6.0 / le, 0.0],
+                   [0.0, -2.0, 3.0, 0.0]])
+    n_n = np.zeros((4, 4, 7))
+    n_dn = np.zeros((4, 4, 7))
+    for b in range(4):
+        for a in range(4):
+            n_n[b, a] = np.convolve(n[b], n[a])
+            n_dn[b, a, :7] = np.convolve(n[b], dn[a])[:7]
+    return n, dn, n_n, n_dn

@@ -69,23 +69,25 @@ class Layout(NamedTuple):
         return j * self.elements_per_bay
 
 
-def along_track_order(lay: Layout) -> np.ndarray:
-    """Unknowns in the order they stand along the track, for the factorisation.
+def bay_blocks(lay: Layout):
+    """Unknowns grouped by bay along the track, for the block factorisation.
 
-    Each sleeper's column (ballast 3 up to the sleeper) comes just before its
-    rail node, then the bay's interior rail nodes; the vehicle goes last.
-    This keeps the envelope of the Newmark matrix about five times smaller
-    than a reverse Cuthill-McKee ordering does.
+    Block j holds sleeper j's column (ballast 3 up to the sleeper), its rail
+    node and the interior rail nodes of the bay that follows; the vehicle is
+    the last block.  Only neighbouring blocks are coupled (rail elements
+    across a bay boundary, shear elements between neighbouring sleepers), so
+    the Newmark matrix is block-tridiagonal over them.
     """
-    order = []
+    blocks = []
     for j in range(lay.n_sleepers):
-        order += [lay.ballast(j, 3), lay.ballast(j, 2), lay.ballast(j, 1), lay.sleeper(j)]
+        block = [lay.ballast(j, 3), lay.ballast(j, 2), lay.ballast(j, 1), lay.sleeper(j)]
         first = lay.sleeper_node(j)
         last = lay.sleeper_node(j + 1) if j + 1 < lay.n_sleepers else first + 1
         for node in range(first, last):
-            order += [2 * node, 2 * node + 1]
-    order += [lay.vehicle(i) for i in range(4)]
-    return np.array(order, dtype=np.int64)
+            block += [2 * node, 2 * node + 1]
+        blocks.append(np.array(block, dtype=np.int64))
+    blocks.append(np.array([lay.vehicle(i) for i in range(4)], dtype=np.int64))
+    return blocks
 
 
 def make_layout(p):

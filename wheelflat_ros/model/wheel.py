@@ -96,15 +96,16 @@ def radius_table(length, radius, harmonics, size=TABLE_SIZE):
 def table_radius(table, theta):
     """Polar radius r(theta) and dr/dtheta by linear interpolation."""
     size = table.shape[0] - 1
-    u = theta * (size / (2.0 * math.pi))
-    u -= math.floor(u / size) * size
+    per_rad = size * (0.5 / math.pi)
+    turns = theta * (0.5 / math.pi)
+    u = (turns - math.floor(turns)) * size
     i = int(u)
     if i >= size:
         i = size - 1
     frac = u - i
     r0 = table[i]
     dr = table[i + 1] - r0
-    return r0 + frac * dr, dr * (size / (2.0 * math.pi))
+    return r0 + frac * dr, dr * per_rad
 
 
 @numba.njit(cache=True, nogil=True, inline='always')

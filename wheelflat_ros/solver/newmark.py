@@ -21,13 +21,14 @@ With beta = 1/4, gamma = 1/2 the step equation (Eq. 71) is
 where ``b_n`` collects the weights and the Newmark predictor terms.  The
 nonlinear forces act only on a small set S of unknowns: the rail unknowns
 under the contact window, m_bg1, and the pads of voided sleepers.  Since A
-is constant, the step is solved by condensation:
+is constant (factored once, block-tridiagonal by bays: solver.blocktri), the
+step is solved by condensation:
 
     u = A^-1 b_n + A^-1[:, S] F_nl(u_S),
 
 so Newton-Raphson iterates on the few unknowns u_S only, with the exact
 Jacobian I - A^-1[S, S] dF_nl/du_S (this is Eq. 71 restricted to S), and the
-full update is one envelope solve plus |S| precomputed columns of A^-1.
+full update is one block solve plus |S| precomputed columns of A^-1.
 Every step ends with a residual check; a step that does not converge stops
 the kernel with a status the caller turns into an error.
 """
@@ -40,10 +41,11 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from .linalg import Envelope, envelope_factor, envelope_solve
+from .blocktri import block_factor, block_solve, BlockFactor, newmark_rhs, rhs_matrix
 from .record import n_columns
 from ..model.compiled import Model
-from ..model.contact import friction_outputs, nonlinear_forces, window_geometry
+from ..model.contact import (candidate_range, friction_outputs, nonlinear_forces, rail_reach,
+                             window_geometry)
 from ..model.rail import shape_at
 
 BETA = 0.25
@@ -66,11 +68,15 @@ class Integrator(NamedTuple):
     a6: float        # dt (gamma / (2 beta) - 1)
     tolerance: float
     max_iterations: int
-    env_perm: np.ndarray
-    env_first: np.ndarray
-    env_start: np.ndarray
-    env_lower: np.ndarray
-    env_diag: np.ndarray
+    rhs_indptr: np.ndarray   # [M C] in CSR: b_n = load + [M C] [p; q]
+    rhs_indices: np.ndarray
+    rhs_data: np.ndarray
+    blk_dofs: np.ndarray     # block Thomas factor of A (solver.blocktri)
+    blk_inv_diag_t: np.ndarray
+    blk_lower_t: np.ndarray
+    blk_upper_t: np.ndarray
+    blk_lower_cols: np.ndarray
+    blk_upper_cols: np.ndarray
     inv_cols: np.ndarray     # columns of A^-1 for the unknowns that can be in S
     inv_index: np.ndarray    # global unknown -> row of inv_cols, or -1
 
@@ -109,7 +115,9 @@ def make_integrator(model: Model, dt: float, tolerance: float,
                     max_iterations: int) -> Integrator:
     """Factor A once and precompute its inverse columns on the nonlinear set."""
     a = newmark_matrix(model, dt)
-    env: Envelope = envelope_factor(a, model.solve_order)
+    blocks = [row[row >= 0] for row in model.block_dofs]
+    fac: BlockFactor = block_factor(a, blocks)
+    rhs = rhs_matrix(csr(model, 'mass'), csr(model, 'damp'))
     cols = nonlinear_unknowns(model)
     unit = np.zeros((model.n_dofs, cols.size))
     unit[cols, np.arange(cols.size)] = 1.0
@@ -120,9 +128,12 @@ def make_integrator(model: Model, dt: float, tolerance: float,
         dt=dt, a1=1.0 / (BETA * dt * dt), a2=1.0 / (BETA * dt),
         a3=1.0 / (2.0 * BETA) - 1.0, a4=GAMMA / (BETA * dt), a5=GAMMA / BETA - 1.0,
         a6=dt * (GAMMA / (2.0 * BETA) - 1.0), tolerance=tolerance,
-        max_iterations=max_iterations, env_perm=env.perm, env_first=env.first,
-        env_start=env.start, env_lower=env.lower, env_diag=env.diag,
-        inv_cols=np.ascontiguousarray(inv.T), inv_index=index)
+        max_iterations=max_iterations, rhs_indptr=rhs.indptr.astype(np.int64),
+        rhs_indices=rhs.indices.astype(np.int64), rhs_data=rhs.data,
+        blk_dofs=fac.dofs, blk_inv_diag_t=fac.inv_diag_t, blk_lower_t=fac.lower_t,
+        blk_upper_t=fac.upper_t, blk_lower_cols=fac.lower_cols,
+        blk_upper_cols=fac.upper_cols, inv_cols=np.ascontiguousarray(inv.T),
+        inv_index=index)
 
 
 def new_state(model: Model, u, x_start: float, beta_start: float) -> State:
@@ -178,12 +189,11 @@ def _solve_dense(a, b, x):
 
 
 @numba.njit(cache=True, nogil=True)
-def window_unknowns(model, x_centre, dofs):
+def window_unknowns(model, x_centre, dofs, void_r, void_s):
     """Fill ``dofs`` with the nonlinear set S at wheel position ``x_centre``.
 
-    Returns (m, first rail node, local index of m_bg1 (= number of rail
-    unknowns), local rail index of each voided pad, local sleeper index of
-    each voided pad).
+    Also fills the local rail and sleeper index of each voided pad.  Returns
+    (m, first rail node, local index of m_bg1 = the number of rail unknowns).
     """
     le = model.element_length
     e_lo = min(max(int((x_centre - model.window_half) / le), 0), model.n_elements - 1)
@@ -195,10 +205,7 @@ def window_unknowns(model, x_centre, dofs):
     iq1 = n_rail
     dofs[iq1] = model.iq1
     m = n_rail + 1
-    nv = model.void_rail.shape[0]
-    void_r = np.empty(nv, dtype=np.int64)
-    void_s = np.empty(nv, dtype=np.int64)
-    for p in range(nv):
+    for p in range(model.void_rail.shape[0]):
         g = model.void_rail[p]
         if 2 * node_first <= g < 2 * node_first + n_rail:
             void_r[p] = g - 2 * node_first
@@ -209,34 +216,67 @@ def window_unknowns(model, x_centre, dofs):
         dofs[m] = model.void_sleeper[p]
         void_s[p] = m
         m += 1
-    return m, node_first, iq1, void_r, void_s
+    return m, node_first, iq1
 
 
-@numba.njit(cache=True, nogil=True)
-def advance(model, integ, state, n_steps, x_end, out):
-    """Advance ``state`` by up to ``n_steps`` Newmark steps; one record row each.
+def window_set(model: Model, x_centre: float):
+    """Return (S as global unknowns, first rail node, local m_bg1, voided rail, voided sleeper).
 
-    Stops early when the wheel centre reaches ``x_end`` or a step fails
-    (``state.status[0]`` then says why).  Returns the number of steps done.
+    The Python face of ``window_unknowns``, for the static solver and checks.
+    """
+    dofs = np.empty(model.n_dofs, dtype=np.int64)
+    void_r = np.empty(model.void_rail.shape[0], dtype=np.int64)
+    void_s = np.empty(model.void_rail.shape[0], dtype=np.int64)
+    m, node_first, iq1 = window_unknowns(model, x_centre, dofs, void_r, void_s)
+    return dofs[:m].copy(), node_first, iq1, void_r, void_s
+
+
+#: reach margin (m) of the first try of a step's contact screening; a step
+#: whose converged rail reach exceeds it is redone with a wider screen.
+SCREEN_MARGIN = 3e-5
+
+
+@numba.njit(cache=True, nogil=True, fastmath={'contract'})
+def advance(model, integ, state, n_steps, x_end, record_every, out):
+    """Advance ``state`` by up to ``n_steps`` Newmark steps.
+
+    Writes one record row for every step whose count since the start of the
+    passage is a multiple of ``record_every`` (1: every step); the outputs
+    that only the record needs (friction, pad forces) are computed on those
+    steps only.  Stops early when the wheel centre reaches ``x_end`` or a
+    step fails (``state.status[0]`` then says why).  Returns (steps done,
+    rows written).
     """
     n = model.n_dofs
     dt = integ.dt
     n_pts = model.psi.shape[0]
-    offset = np.empty(n_pts)
-    offset_rate = np.empty(n_pts)
-    gap = np.empty(n_pts)
-    gap_rate = np.empty(n_pts)
-    radius = np.empty(n_pts)
-    stiffness = np.empty(n_pts)
-    max_m = 2 * (model.n_elements + 2) + 1 + 2 * model.void_rail.shape[0]
-    max_m = min(max_m, n)
+    offset = np.zeros(n_pts)
+    offset_rate = np.zeros(n_pts)
+    gap = np.zeros(n_pts)
+    gap_rate = np.zeros(n_pts)
+    radius = np.zeros(n_pts)
+    stiffness = np.zeros(n_pts)
+    n_void = model.void_rail.shape[0]
+    max_m = min(2 * (model.n_elements + 2) + 1 + 2 * n_void, n)
     dofs = np.empty(max_m, dtype=np.int64)
-    rhs = np.empty(n)
+    void_r = np.empty(n_void, dtype=np.int64)
+    void_s = np.empty(n_void, dtype=np.int64)
     u_lin = np.empty(n)
-    work = np.empty(n)
-    pvec = np.empty(n)
-    qvec = np.empty(n)
-    u_new = np.empty(n)
+    rhs = np.empty(n)
+    pq = np.empty(2 * n)
+    blk_d = np.zeros(integ.blk_dofs.shape)
+    blk_r = np.zeros(integ.blk_dofs.shape[1])
+    g = np.empty((max_m, max_m))
+    jac = np.empty((max_m, max_m))
+    newton = np.empty((max_m, max_m))
+    u_s = np.empty(max_m)
+    v_s = np.empty(max_m)
+    lin_s = np.empty(max_m)
+    un_s = np.empty(max_m)
+    vel_const = np.empty(max_m)
+    force = np.empty(max_m)
+    resid = np.empty(max_m)
+    delta = np.empty(max_m)
     sh = np.empty(4)
     dsh = np.empty(4)
     ddsh = np.empty(4)
@@ -244,37 +284,28 @@ def advance(model, integ, state, n_steps, x_end, out):
     ns = model.n_sleepers
     width = out.shape[1]
     done = 0
+    rows = 0
     for step in range(n_steps):
         t = state.clock[0] + dt
         xc = state.clock[1] + model.speed * t
         if xc > x_end + 1e-12:
             break
         beta = state.clock[2] - model.spin * t
-        window_geometry(model.table, model.nominal_radius, model.psi, model.sin_psi,
-                        model.cos_psi, beta, model.spin, model.kappa, model.hertz_coef,
-                        offset, offset_rate, gap, gap_rate, radius, stiffness)
-        m, node_first, iq1, void_r, void_s = window_unknowns(model, xc, dofs)
+        m, node_first, iq1 = window_unknowns(model, xc, dofs, void_r, void_s)
 
-        # b_n: weights + Newmark predictor (Eq. 71), then u_lin = A^-1 b_n
+        # u_lin = A^-1 b_n, b_n = weights + Newmark predictor (Eq. 71)
         for i in range(n):
-            pvec[i] = integ.a1 * u[i] + integ.a2 * v[i] + integ.a3 * a[i]
-            qvec[i] = integ.a4 * u[i] + integ.a5 * v[i] + integ.a6 * a[i]
-            rhs[i] = model.load[i]
-        _csr_matvec_add(model.mass_indptr, model.mass_indices, model.mass_data, pvec, rhs)
-        _csr_matvec_add(model.damp_indptr, model.damp_indices, model.damp_data, qvec, rhs)
-        envelope_solve(integ.env_perm, integ.env_first, integ.env_start, integ.env_lower,
-                       integ.env_diag, rhs, u_lin, work)
+            pq[i] = integ.a1 * u[i] + integ.a2 * v[i] + integ.a3 * a[i]
+            pq[n + i] = integ.a4 * u[i] + integ.a5 * v[i] + integ.a6 * a[i]
+        newmark_rhs(integ.rhs_indptr, integ.rhs_indices, integ.rhs_data, model.load, pq, rhs)
+        block_solve(integ.blk_dofs, integ.blk_inv_diag_t, integ.blk_lower_t,
+                    integ.blk_upper_t, integ.blk_lower_cols, integ.blk_upper_cols, rhs,
+                    u_lin, blk_d, blk_r)
 
-        # condensed Newton-Raphson on S
-        g = np.empty((m, m))
+        # condensed Newton-Raphson on S, warm-started from the last step's forces
         for i in range(m):
             for j in range(m):
                 g[i, j] = integ.inv_cols[integ.inv_index[dofs[j]], dofs[i]]
-        u_s = np.empty(m)
-        v_s = np.empty(m)
-        lin_s = np.empty(m)
-        un_s = np.empty(m)
-        vel_const = np.empty(m)
         for i in range(m):
             lin_s[i] = u_lin[dofs[i]]
             un_s[i] = u[dofs[i]]
@@ -284,52 +315,66 @@ def advance(model, integ, state, n_steps, x_end, out):
             for j in range(m):
                 s += g[i, j] * state.f_nl[dofs[j]]
             u_s[i] = s
-        force = np.empty(m)
-        jac = np.empty((m, m))
-        resid = np.empty(m)
-        newton = np.empty((m, m))
-        delta = np.empty(m)
-        iterations = 0
+        screen = rail_reach(u_s, iq1, iq1, model.element_length) + SCREEN_MARGIN
         converged = False
+        iterations = 0
         res_norm = 0.0
         total = 0.0
         max_pen = 0.0
         touching = 0
-        while True:
-            for i in range(m):
-                v_s[i] = integ.a4 * (u_s[i] - un_s[i]) + vel_const[i]
-            total, max_pen, touching = nonlinear_forces(
-                u_s, v_s, node_first, iq1, iq1, xc, model.element_length,
-                model.n_elements, offset, offset_rate, gap, gap_rate, stiffness,
-                model.exponent, model.damping_factor, integ.a4, model.speed, void_r,
-                void_s, model.void_gap, model.pad_k, model.pad_c, force, jac)
-            res_norm = 0.0
-            for i in range(m):
-                s = u_s[i] - lin_s[i]
-                for j in range(m):
-                    s -= g[i, j] * force[j]
-                resid[i] = -s
-                if abs(s) > res_norm:
-                    res_norm = abs(s)
-            if not (res_norm == res_norm):      # NaN
+        k_lo = 0
+        k_hi = -1
+        for attempt in range(8):
+            k_lo, k_hi = candidate_range(screen, beta, model.nominal_radius,
+                                         model.window_half, model.spacing, n_pts,
+                                         model.ripple, model.flat_zone, model.psi[0],
+                                         model.psi[n_pts - 1])
+            if k_lo <= k_hi:
+                window_geometry(model.table, model.nominal_radius, model.psi,
+                                model.sin_psi, model.cos_psi, beta, model.spin, model.kappa,
+                                model.hertz_coef, offset, offset_rate, gap, gap_rate,
+                                radius, stiffness, k_lo, k_hi)
+            while True:
+                for i in range(m):
+                    v_s[i] = integ.a4 * (u_s[i] - un_s[i]) + vel_const[i]
+                total, max_pen, touching = nonlinear_forces(
+                    model, u_s[:m], v_s[:m], node_first, iq1, iq1, xc, offset,
+                    offset_rate, gap, gap_rate, stiffness, model.damping_factor, integ.a4,
+                    model.pad_c, void_r, void_s, force[:m], jac[:m, :m], k_lo, k_hi)
+                res_norm = 0.0
+                for i in range(m):
+                    r = u_s[i] - lin_s[i]
+                    for j in range(m):
+                        r -= g[i, j] * force[j]
+                    resid[i] = -r
+                    if abs(r) > res_norm:
+                        res_norm = abs(r)
+                if not (res_norm == res_norm):      # NaN
+                    break
+                if res_norm <= integ.tolerance:
+                    converged = True
+                    break
+                if iterations >= integ.max_iterations:
+                    break
+                for i in range(m):
+                    for j in range(m):
+                        r = 0.0
+                        for k in range(m):
+                            r -= g[i, k] * jac[k, j]
+                        newton[i, j] = r
+                    newton[i, i] += 1.0
+                if not _solve_dense(newton[:m, :m], resid[:m], delta[:m]):
+                    break
+                for i in range(m):
+                    u_s[i] += delta[i]
+                iterations += 1
+            if not converged:
                 break
-            if res_norm <= integ.tolerance:
-                converged = True
+            reach = rail_reach(u_s, iq1, iq1, model.element_length)
+            if reach <= screen:            # no point outside the screen can touch
                 break
-            if iterations >= integ.max_iterations:
-                break
-            for i in range(m):
-                for j in range(m):
-                    s = 0.0
-                    for k in range(m):
-                        s -= g[i, k] * jac[k, j]
-                    newton[i, j] = s
-                newton[i, i] += 1.0
-            if not _solve_dense(newton, resid, delta):
-                break
-            for i in range(m):
-                u_s[i] += delta[i]
-            iterations += 1
+            screen = reach + 2.0 * SCREEN_MARGIN
+            converged = False
         if not converged:
             state.status[0] = STATUS_NEWTON_FAILED
             state.status[1] = t
@@ -339,7 +384,6 @@ def advance(model, integ, state, n_steps, x_end, out):
 
         # full update and Newmark velocities/accelerations
         for i in range(n):
-            u_new[i] = u_lin[i]
             state.f_nl[i] = 0.0
         for j in range(m):
             fj = force[j]
@@ -347,69 +391,73 @@ def advance(model, integ, state, n_steps, x_end, out):
             if fj != 0.0:
                 col = integ.inv_cols[integ.inv_index[dofs[j]]]
                 for i in range(n):
-                    u_new[i] += fj * col[i]
-        finite = True
+                    u_lin[i] += fj * col[i]
+        check = 0.0                 # NaN or inf anywhere makes the sum non-finite
         for i in range(n):
-            a_new = integ.a1 * (u_new[i] - u[i]) - integ.a2 * v[i] - integ.a3 * a[i]
+            a_new = integ.a1 * (u_lin[i] - u[i]) - integ.a2 * v[i] - integ.a3 * a[i]
             v[i] = v[i] + dt * ((1.0 - GAMMA) * a[i] + GAMMA * a_new)
             a[i] = a_new
-            u[i] = u_new[i]
-            if not math.isfinite(a_new):
-                finite = False
+            u[i] = u_lin[i]
+            check += a_new
         state.clock[0] = t
         state.clock[3] += 1.0
-        if not finite:
+        if not math.isfinite(check):
             state.status[0] = STATUS_NOT_FINITE
             state.status[1] = t
             break
+
+        done += 1
+        if int(state.clock[3]) % record_every != 0:
+            continue
 
         # record: the virtual sensors of this step
         for i in range(m):
             u_s[i] = u[dofs[i]]
             v_s[i] = v[dofs[i]]
         fx, my = friction_outputs(
-            u_s, v_s, node_first, iq1, iq1, xc, model.element_length, model.n_elements,
-            offset, offset_rate, gap, gap_rate, stiffness, model.exponent,
+            u_s[:m], v_s[:m], node_first, iq1, iq1, xc, model.element_length,
+            model.n_elements, offset, offset_rate, gap, gap_rate, stiffness, model.exponent,
             model.damping_factor, model.speed, model.spin, radius, model.cos_psi,
-            model.sin_psi, model.head_height, model.mu, model.slip_scale)
-        row = out[done]
+            model.sin_psi, model.head_height, model.mu, model.slip_scale, k_lo, k_hi)
+        row = out[rows]
         for c in range(width):
             row[c] = 0.0
         row[0] = t
         row[1] = total
         row[2] = fx
         row[3] = my
-        row[4] = max_pen
+        row[4] = max_pen if k_lo <= k_hi else -screen
         row[5] = touching * model.spacing
         row[6] = xc
         row[7] = beta - 2.0 * math.pi * math.floor(beta / (2.0 * math.pi))
-        e = min(max(int(xc / model.element_length), 0), model.n_elements - 1)
-        shape_at(xc / model.element_length - e, model.element_length, sh, dsh, ddsh)
+        e = shape_at(xc, model.element_length, 1.0 / model.element_length,
+                     model.n_elements, sh, dsh, ddsh)
         w = 0.0
         for k in range(4):
             w += sh[k] * u[2 * e + k]
         row[8] = w
         row[9] = iterations
-        col = 10
+        col0 = 10
         for k in range(4):
-            row[col + k] = u[model.first_vehicle + k]
-            row[col + 4 + k] = v[model.first_vehicle + k]
-            row[col + 8 + k] = a[model.first_vehicle + k]
-        col += 12
+            row[col0 + k] = u[model.first_vehicle + k]
+            row[col0 + 4 + k] = v[model.first_vehicle + k]
+            row[col0 + 8 + k] = a[model.first_vehicle + k]
+        col0 += 12
         for j in range(ns):
             r = model.pad_rail[j]
             q = model.pad_sleeper[j]
             if model.pad_voided[j] == 1:
-                f = model.pad_k * (u[q] - u[r] - model.void_gap) + model.pad_c * (v[q] - v[r])
-                if u[q] - u[r] - model.void_gap <= 0.0 or f < 0.0:
+                closing = u[q] - u[r] - model.void_gap
+                f = model.pad_k * closing + model.pad_c * (v[q] - v[r])
+                if closing <= 0.0 or f < 0.0:
                     f = 0.0
             else:
                 f = -(model.pad_k * (u[r] - u[q]) + model.pad_c * (v[r] - v[q]))
-            row[col + j] = f
-            row[col + ns + j] = u[q]
-            row[col + 2 * ns + j] = v[q]
-        done += 1
-    return done
+            row[col0 + j] = f
+            row[col0 + ns + j] = u[q]
+            row[col0 + 2 * ns + j] = v[q]
+        rows += 1
+    return done, rows
 
 
 def record_width(model: Model) -> int:

@@ -24,7 +24,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from .newmark import BETA, csr, GAMMA, newmark_matrix, window_unknowns
+from .newmark import BETA, csr, GAMMA, newmark_matrix, window_set
 from ..model.contact import nonlinear_forces, window_geometry
 
 
@@ -48,16 +48,15 @@ def reference_steps(sim, n_steps, flat_angle_rad=None, tolerance=1e-12,
     a4, a5, a6 = GAMMA / (BETA * dt), GAMMA / BETA - 1, dt * (GAMMA / (2 * BETA) - 1)
     n_pts = model.psi.shape[0]
     geo = [np.empty(n_pts) for _ in range(6)]
-    dofs = np.empty(model.n_dofs, dtype=np.int64)
     out = {'t': [], 'contact_force': [], 'pad_force': [], 'vehicle_acceleration': []}
     for step in range(1, n_steps + 1):
         t = step * dt
         xc = x0 + model.speed * t
         window_geometry(model.table, model.nominal_radius, model.psi, model.sin_psi,
                         model.cos_psi, beta0 - model.spin * t, model.spin, model.kappa,
-                        model.hertz_coef, *geo)
-        m, node_first, iq1, void_r, void_s = window_unknowns(model, xc, dofs)
-        s = dofs[:m].copy()
+                        model.hertz_coef, *geo, 0, n_pts - 1)
+        s, node_first, iq1, void_r, void_s = window_set(model, xc)
+        m = s.size
         b = model.load + mass @ (a1 * u + a2 * v + a3 * a) + damp @ (a4 * u + a5 * v + a6 * a)
         u_new = u.copy()
         force = np.zeros(m)
@@ -65,10 +64,9 @@ def reference_steps(sim, n_steps, flat_angle_rad=None, tolerance=1e-12,
         for _ in range(max_iterations):
             v_new = a4 * (u_new - u) - a5 * v - a6 * a
             total, _, _ = nonlinear_forces(
-                u_new[s], v_new[s], node_first, iq1, iq1, xc, model.element_length,
-                model.n_elements, geo[0], geo[1], geo[2], geo[3], geo[5], model.exponent,
-                model.damping_factor, a4, model.speed, void_r, void_s, model.void_gap,
-                model.pad_k, model.pad_c, force, jac)
+                model, u_new[s], v_new[s], node_first, iq1, iq1, xc, geo[0], geo[1],
+                geo[2], geo[3], geo[5], model.damping_factor, a4, model.pad_c, void_r,
+                void_s, force, jac, 0, n_pts - 1)
             f_full = np.zeros(model.n_dofs)
             f_full[s] = force
             residual = a_mat @ u_new - b - f_full

@@ -91,20 +91,23 @@ class Passage:
         return self.position_m + self.sim.model.speed * self.sim.integrator.dt > \
             self.x_end + 1e-12
 
-    def advance(self, n_steps: int) -> Record:
+    def advance(self, n_steps: int, record_every: int = 1) -> Record:
         """Run up to ``n_steps`` steps (fewer at the end); raise SolverError on failure.
 
-        The returned record's arrays are fresh copies.
+        The record holds the steps whose count since the passage start is a
+        multiple of ``record_every``; its arrays are fresh copies.
         """
         model = self.sim.model
+        if record_every < 1:
+            raise ValueError('record_every must be at least 1')
         if self._chunk is None or self._chunk.shape[0] < n_steps:
             self._chunk = np.empty((n_steps, record_width(model)))
-        done = advance(model, self.sim.integrator, self.state, n_steps, self.x_end,
-                       self._chunk)
+        _, rows = advance(model, self.sim.integrator, self.state, n_steps, self.x_end,
+                          record_every, self._chunk)
         status = int(self.state.status[0])
         if status != STATUS_OK:
             raise SolverError(self._failure(status))
-        return Record.from_rows(self._chunk[:done].copy(), model.n_sleepers)
+        return Record.from_rows(self._chunk[:rows].copy(), model.n_sleepers)
 
     def _failure(self, status: int) -> str:
         t, res, its = self.state.status[1:4]
@@ -166,11 +169,12 @@ class Simulation:
         pieces = []
         done = 0
         while done < total:
+            before = passage.steps
             rec = passage.advance(min(chunk_steps, total - done))
-            if rec.n_samples == 0:
+            if passage.steps == before:
                 break
             pieces.append(rec)
-            done += rec.n_samples
+            done += passage.steps - before
             if progress is not None:
                 progress(done, total)
         record = Record.concatenate(pieces) if pieces else Record.from_rows(

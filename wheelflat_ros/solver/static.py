@@ -29,7 +29,7 @@ import math
 import numpy as np
 import scipy.sparse.linalg as spla
 
-from .newmark import csr, window_unknowns
+from .newmark import csr, window_set
 from ..model.compiled import Model
 from ..model.contact import nonlinear_forces, window_geometry
 from ..model.rail import shape
@@ -55,10 +55,9 @@ class StaticSolver:
                                                              for _ in range(6))
         window_geometry(mdl.table, mdl.nominal_radius, mdl.psi, mdl.sin_psi, mdl.cos_psi,
                         beta, 0.0, mdl.kappa, mdl.hertz_coef, offset, offset_rate, gap,
-                        rate, radius, stiffness)
-        dofs = np.empty(mdl.n_dofs, dtype=np.int64)
-        m, node_first, iq1, void_r, void_s = window_unknowns(mdl, x_centre, dofs)
-        dofs = dofs[:m]
+                        rate, radius, stiffness, 0, n_pts - 1)
+        dofs, node_first, iq1, void_r, void_s = window_set(mdl, x_centre)
+        m = dofs.size
         track = np.array([i for i in range(m) if i != iq1])
         unit = np.zeros((nt, track.size))
         unit[dofs[track], np.arange(track.size)] = 1.0
@@ -79,9 +78,8 @@ class StaticSolver:
         scale = 1.0 / (4.0 / 3.0 * mdl.e_ekv * math.sqrt(mdl.nominal_radius) * hertz ** 0.5)
         for _ in range(max_iterations):
             total, _, _ = nonlinear_forces(
-                u_s, zeros, node_first, iq1, iq1, x_centre, mdl.element_length,
-                mdl.n_elements, offset, offset_rate, gap, rate, stiffness, mdl.exponent,
-                0.0, 0.0, 0.0, void_r, void_s, mdl.void_gap, mdl.pad_k, 0.0, force, jac)
+                mdl, u_s, zeros, node_first, iq1, iq1, x_centre, offset, offset_rate, gap,
+                rate, stiffness, 0.0, 0.0, 0.0, void_r, void_s, force, jac, 0, n_pts - 1)
             res = np.empty(m)
             res[track] = u_s[track] - self._u_lin[dofs[track]] - g @ force[track]
             res[iq1] = (force[iq1] - weight) * scale
