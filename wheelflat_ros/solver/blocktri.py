@@ -151,7 +151,7 @@ def rhs_matrix(mass: sp.spmatrix, damping: sp.spmatrix) -> sp.csr_matrix:
 
 @numba.njit(cache=True, nogil=True, fastmath={'contract'})
 def newmark_rhs(indptr, indices, data, load, pq, out):
-    """out = load + [M C] [p; q]: the right-hand side b_n of Eq. 71."""
+    """Form the right-hand side b_n = load + [M C] [p; q] of Eq. 71 in ``out``."""
     for g in range(out.shape[0]):
         s = load[g]
         for p in range(indptr[g], indptr[g + 1]):
