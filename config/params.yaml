@@ -140,8 +140,8 @@ track_sim:
     # Load the track with the weight of rail, sleepers and ballast too (the paper loads it with the vehicle only).
     track_self_weight: false
     # -- solver
-    # Newmark time step dt. [s]
-    time_step_s: 2.0e-05
+    # Newmark time step dt (the paper's is 1e-6 s; docs/MODEL.md shows the peaks converged at the default). [s]
+    time_step_s: 5.0e-05
     # Newton-Raphson stops when no contact unknown moves by more than this. [m]
     newton_tolerance_m: 1.0e-11
     # Newton-Raphson iterations allowed in one step before the run fails.

@@ -140,8 +140,10 @@ def test_spectra_peaks_lie_in_the_wheel_track_band(flat):
     assert 50.0 < summary['axlebox_accel_spectrum_peak_hz'] < 700.0
 
 
-@pytest.mark.parametrize('overrides', [{'time_step_s': 1e-5}, {'contact_points': 2001}],
-                         ids=['half_dt', 'double_np'])
+@pytest.mark.parametrize('overrides', [
+    {'time_step_s': 0.5 * schema.BY_NAME['time_step_s'].default},
+    {'contact_points': 2 * schema.BY_NAME['contact_points'].default - 1}],
+    ids=['half_dt', 'double_np'])
 def test_peaks_converged(flat, overrides):
     # Halving dt or doubling NP around the defaults moves every peak < 1 %.
     _, base = flat

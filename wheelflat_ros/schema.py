@@ -319,8 +319,9 @@ PARAMETERS: Tuple[Parameter, ...] = (
        'Load the track with the weight of rail, sleepers and ballast too (the '
        'paper loads it with the vehicle only).', 'track', live=False),
     # -- solver (Eqs. 68-72) -------------------------------------------------------
-    _p('time_step_s', 'float', 2e-5, 's', 'Newmark time step dt.', 'solver', live=False,
-       min=1e-7, max=1e-4),
+    _p('time_step_s', 'float', 5e-5, 's',
+       "Newmark time step dt (the paper's is 1e-6 s; docs/MODEL.md shows the peaks "
+       'converged at the default).', 'solver', live=False, min=1e-7, max=1e-4),
     _p('newton_tolerance_m', 'float', 1e-11, 'm',
        'Newton-Raphson stops when no contact unknown moves by more than this.',
        'solver', live=False, min=1e-15, max=1e-6),
