@@ -39,20 +39,25 @@ class Case(NamedTuple):
 
 
 def standard_cases(quick: bool = False) -> List[Case]:
-    """Full model at the default dt, the paper's dt, and the scaling series."""
-    # the flat meets the rail 2 ms after the start (6.4 degrees at 100 km/h)
+    """Full model at dt 2e-5 s and at the defaults, the paper's dt, the scaling series.
+
+    Every timed span starts 2 ms before the flat meets the rail, so it
+    includes the drop, the loss of contact and the impact.
+    """
     impact = {'flat_angle_deg': math.degrees(0.002 * (100 / 3.6) / 0.495)}
+    standard = dict(impact, time_step_s=2e-5)
     repeats = 2 if quick else 5
-    cases = [Case('full_dt2e-5', impact, 2000, repeats)]
-    cases.append(Case('paper_dt1e-6_0.56s', {'time_step_s': 1e-6}, 560_000 if not quick
-                      else 20_000, 1))
+    cases = [Case('full_dt2e-5', standard, 2000, repeats),
+             Case('defaults', impact, 2000, repeats),
+             Case('paper_dt1e-6_0.56s', {'time_step_s': 1e-6},
+                  20_000 if quick else 560_000, 1)]
     for n in (41, 81, 161, 321):
         end = (n - 1) * 0.5435 - 0.2
-        cases.append(Case(f'sleepers_{n}', dict(impact, n_sleepers=n, end_position_m=end),
+        cases.append(Case(f'sleepers_{n}', dict(standard, n_sleepers=n, end_position_m=end),
                           1000, repeats))
-    for npts in (501, 1001, 2001, 4001):
-        cases.append(Case(f'contact_points_{npts}', dict(impact, contact_points=npts), 1000,
-                          repeats))
+    for npts in (1001, 2001, 4001, 8001):
+        cases.append(Case(f'contact_points_{npts}', dict(standard, contact_points=npts),
+                          1000, repeats))
     return cases
 
 

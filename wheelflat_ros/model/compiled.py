@@ -61,6 +61,8 @@ class Model(NamedTuple):
     stiff_indices: np.ndarray
     stiff_data: np.ndarray
     block_dofs: np.ndarray       # (n_blocks, width) unknowns by bay, -1 = padding
+    rail_element_mass: np.ndarray   # M_e (4, 4) of every rail element
+    point_mass: np.ndarray       # lumped masses by unknown (0 on the rail), kg
     load: np.ndarray             # weights (Eq. 68 F(t)), N
     vehicle_weight: float
     # pads
@@ -138,7 +140,8 @@ def compile_model(p) -> Model:
         damp_data=c.data,
         stiff_indptr=k.indptr.astype(np.int64), stiff_indices=k.indices.astype(np.int64),
         stiff_data=k.data,
-        block_dofs=_padded(bay_blocks(lay)), load=asm.gravity_load,
+        block_dofs=_padded(bay_blocks(lay)), rail_element_mass=asm.rail_element_mass,
+        point_mass=asm.point_mass, load=asm.gravity_load,
         vehicle_weight=asm.vehicle_weight,
         pad_rail=pad_rail, pad_sleeper=pad_sleeper, pad_voided=voided,
         pad_k=p['pad_stiffness_mn_m'] * 1e6, pad_c=p['pad_damping_kns_m'] * 1e3,

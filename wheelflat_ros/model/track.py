@@ -145,6 +145,8 @@ class Assembled(NamedTuple):
     stiffness: sp.csr_matrix
     gravity_load: np.ndarray     # F(t) of Eq. 68: weights, N
     vehicle_weight: float        # total weight of m_bg1..m_bg4, N
+    rail_element_mass: np.ndarray   # M_e of Eq. 8, the same for every element
+    point_mass: np.ndarray       # the lumped masses (sleepers, ballast, vehicle), kg
 
 
 def assemble(p):
@@ -216,8 +218,12 @@ def assemble(p):
     damp.link(v[2], v[3], p['car_body_damping_kns_m'] * 1e3)
 
     n = lay.n_dofs
+    point_mass = np.zeros(n)
+    for i, dof in enumerate(mass.rows):
+        if dof >= lay.first_sleeper_dof:
+            point_mass[dof] += mass.vals[i]
     return Assembled(lay, mass.csr(n), damp.csr(n), stiff.csr(n), load,
-                     float(sum(masses) * g))
+                     float(sum(masses) * g), me, point_mass)
 
 
 def vehicle_masses(p):

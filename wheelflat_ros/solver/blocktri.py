@@ -140,20 +140,3 @@ def block_solve(dofs, inv_diag_t, lower_t, upper_t, lower_cols, upper_cols, rhs,
             g = dofs[j, i]
             if g >= 0:
                 out[g] = d[j, i]
-
-
-def rhs_matrix(mass: sp.spmatrix, damping: sp.spmatrix) -> sp.csr_matrix:
-    """[M C] as one CSR matrix, so that M p + C q is one sweep over [p; q]."""
-    mc = sp.hstack([sp.csr_matrix(mass), sp.csr_matrix(damping)]).tocsr()
-    mc.sort_indices()
-    return mc
-
-
-@numba.njit(cache=True, nogil=True, fastmath={'contract'})
-def newmark_rhs(indptr, indices, data, load, pq, out):
-    """Form the right-hand side b_n = load + [M C] [p; q] of Eq. 71 in ``out``."""
-    for g in range(out.shape[0]):
-        s = load[g]
-        for p in range(indptr[g], indptr[g + 1]):
-            s += data[p] * pq[indices[p]]
-        out[g] = s

@@ -41,7 +41,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from .blocktri import block_factor, block_solve, BlockFactor, newmark_rhs, rhs_matrix
+from .blocktri import block_factor, block_solve, BlockFactor
 from .record import n_columns
 from ..model.compiled import Model
 from ..model.contact import (candidate_range, friction_outputs, nonlinear_forces, rail_reach,
@@ -68,9 +68,6 @@ class Integrator(NamedTuple):
     a6: float        # dt (gamma / (2 beta) - 1)
     tolerance: float
     max_iterations: int
-    rhs_indptr: np.ndarray   # [M C] in CSR: b_n = load + [M C] [p; q]
-    rhs_indices: np.ndarray
-    rhs_data: np.ndarray
     blk_dofs: np.ndarray     # block Thomas factor of A (solver.blocktri)
     blk_inv_diag_t: np.ndarray
     blk_lower_t: np.ndarray
@@ -117,7 +114,6 @@ def make_integrator(model: Model, dt: float, tolerance: float,
     a = newmark_matrix(model, dt)
     blocks = [row[row >= 0] for row in model.block_dofs]
     fac: BlockFactor = block_factor(a, blocks)
-    rhs = rhs_matrix(csr(model, 'mass'), csr(model, 'damp'))
     cols = nonlinear_unknowns(model)
     unit = np.zeros((model.n_dofs, cols.size))
     unit[cols, np.arange(cols.size)] = 1.0
@@ -128,9 +124,7 @@ def make_integrator(model: Model, dt: float, tolerance: float,
         dt=dt, a1=1.0 / (BETA * dt * dt), a2=1.0 / (BETA * dt),
         a3=1.0 / (2.0 * BETA) - 1.0, a4=GAMMA / (BETA * dt), a5=GAMMA / BETA - 1.0,
         a6=dt * (GAMMA / (2.0 * BETA) - 1.0), tolerance=tolerance,
-        max_iterations=max_iterations, rhs_indptr=rhs.indptr.astype(np.int64),
-        rhs_indices=rhs.indices.astype(np.int64), rhs_data=rhs.data,
-        blk_dofs=fac.dofs, blk_inv_diag_t=fac.inv_diag_t, blk_lower_t=fac.lower_t,
+        max_iterations=max_iterations, blk_dofs=fac.dofs, blk_inv_diag_t=fac.inv_diag_t, blk_lower_t=fac.lower_t,
         blk_upper_t=fac.upper_t, blk_lower_cols=fac.lower_cols,
         blk_upper_cols=fac.upper_cols, inv_cols=np.ascontiguousarray(inv.T),
         inv_index=index)
@@ -144,13 +138,29 @@ def new_state(model: Model, u, x_start: float, beta_start: float) -> State:
                  status=np.zeros(4))
 
 
-@numba.njit(cache=True, nogil=True, inline='always')
-def _csr_matvec_add(indptr, indices, data, x, out):
-    for i in range(out.shape[0]):
-        s = 0.0
-        for p in range(indptr[i], indptr[i + 1]):
-            s += data[p] * x[indices[p]]
-        out[i] += s
+@numba.njit(cache=True, nogil=True, fastmath={'contract'})
+def newmark_rhs(rail_element_mass, n_elements, point_mass, c_indptr, c_indices, c_data,
+                load, p, q, out):
+    """Form the right-hand side b_n = load + M p + C q of Eq. 71 in ``out``.
+
+    M is the rail's consistent mass, applied element by element (every
+    element has the same 4x4 M_e of Eq. 8), plus the lumped masses; C is
+    sparse (pads, ballast, vehicle and any Rayleigh damping of the rail).
+    """
+    for g in range(out.shape[0]):
+        s = load[g] + point_mass[g] * p[g]
+        for k in range(c_indptr[g], c_indptr[g + 1]):
+            s += c_data[k] * q[c_indices[k]]
+        out[g] = s
+    me = rail_element_mass
+    for e in range(n_elements):
+        b = 2 * e
+        p0 = p[b]
+        p1 = p[b + 1]
+        p2 = p[b + 2]
+        p3 = p[b + 3]
+        for i in range(4):
+            out[b + i] += me[i, 0] * p0 + me[i, 1] * p1 + me[i, 2] * p2 + me[i, 3] * p3
 
 
 @numba.njit(cache=True, nogil=True)
@@ -263,7 +273,8 @@ def advance(model, integ, state, n_steps, x_end, record_every, out):
     void_s = np.empty(n_void, dtype=np.int64)
     u_lin = np.empty(n)
     rhs = np.empty(n)
-    pq = np.empty(2 * n)
+    pvec = np.empty(n)
+    qvec = np.empty(n)
     blk_d = np.zeros(integ.blk_dofs.shape)
     blk_r = np.zeros(integ.blk_dofs.shape[1])
     g = np.empty((max_m, max_m))
@@ -295,9 +306,11 @@ def advance(model, integ, state, n_steps, x_end, record_every, out):
 
         # u_lin = A^-1 b_n, b_n = weights + Newmark predictor (Eq. 71)
         for i in range(n):
-            pq[i] = integ.a1 * u[i] + integ.a2 * v[i] + integ.a3 * a[i]
-            pq[n + i] = integ.a4 * u[i] + integ.a5 * v[i] + integ.a6 * a[i]
-        newmark_rhs(integ.rhs_indptr, integ.rhs_indices, integ.rhs_data, model.load, pq, rhs)
+            pvec[i] = integ.a1 * u[i] + integ.a2 * v[i] + integ.a3 * a[i]
+            qvec[i] = integ.a4 * u[i] + integ.a5 * v[i] + integ.a6 * a[i]
+        newmark_rhs(model.rail_element_mass, model.n_elements, model.point_mass,
+                    model.damp_indptr, model.damp_indices, model.damp_data, model.load,
+                    pvec, qvec, rhs)
         block_solve(integ.blk_dofs, integ.blk_inv_diag_t, integ.blk_lower_t,
                     integ.blk_upper_t, integ.blk_lower_cols, integ.blk_upper_cols, rhs,
                     u_lin, blk_d, blk_r)
