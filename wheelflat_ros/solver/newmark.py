@@ -124,8 +124,8 @@ def make_integrator(model: Model, dt: float, tolerance: float,
         dt=dt, a1=1.0 / (BETA * dt * dt), a2=1.0 / (BETA * dt),
         a3=1.0 / (2.0 * BETA) - 1.0, a4=GAMMA / (BETA * dt), a5=GAMMA / BETA - 1.0,
         a6=dt * (GAMMA / (2.0 * BETA) - 1.0), tolerance=tolerance,
-        max_iterations=max_iterations, blk_dofs=fac.dofs, blk_inv_diag_t=fac.inv_diag_t, blk_lower_t=fac.lower_t,
-        blk_upper_t=fac.upper_t, blk_lower_cols=fac.lower_cols,
+        max_iterations=max_iterations, blk_dofs=fac.dofs, blk_inv_diag_t=fac.inv_diag_t,
+        blk_lower_t=fac.lower_t, blk_upper_t=fac.upper_t, blk_lower_cols=fac.lower_cols,
         blk_upper_cols=fac.upper_cols, inv_cols=np.ascontiguousarray(inv.T),
         inv_index=index)
 
