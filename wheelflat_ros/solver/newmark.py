@@ -267,7 +267,8 @@ def advance(model, integ, state, n_steps, x_end, record_every, out):
     radius = np.zeros(n_pts)
     stiffness = np.zeros(n_pts)
     n_void = model.void_rail.shape[0]
-    max_m = min(2 * (model.n_elements + 2) + 1 + 2 * n_void, n)
+    window_elements = int(2.0 * model.window_half / model.element_length) + 2
+    max_m = min(2 * (window_elements + 2) + 1 + 2 * n_void, n)
     dofs = np.empty(max_m, dtype=np.int64)
     void_r = np.empty(n_void, dtype=np.int64)
     void_s = np.empty(n_void, dtype=np.int64)
