@@ -66,7 +66,7 @@ colcon: venv
 
 clean:
 	rm -rf build install log $(COLCON_WS) .pytest_cache .ruff_cache *.egg-info
-	find . -path ./$(VENV) -prune -o -type d -name __pycache__ -prune -exec rm -rf {} +
+	find . -path ./$(VENV) -prune -o -type d -name __pycache__ -prune -exec rm -rf {} +  # numba caches too
 
 distclean: clean
 	rm -rf $(VENV) results

@@ -47,17 +47,17 @@ def standard_cases(quick: bool = False) -> List[Case]:
     impact = {'flat_angle_deg': math.degrees(0.002 * (100 / 3.6) / 0.495)}
     standard = dict(impact, time_step_s=2e-5)
     repeats = 2 if quick else 5
-    cases = [Case('full_dt2e-5', standard, 2000, repeats),
-             Case('defaults', impact, 2000, repeats),
+    cases = [Case('full_dt2e-5', standard, 4000, repeats),
+             Case('defaults', impact, 4000, repeats),
              Case('paper_dt1e-6_0.56s', {'time_step_s': 1e-6},
                   20_000 if quick else 560_000, 1)]
     for n in (41, 81, 161, 321):
         end = (n - 1) * 0.5435 - 0.2
         cases.append(Case(f'sleepers_{n}', dict(standard, n_sleepers=n, end_position_m=end),
-                          1000, repeats))
+                          2000, repeats))
     for npts in (1001, 2001, 4001, 8001):
         cases.append(Case(f'contact_points_{npts}', dict(standard, contact_points=npts),
-                          1000, repeats))
+                          2000, repeats))
     return cases
 
 

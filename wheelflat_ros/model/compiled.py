@@ -29,7 +29,7 @@ from ..schema import contact_window_half_width_m
 from .contact import equivalent_modulus, window_directions
 from .rail import shape_polynomials
 from .track import assemble, bay_blocks, Layout
-from .wheel import flat_depth, radius_table
+from .wheel import dip_table, flat_depth, radius_table
 
 CONTACT_DISTRIBUTED = 0
 CONTACT_HERTZ = 1
@@ -77,6 +77,7 @@ class Model(NamedTuple):
     # wheel and contact
     contact_model: int
     table: np.ndarray            # polar radius r(theta), uniform grid
+    dips: np.ndarray             # smallest R0 - r per coarse arc (wheel.dip_table)
     flat_zone: float             # |theta| beyond which r departs from R0 by <= ripple
     ripple: float                # largest |r - R0| outside the flat's zone, m
     nominal_radius: float
@@ -148,7 +149,7 @@ def compile_model(p) -> Model:
         void_gap=p['void_gap_mm'] * 1e-3,
         void_rail=pad_rail[voided == 1].copy(), void_sleeper=pad_sleeper[voided == 1].copy(),
         contact_model=CONTACT_HERTZ if hertz else CONTACT_DISTRIBUTED,
-        table=table, flat_zone=zone, ripple=ripple,
+        table=table, dips=dip_table(table, radius), flat_zone=zone, ripple=ripple,
         nominal_radius=radius, psi=psi, sin_psi=np.sin(psi), cos_psi=np.cos(psi),
         window_half=half, spacing=spacing, kappa=e_ekv / math.sqrt(2.0),
         hertz_coef=4.0 / 3.0 * e_ekv if hertz else 0.0, exponent=exponent, e_ekv=e_ekv,

@@ -78,8 +78,8 @@ def trapezoid_weights(points):
 
 
 @numba.njit(cache=True, nogil=True, fastmath={'contract'})
-def window_geometry(table, nominal_radius, psi, sin_psi, cos_psi, beta, spin, kappa,
-                    hertz_coef, offset, offset_rate, gap, gap_rate, radius, stiffness,
+def window_geometry(table, dips, screen, nominal_radius, psi, sin_psi, cos_psi, beta, spin,
+                    kappa, hertz_coef, offset, offset_rate, gap, gap_rate, radius, stiffness,
                     k_lo, k_hi):
     """Wheel surface over the window at flat angle ``beta``; contact stiffnesses.
 
@@ -89,12 +89,28 @@ def window_geometry(table, nominal_radius, psi, sin_psi, cos_psi, beta, spin, ka
     single-point Hertz model (``hertz_coef`` = 4/3 E_ekv > 0),
     ``hertz_coef sqrt(R_W)`` with R_W the polar radius (Eqs. 37, 39).
     Only points ``k_lo..k_hi`` are filled (their neighbours' offsets too, for
-    the weights); ``candidate_range`` says which points can touch.
+    the weights); ``candidate_range`` says which points can touch.  A point
+    whose gap, bounded from below with the coarse ``dips`` table
+    (wheel.dip_table), is at least ``screen`` gets an infinite gap and its
+    nominal offset instead: it cannot touch, and since neighbouring gaps
+    differ by far less than the screen margin, no neighbour of a touching
+    point is ever treated so.
     """
     n = psi.shape[0]
     g_lo = max(k_lo - 1, 0)
     g_hi = min(k_hi + 1, n - 1)
+    cells = dips.shape[0] - 1
     for k in range(g_lo, g_hi + 1):
+        turns = (psi[k] - beta) * (0.5 / math.pi)
+        md = dips[int((turns - math.floor(turns)) * cells)]
+        bound = nominal_radius * (1.0 - cos_psi[k]) + min(md, md * cos_psi[k])
+        if bound >= screen:
+            offset[k] = nominal_radius * sin_psi[k]
+            offset_rate[k] = 0.0
+            gap[k] = 1e30
+            gap_rate[k] = 0.0
+            radius[k] = nominal_radius
+            continue
         s, g, s_rate, g_rate, r = surface_point(table, nominal_radius, sin_psi[k],
                                                 cos_psi[k], psi[k] - beta, spin)
         offset[k] = s

@@ -92,6 +92,29 @@ def radius_table(length, radius, harmonics, size=TABLE_SIZE):
     return np.append(table, table[0])
 
 
+#: Cells of the coarse dip table used to screen contact points.
+DIP_CELLS = 4096
+
+
+def dip_table(table, nominal_radius, cells=DIP_CELLS):
+    """Smallest dip R0 - r(theta) over each of ``cells`` equal arcs of the wheel.
+
+    Each cell also spans the fine-table entries on its borders, so the value
+    bounds the interpolated profile from below on the whole arc.  Since the
+    gap of a window point is R0 (1 - cos psi) + (R0 - r) cos psi, this gives
+    a lower bound of the gap without the fine table (contact.window_geometry).
+    """
+    size = table.shape[0] - 1
+    per = size // cells
+    dip = nominal_radius - table[:size]
+    wrapped = np.concatenate([dip[-1:], dip, dip[:1]])
+    out = np.empty(cells + 1)
+    for c in range(cells):
+        out[c] = wrapped[c * per:(c + 1) * per + 2].min()
+    out[cells] = out[0]
+    return out
+
+
 @numba.njit(cache=True, nogil=True, inline='always')
 def table_radius(table, theta):
     """Polar radius r(theta) and dr/dtheta by linear interpolation."""

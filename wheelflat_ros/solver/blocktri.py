@@ -45,10 +45,10 @@ class BlockFactor(NamedTuple):
 
     dofs: np.ndarray        # (n_blocks, width) global unknowns, -1 = padding
     inv_diag_t: np.ndarray  # (n_blocks, width, width): S_j^-1, transposed
-    lower_t: np.ndarray     # (n_blocks, width, width): A_j,j-1, transposed
-    upper_t: np.ndarray     # (n_blocks, width, width): S_j^-1 A_j,j+1, transposed
-    lower_cols: np.ndarray  # (n_blocks, width): nonzero columns of A_j,j-1, -1 ends
-    upper_cols: np.ndarray  # (n_blocks, width): nonzero columns of S_j^-1 A_j,j+1
+    lower_t: np.ndarray     # (n_blocks, n_low, width): nonzero columns of A_j,j-1
+    upper_t: np.ndarray     # (n_blocks, n_up, width): nonzero columns of S_j^-1 A_j,j+1
+    lower_cols: np.ndarray  # (n_blocks, n_low): which columns those are, -1 = none
+    upper_cols: np.ndarray  # (n_blocks, n_up)
 
 
 def block_factor(matrix: sp.spmatrix, blocks: Sequence[np.ndarray]) -> BlockFactor:
@@ -87,18 +87,26 @@ def block_factor(matrix: sp.spmatrix, blocks: Sequence[np.ndarray]) -> BlockFact
             up = a[b][:, blocks[j + 1]].toarray()
             upper_t[j, :len(blocks[j + 1]), :nb] = (s_inv @ up).T
         s_inv_prev = s_inv
-    return BlockFactor(dofs, inv_diag_t, lower_t, upper_t, _nonzero_columns(lower_t),
-                       _nonzero_columns(upper_t))
+    low_cols, low = _compact(lower_t)
+    up_cols, up = _compact(upper_t)
+    return BlockFactor(dofs, inv_diag_t, low, up, low_cols, up_cols)
 
 
-def _nonzero_columns(blocks_t):
-    """Per block, the columns (rows of the transposed storage) that are not all zero."""
+def _compact(blocks_t):
+    """Keep only the columns that are not all zero (the coupling is a few unknowns).
+
+    A padded dense coupling would triple the factor's memory, and for long
+    tracks push it out of the processor's cache.
+    """
     n_blocks, width, _ = blocks_t.shape
-    cols = np.full((n_blocks, width), -1, dtype=np.int64)
-    for j in range(n_blocks):
-        nz = np.flatnonzero(np.any(blocks_t[j] != 0.0, axis=1))
-        cols[j, :nz.size] = nz
-    return cols
+    keep = [np.flatnonzero(np.any(blocks_t[j] != 0.0, axis=1)) for j in range(n_blocks)]
+    n_keep = max(1, max(k.size for k in keep))
+    cols = np.full((n_blocks, n_keep), -1, dtype=np.int64)
+    data = np.zeros((n_blocks, n_keep, width))
+    for j, k in enumerate(keep):
+        cols[j, :k.size] = k
+        data[j, :k.size] = blocks_t[j, k]
+    return cols, data
 
 
 @numba.njit(cache=True, nogil=True, fastmath={'contract'})
@@ -109,12 +117,12 @@ def block_solve(dofs, inv_diag_t, lower_t, upper_t, lower_cols, upper_cols, rhs,
         for i in range(width):
             g = dofs[j, i]
             r[i] = rhs[g] if g >= 0 else 0.0
-        for c in range(width):                # r -= A_j,j-1 d_j-1
+        for c in range(lower_cols.shape[1]):  # r -= A_j,j-1 d_j-1
             k = lower_cols[j, c]
             if k < 0:
                 break
             dk = d[j - 1, k]
-            col = lower_t[j, k]
+            col = lower_t[j, c]
             for i in range(width):
                 r[i] -= col[i] * dk
         dj = d[j]
@@ -127,12 +135,12 @@ def block_solve(dofs, inv_diag_t, lower_t, upper_t, lower_cols, upper_cols, rhs,
                 dj[i] += col[i] * rk
     for j in range(n_blocks - 2, -1, -1):     # x_j = d_j - (S^-1 A_j,j+1) x_j+1
         dj = d[j]
-        for c in range(width):
+        for c in range(upper_cols.shape[1]):
             k = upper_cols[j, c]
             if k < 0:
                 break
             xk = d[j + 1, k]
-            col = upper_t[j, k]
+            col = upper_t[j, c]
             for i in range(width):
                 dj[i] -= col[i] * xk
     for j in range(n_blocks):

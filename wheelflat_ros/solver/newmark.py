@@ -344,7 +344,7 @@ def advance(model, integ, state, n_steps, x_end, record_every, out):
                                          model.ripple, model.flat_zone, model.psi[0],
                                          model.psi[n_pts - 1])
             if k_lo <= k_hi:
-                window_geometry(model.table, model.nominal_radius, model.psi,
+                window_geometry(model.table, model.dips, screen, model.nominal_radius, model.psi,
                                 model.sin_psi, model.cos_psi, beta, model.spin, model.kappa,
                                 model.hertz_coef, offset, offset_rate, gap, gap_rate,
                                 radius, stiffness, k_lo, k_hi)

@@ -20,6 +20,8 @@ No condensation, no envelope factor, no precomputed inverse columns: only
 the contact law itself (model.contact) is shared with the fast path.
 """
 
+import math
+
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
@@ -52,7 +54,8 @@ def reference_steps(sim, n_steps, flat_angle_rad=None, tolerance=1e-12,
     for step in range(1, n_steps + 1):
         t = step * dt
         xc = x0 + model.speed * t
-        window_geometry(model.table, model.nominal_radius, model.psi, model.sin_psi,
+        window_geometry(model.table, model.dips, math.inf,
+                        model.nominal_radius, model.psi, model.sin_psi,
                         model.cos_psi, beta0 - model.spin * t, model.spin, model.kappa,
                         model.hertz_coef, *geo, 0, n_pts - 1)
         s, node_first, iq1, void_r, void_s = window_set(model, xc)

@@ -53,7 +53,8 @@ class StaticSolver:
         n_pts = mdl.psi.shape[0]
         offset, offset_rate, gap, rate, radius, stiffness = (np.empty(n_pts)
                                                              for _ in range(6))
-        window_geometry(mdl.table, mdl.nominal_radius, mdl.psi, mdl.sin_psi, mdl.cos_psi,
+        window_geometry(mdl.table, mdl.dips, math.inf,
+                        mdl.nominal_radius, mdl.psi, mdl.sin_psi, mdl.cos_psi,
                         beta, 0.0, mdl.kappa, mdl.hertz_coef, offset, offset_rate, gap,
                         rate, radius, stiffness, 0, n_pts - 1)
         dofs, node_first, iq1, void_r, void_s = window_set(mdl, x_centre)
