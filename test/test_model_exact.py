@@ -93,7 +93,8 @@ def test_distributed_contact_equals_hertz_for_a_round_wheel(radius, penetration)
     model = compile_model(p)
     n = model.psi.shape[0]
     geo = [np.empty(n) for _ in range(6)]
-    window_geometry(model.table, model.nominal_radius, model.psi, model.sin_psi,
+    window_geometry(model.table, model.dips, math.inf,
+                    model.nominal_radius, model.psi, model.sin_psi,
                     model.cos_psi, 1.0, 0.0, model.kappa, model.hertz_coef, *geo, 0, n - 1)
     x = 10.0
     dofs, node_first, iq1, vr, vs = window_set(model, x)
@@ -117,7 +118,8 @@ def test_contact_jacobian_matches_finite_differences():
     model = compile_model(p)
     n = model.psi.shape[0]
     geo = [np.empty(n) for _ in range(6)]
-    window_geometry(model.table, model.nominal_radius, model.psi, model.sin_psi,
+    window_geometry(model.table, model.dips, math.inf,
+                    model.nominal_radius, model.psi, model.sin_psi,
                     model.cos_psi, 0.01, model.spin, model.kappa, model.hertz_coef, *geo, 0,
                     n - 1)
     x = 8.0
