@@ -32,6 +32,9 @@ from wheelflat_ros.analysis.plots import FIGURES
 from wheelflat_ros.analysis.timeseries import read_timeseries
 from wheelflat_ros.cli import main
 
+#: time steps of the 0.01 s test runs at the shipped time step
+STEPS_IN_10_MS = int(round(0.01 / schema.BY_NAME['time_step_s'].default))
+
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 OUTPUTS = {'summary.json', 'params.yaml', 'timeseries.npz', *FIGURES}
 PREFIX = 'wheelflat-sim: error:'
@@ -82,7 +85,7 @@ def test_run_summary(short_run):
             'peak_body_accel_mps2', 'contact_force_spectrum_peak_hz',
             'axlebox_accel_spectrum_peak_hz', 'n_dofs', 'dt_s', 'steps', 'sim_time_s',
             'wall_time_s', 'contact_points'} <= set(summary)
-    assert summary['steps'] == 500
+    assert summary['steps'] == STEPS_IN_10_MS
     assert summary['sim_time_s'] == pytest.approx(0.01)
     assert summary['speed_kmh'] == 80.0                 # from the file
     assert len(summary['peak_pad_force_kN']) == summary['n_sleepers'] == 41
@@ -102,9 +105,9 @@ def test_run_params_yaml_is_the_resolved_set(short_run):
 def test_run_timeseries(short_run):
     _, out = short_run
     record, sleepers = read_timeseries(str(out / 'timeseries.npz'))
-    assert record.n_samples == 500
+    assert record.n_samples == STEPS_IN_10_MS
     assert list(sleepers) == list(range(1, 42))
-    assert record.pad_force.shape == (500, 41)
+    assert record.pad_force.shape == (STEPS_IN_10_MS, 41)
     assert np.all(np.diff(record.t) > 0)
 
 

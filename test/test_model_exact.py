@@ -267,7 +267,7 @@ def test_undamped_linear_run_conserves_energy():
     out = np.empty((500, 10 + 12 + 3 * model.n_sleepers))
     drift = []
     for _ in range(4):
-        assert advance(model, integ, state, 500, 1e9, 1, out) == (500, 500)
+        assert advance(model, integ, state, 500, 1e9, 1, 0, out) == (500, 500)
         drift.append(abs(energy(state) - e0) / scale)
     rec = Record.from_rows(out, model.n_sleepers)
     assert np.all(rec.contact_force == 0.0)

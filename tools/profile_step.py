@@ -14,10 +14,11 @@
 
 """Where one time step's wall time goes: each kernel of the step timed alone.
 
-Usage: .venv/bin/python tools/profile_step.py [--set name=value ...]
+Usage: .venv/bin/python tools/profile_step.py [--phase impact|rolling] [--set name=value ...]
 
-Builds the state of the paper's case 2 ms into a flat impact, then times
-every piece the step kernel calls, on exactly that state, as the minimum
+Builds a state of the paper's case, either just after a flat impact (the
+costliest phase: the whole window can touch) or rolling on the round part
+of the wheel, then times every piece the step kernel calls on that state, as the minimum
 over 20 batches (this machine's speed varies between runs).  The pieces do
 not add up exactly to the whole step (the step also gathers the condensed
 matrix, solves the small Newton system and updates the state).
@@ -53,8 +54,10 @@ def main():
     """Print the table."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--set', action='append', default=[], metavar='NAME=VALUE')
+    parser.add_argument('--phase', choices=('impact', 'rolling'), default='impact')
     args = parser.parse_args()
-    overrides = {'flat_angle_deg': math.degrees(0.002 * (100 / 3.6) / 0.495)}
+    lead_deg = 2.0 if args.phase == 'impact' else 60.0       # ms before the flat arrives
+    overrides = {'flat_angle_deg': math.degrees(lead_deg * 1e-3 * (100 / 3.6) / 0.495)}
     overrides.update(dict(schema.parse_assignment(a) for a in args.set))
     sim = Simulation(schema.resolve(overrides))
     model, integ = sim.model, sim.integrator
@@ -108,7 +111,7 @@ def main():
 
     rows.append(('whole step, every step recorded', min(whole(1) for _ in range(7))))
     rows.append(('whole step, every 10th recorded', min(whole(10) for _ in range(7))))
-    print(f'dt = {integ.dt:g} s, {n} unknowns, NP = {model.psi.shape[0]}, '
+    print(f'{args.phase}: dt = {integ.dt:g} s, {n} unknowns, NP = {model.psi.shape[0]}, '
           f'|S| = {dofs.size}')
     for name, us in rows:
         print(f'{name:<52} {us:7.2f} us')

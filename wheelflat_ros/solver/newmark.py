@@ -247,11 +247,12 @@ SCREEN_MARGIN = 3e-5
 
 
 @numba.njit(cache=True, nogil=True, fastmath={'contract'})
-def advance(model, integ, state, n_steps, x_end, record_every, out):
+def advance(model, integ, state, n_steps, x_end, record_every, record_phase, out):
     """Advance ``state`` by up to ``n_steps`` Newmark steps.
 
     Writes one record row for every step whose count since the start of the
-    passage is a multiple of ``record_every`` (1: every step); the outputs
+    passage plus ``record_phase`` is a multiple of ``record_every`` (1: every
+    step; the phase lets a caller keep a grid across passages); the outputs
     that only the record needs (friction, pad forces) are computed on those
     steps only.  Stops early when the wheel centre reaches ``x_end`` or a
     step fails (``state.status[0]`` then says why).  Returns (steps done,
@@ -421,7 +422,7 @@ def advance(model, integ, state, n_steps, x_end, record_every, out):
             break
 
         done += 1
-        if int(state.clock[3]) % record_every != 0:
+        if (int(state.clock[3]) + record_phase) % record_every != 0:
             continue
 
         # record: the virtual sensors of this step

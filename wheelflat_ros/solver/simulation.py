@@ -91,11 +91,12 @@ class Passage:
         return self.position_m + self.sim.model.speed * self.sim.integrator.dt > \
             self.x_end + 1e-12
 
-    def advance(self, n_steps: int, record_every: int = 1) -> Record:
+    def advance(self, n_steps: int, record_every: int = 1, record_phase: int = 0) -> Record:
         """Run up to ``n_steps`` steps (fewer at the end); raise SolverError on failure.
 
-        The record holds the steps whose count since the passage start is a
-        multiple of ``record_every``; its arrays are fresh copies.
+        The record holds the steps whose count since the passage start plus
+        ``record_phase`` is a multiple of ``record_every``; its arrays are
+        fresh copies.
         """
         model = self.sim.model
         if record_every < 1:
@@ -103,7 +104,7 @@ class Passage:
         if self._chunk is None or self._chunk.shape[0] < n_steps:
             self._chunk = np.empty((n_steps, record_width(model)))
         _, rows = advance(model, self.sim.integrator, self.state, n_steps, self.x_end,
-                          record_every, self._chunk)
+                          record_every, record_phase % record_every, self._chunk)
         status = int(self.state.status[0])
         if status != STATUS_OK:
             raise SolverError(self._failure(status))

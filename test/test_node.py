@@ -1,0 +1,546 @@
+# Copyright 2026 The wheelflat_ros Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""The node track_sim in this process: topics, stamps, parameters, values.
+
+One node runs for the module with short passages (4 cm, a few samples
+each) and ``real_time_factor`` 0; a probe node in the same executor
+subscribes to every topic and calls the parameter services, as a ROS
+client elsewhere would.  The node runs in a namespace of its own, with
+/clock and /diagnostics remapped into it, so that other nodes on the same
+DDS domain (other test sessions on this machine) cannot mix in; that also
+checks that a namespace and remaps move every topic.  No test asserts a
+duration.
+"""
+
+import functools
+import math
+import os
+import threading
+import time
+
+import pytest
+
+# A domain of our own, set before rclpy starts, keeps other DDS traffic out.
+os.environ['ROS_DOMAIN_ID'] = str(1 + os.getpid() % 100)
+os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+NS = f'/wheelflat_test_{os.getpid()}'
+REMAPS = ['--ros-args', '-r', f'/clock:={NS}/clock', '-r', f'/diagnostics:={NS}/diagnostics']
+
+rclpy = pytest.importorskip('rclpy')
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus  # noqa: E402
+from geometry_msgs.msg import WrenchStamped  # noqa: E402
+from rcl_interfaces.msg import Log, ParameterType  # noqa: E402
+from rcl_interfaces.msg import Parameter as ParameterMsg  # noqa: E402
+from rcl_interfaces.srv import (DescribeParameters, GetParameters,  # noqa: E402
+                                SetParameters, SetParametersAtomically)
+from rclpy.executors import SingleThreadedExecutor  # noqa: E402
+from rclpy.node import Node  # noqa: E402
+from rclpy.parameter import Parameter  # noqa: E402
+from rclpy.qos import (qos_profile_sensor_data, QoSProfile,  # noqa: E402
+                       ReliabilityPolicy)
+from rosgraph_msgs.msg import Clock  # noqa: E402
+from sensor_msgs.msg import Imu, JointState  # noqa: E402
+from wheelflat_ros import schema  # noqa: E402
+from wheelflat_ros.node import publishing  # noqa: E402
+from wheelflat_ros.node.track_sim import TrackSimNode  # noqa: E402
+from wheelflat_ros.solver.simulation import Simulation  # noqa: E402
+
+#: Short passages (4 cm, 1.4 ms at 100 km/h), 5 kHz samples, as fast as possible.
+OVERRIDES = {
+    'start_position_m': 5.435,
+    'end_position_m': 5.475,
+    'sample_rate_hz': 5000.0,
+    'real_time_factor': 0.0,
+}
+TOPICS = {
+    'wheel/contact_force': WrenchStamped,
+    'axlebox/imu': Imu,
+    'track/sleepers': JointState,
+    'wheel/state': JointState,
+    'clock': Clock,
+    'diagnostics': DiagnosticArray,
+}
+SAMPLE_TOPICS = ('wheel/contact_force', 'axlebox/imu', 'track/sleepers', 'wheel/state')
+#: The first start may compile the numba kernels.
+START_TIMEOUT_S = 300.0
+STATE = {name: i for i, name in enumerate(publishing.WHEEL_STATE_NAMES)}
+
+
+def ns_of(stamp):
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+
+def close(value, expected, rtol=1e-9, atol=1e-300):
+    return abs(value - expected) <= rtol * abs(expected) + atol
+
+
+class Probe(Node):
+    """Subscribes to every topic of the node and calls its parameter services."""
+
+    def __init__(self, context):
+        super().__init__('track_sim_probe', context=context)
+        self.lock = threading.Lock()
+        self.msgs = {topic: [] for topic in TOPICS}
+        self.sensor_qos_msgs = []
+        self.logs = []
+        reliable = QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE)
+        for topic, kind in TOPICS.items():
+            self.create_subscription(kind, f'{NS}/{topic}',
+                                     functools.partial(self._got, topic), reliable)
+        # Consumers may use sensor-data QoS (best effort) on the reliable topics.
+        self.create_subscription(WrenchStamped, f'{NS}/wheel/contact_force',
+                                 self.sensor_qos_msgs.append, qos_profile_sensor_data)
+        self.create_subscription(Log, '/rosout', self._log, QoSProfile(depth=1000))
+        service = f'{NS}/track_sim/'
+        self.set_client = self.create_client(SetParameters, service + 'set_parameters')
+        self.atomic_client = self.create_client(SetParametersAtomically,
+                                                service + 'set_parameters_atomically')
+        self.get_client = self.create_client(GetParameters, service + 'get_parameters')
+        self.describe_client = self.create_client(DescribeParameters,
+                                                  service + 'describe_parameters')
+
+    def _log(self, msg):
+        if msg.name == f'{NS[1:]}.track_sim':
+            self.logs.append(msg)
+
+    def _got(self, topic, msg):
+        with self.lock:
+            self.msgs[topic].append(msg)
+
+    def take(self, topic):
+        with self.lock:
+            return list(self.msgs[topic])
+
+    def call(self, client, request, timeout=30.0):
+        assert client.wait_for_service(timeout_sec=timeout), f'{client.srv_name} missing'
+        done = threading.Event()
+        future = client.call_async(request)
+        future.add_done_callback(lambda _: done.set())
+        assert done.wait(timeout), f'{client.srv_name} did not answer'
+        return future.result()
+
+    def set(self, *params):
+        request = SetParameters.Request(parameters=[p.to_parameter_msg() for p in params])
+        return self.call(self.set_client, request).results
+
+    def set_atomically(self, *params):
+        request = SetParametersAtomically.Request(
+            parameters=[p.to_parameter_msg() for p in params])
+        return self.call(self.atomic_client, request).result
+
+    def get_typed(self, *names):
+        values = self.call(self.get_client, GetParameters.Request(names=list(names))).values
+        return [Parameter.from_parameter_msg(ParameterMsg(name=name, value=value))
+                for name, value in zip(names, values)]
+
+    def get(self, *names):
+        return {p.name: p.value for p in self.get_typed(*names)}
+
+
+def wait_for(predicate, timeout=60.0, what='condition'):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        result = predicate()
+        if result:
+            return result
+        time.sleep(0.05)
+    pytest.fail(f'timed out waiting for {what}')
+
+
+def state_value(msg, name):
+    return msg.position[STATE[name]]
+
+
+@pytest.fixture(scope='module')
+def running():
+    context = rclpy.Context()     # a context of our own: other modules may use rclpy
+    rclpy.init(context=context)
+    node = TrackSimNode(namespace=NS, cli_args=REMAPS, context=context,
+                        parameter_overrides=[Parameter(k, value=v)
+                                             for k, v in OVERRIDES.items()])
+    probe = Probe(context)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    executor.add_node(probe)
+    spinner = threading.Thread(target=executor.spin, daemon=True)
+    spinner.start()
+    node.start()
+    try:
+        wait_for(lambda: len(probe.take('wheel/state')) > 0, START_TIMEOUT_S,
+                 'the first sample')
+        yield node, probe
+    finally:
+        node.stop()
+        executor.shutdown(timeout_sec=1.0)
+        node.destroy_node()
+        probe.destroy_node()
+        rclpy.try_shutdown(context=context)
+
+
+def passages_seen(probe):
+    return {int(state_value(m, 'passage_index')) for m in probe.take('wheel/state')}
+
+
+# -- graph and parameters ---------------------------------------------------------
+
+def test_every_topic_appears_with_its_type(running):
+    node, probe = running
+    expected = {
+        f'{NS}/wheel/contact_force': 'geometry_msgs/msg/WrenchStamped',
+        f'{NS}/axlebox/imu': 'sensor_msgs/msg/Imu',
+        f'{NS}/track/sleepers': 'sensor_msgs/msg/JointState',
+        f'{NS}/wheel/state': 'sensor_msgs/msg/JointState',
+        f'{NS}/clock': 'rosgraph_msgs/msg/Clock',
+        f'{NS}/diagnostics': 'diagnostic_msgs/msg/DiagnosticArray',
+    }
+
+    def advertised():
+        found = dict(probe.get_topic_names_and_types())
+        return all(expected[name] in found.get(name, []) for name in expected)
+    wait_for(advertised, 30.0, 'the topics')
+    for topic in TOPICS:
+        wait_for(lambda: probe.take(topic), 30.0, f'a message on {topic}')
+    assert node.get_name() == schema.NODE_NAME
+    assert node.get_fully_qualified_name() == f'{NS}/track_sim'
+
+
+def test_every_schema_parameter_is_described(running):
+    _, probe = running
+    names = [p.name for p in schema.PARAMETERS]
+    response = probe.call(probe.describe_client, DescribeParameters.Request(names=names))
+    assert len(response.descriptors) == len(names)
+    kinds = {'float': ParameterType.PARAMETER_DOUBLE, 'int': ParameterType.PARAMETER_INTEGER,
+             'bool': ParameterType.PARAMETER_BOOL, 'str': ParameterType.PARAMETER_STRING,
+             'int_list': ParameterType.PARAMETER_INTEGER_ARRAY}
+    for spec, desc in zip(schema.PARAMETERS, response.descriptors):
+        assert desc.name == spec.name
+        assert desc.type == kinds[spec.type], spec.name
+        assert desc.read_only == (not spec.live), spec.name
+        assert spec.description in desc.description
+        if spec.unit:
+            assert f'[{spec.unit}]' in desc.description, spec.name
+        assert spec.allowed() in desc.additional_constraints
+        if spec.type == 'float':
+            (rng,) = desc.floating_point_range
+            assert (rng.from_value, rng.to_value, rng.step) == (spec.min, spec.max, 0.0)
+        elif spec.type in ('int', 'int_list'):
+            (rng,) = desc.integer_range
+            assert (rng.from_value, rng.to_value, rng.step) == (spec.min, spec.max, 0)
+
+
+def test_parameter_values_are_the_resolved_set(running):
+    node, probe = running
+    got_all = probe.get_typed(*[p.name for p in schema.PARAMETERS])
+    expected = schema.resolve(OVERRIDES)
+    for spec, got in zip(schema.PARAMETERS, got_all):
+        if spec.type == 'int_list' and not expected[spec.name]:
+            # ROS has no typed empty array: an empty list is INTEGER_ARRAY, not set.
+            assert got.type_ == Parameter.Type.NOT_SET, spec.name
+            continue
+        value = list(got.value) if spec.type == 'int_list' else got.value
+        assert value == expected[spec.name], spec.name
+    assert node.values == expected
+
+
+# -- samples ------------------------------------------------------------------------
+
+def test_stamps_strictly_increase_over_passage_changes(running):
+    node, probe = running
+    wait_for(lambda: len(passages_seen(probe)) >= 4, 120.0, 'four passages')
+    plan = node.plan
+    step_ns = plan.sample_step * round(plan.dt * 1e9)
+    for topic in SAMPLE_TOPICS:
+        stamps = [ns_of(m.header.stamp) for m in probe.take(topic)]
+        gaps = {b - a for a, b in zip(stamps, stamps[1:])}
+        # Every sample in order, none missing: exactly k*dt apart.
+        assert gaps == {step_ns}, f'{topic}: sample spacings {sorted(gaps)[:5]} ns'
+    states = probe.take('wheel/state')
+    indices = [int(state_value(m, 'passage_index')) for m in states]
+    assert indices == sorted(indices) and len(set(indices)) >= 4
+
+
+def test_every_topic_carries_the_same_samples(running):
+    _, probe = running
+    lists = [[ns_of(m.header.stamp) for m in probe.take(topic)] for topic in SAMPLE_TOPICS]
+    # The subscriptions matched at slightly different times: compare from the
+    # last first sample on.
+    begin = max(stamps[0] for stamps in lists)
+    lists = [[ns for ns in stamps if ns >= begin] for stamps in lists]
+    shortest = min(len(stamps) for stamps in lists)
+    assert shortest > 10
+    for stamps in lists:
+        assert stamps[:shortest] == lists[0][:shortest]
+
+
+def test_sample_rate_and_clock_match_the_parameters(running):
+    node, probe = running
+    wait_for(lambda: len(probe.take('clock')) > 20, 120.0, '/clock ticks')
+    stamps = [ns_of(m.header.stamp) for m in probe.take('wheel/contact_force')]
+    window_s = (stamps[-1] - stamps[0]) * 1e-9
+    rate = (len(stamps) - 1) / window_s
+    assert close(rate, OVERRIDES['sample_rate_hz'], rtol=1e-9)
+    plan = node.plan
+    assert plan.exact
+    assert plan.sample_step == round(1.0 / (plan.dt * OVERRIDES['sample_rate_hz']))
+    ticks = [ns_of(m.clock) for m in probe.take('clock')]
+    spacing = {b - a for a, b in zip(ticks, ticks[1:])}
+    assert spacing == {plan.clock_step * round(plan.dt * 1e9)}
+    assert plan.clock_step * plan.dt <= publishing.CLOCK_PERIOD_S * (1 + 1e-9)
+    clock_rate = (len(ticks) - 1) / ((ticks[-1] - ticks[0]) * 1e-9)
+    assert clock_rate >= 100.0
+    # /clock ticks fall on sample instants (samples are denser than 200 Hz here).
+    assert set(ticks[5:-5]) <= set(stamps)
+
+
+def test_sensor_data_qos_subscribers_receive_too(running):
+    _, probe = running
+    wait_for(lambda: probe.sensor_qos_msgs, 30.0, 'a best-effort subscriber')
+
+
+def test_messages_follow_the_conventions(running):
+    node, probe = running
+    params = node.values
+    imu = probe.take('axlebox/imu')[-1]
+    assert imu.header.frame_id == 'axlebox'
+    assert imu.orientation_covariance[0] == -1.0
+    assert close(imu.angular_velocity.y, params['speed_kmh'] / 3.6 / params['wheel_radius_m'])
+    assert probe.take('wheel/contact_force')[-1].header.frame_id == 'wheel_contact'
+    joints = probe.take('track/sleepers')[-1]
+    assert joints.name == [f'sleeper_{j:02d}' for j in params['instrumented_sleepers']]
+    assert joints.name[0] == 'sleeper_27' and len(joints.name) == 10
+    assert len(joints.effort) == len(joints.position) == len(joints.velocity) == 10
+    state = probe.take('wheel/state')[-1]
+    assert list(state.name) == list(publishing.WHEEL_STATE_NAMES)
+    assert len(state.position) == len(state.name)
+    assert close(state_value(state, 'wheel_speed'), params['speed_kmh'] / 3.6)
+    assert close(state_value(state, 'flat_entry_angle'), math.radians(180.0))
+
+
+def test_values_equal_the_offline_model(running):
+    node, probe = running
+    params = node.values
+    dt = params['time_step_s']
+    sim = Simulation(params)
+    record = sim.start_passage().advance(sim.passage_steps() + 10)
+    by_stamp = {topic: {ns_of(m.header.stamp): m for m in probe.take(topic)}
+                for topic in SAMPLE_TOPICS}
+    states = [m for m in probe.take('wheel/state')
+              if int(state_value(m, 'passage_index')) in (1, 2)]
+    assert len(states) >= 6
+    columns = [j - 1 for j in params['instrumented_sleepers']]
+    g = params['gravity_mps2']
+    for state in states:
+        ns = ns_of(state.header.stamp)
+        t = state_value(state, 'passage_time')
+        row = int(round(t / dt)) - 1
+        assert close(record.t[row], t, rtol=1e-12)
+        wrench = by_stamp['wheel/contact_force'][ns].wrench
+        imu = by_stamp['axlebox/imu'][ns]
+        joints = by_stamp['track/sleepers'][ns]
+        assert close(wrench.force.z, record.contact_force[row])
+        assert close(wrench.force.x, record.friction_force[row])
+        assert close(wrench.torque.y, record.friction_torque[row])
+        assert close(imu.linear_acceleration.z, record.vehicle_acceleration[row, 1] + g)
+        for k, col in enumerate(columns):
+            assert close(joints.effort[k], record.pad_force[row, col])
+            assert close(joints.position[k], record.sleeper_displacement[row, col])
+            assert close(joints.velocity[k], record.sleeper_velocity[row, col])
+        assert close(state_value(state, 'wheel_position'), record.wheel_position[row])
+        assert close(state_value(state, 'flat_angle'), record.flat_angle[row])
+        assert close(state_value(state, 'max_penetration'), record.max_penetration[row])
+        assert state_value(state, 'in_contact') == float(record.max_penetration[row] > 0)
+        assert close(state_value(state, 'contact_length'), record.contact_length[row])
+        assert close(state_value(state, 'rail_displacement'),
+                     record.rail_displacement_at_contact[row])
+        assert state_value(state, 'newton_iterations') == record.newton_iterations[row]
+
+
+def test_diagnostics_report_the_run(running):
+    _, probe = running
+    wait_for(lambda: len(probe.take('diagnostics')) >= 2, 30.0, 'two diagnostics')
+    status = probe.take('diagnostics')[-1].status[0]
+    assert status.name == f'{NS[1:]}/track_sim: simulation'
+    values = {kv.key: kv.value for kv in status.values}
+    for key in ('real_time_factor_target', 'real_time_factor_achieved', 'solver_us_per_step',
+                'newton_iterations_mean', 'newton_iterations_max', 'samples_published',
+                'passages_done', 'scenario'):
+        assert key in values, key
+    assert float(values['real_time_factor_target']) == 0.0
+    assert int(values['samples_published']) > 0
+    assert int(values['passages_done']) > 0
+    assert float(values['solver_us_per_step']) > 0.0
+    assert int(values['newton_iterations_max']) >= 1
+    assert 'km/h' in values['scenario']
+    # As fast as possible has no target to miss.
+    assert status.level == DiagnosticStatus.OK, status.message
+
+
+# -- parameter changes --------------------------------------------------------------
+
+@pytest.mark.parametrize('param, words', [
+    (Parameter('speed_kmh', value=400.0), ["'speed_kmh'", 'allowed', '(0, 300] km/h']),
+    (Parameter('speed_kmh', value=0.0), ['(0, 300] km/h']),
+    (Parameter('speed_kmh', value=math.nan), ['nan', 'finite', '(0, 300] km/h']),
+    (Parameter('speed_kmh', value='fast'), ["'fast'", '(0, 300] km/h']),
+    (Parameter('speed_kmh', value=True), ['(0, 300] km/h']),
+    (Parameter('random_seed', value=-1), ["'random_seed'", 'an integer in [0,']),
+    (Parameter('fourier_harmonics', value=2.5), ['an integer in [0, 4000]']),
+    (Parameter('flat_angle_mode', value='sometimes'), ['one of fixed, random']),
+    (Parameter('n_sleepers', value=21), ['read-only', 'an integer in [3, 2001]']),
+    (Parameter('time_step_s', value=1e-5), ['read-only', '[1e-07, 0.0001] s']),
+    (Parameter('end_position_m', value=5.0), ["'end_position_m'", 'start_position_m']),
+    (Parameter('wheel_radius_m', value=0.1), ["'flat_length_mm'", 'shorter than 100 mm']),
+    (Parameter('no_such_parameter', value=1.0), ['unknown parameter']),
+])
+def test_bad_changes_are_refused_with_a_reason(running, param, words):
+    _, probe = running
+    before = probe.get('speed_kmh', 'end_position_m', 'wheel_radius_m')
+    (result,) = probe.set(param)
+    assert not result.successful
+    for word in words:
+        assert word in result.reason, result.reason
+    assert '\n' not in result.reason
+    assert probe.get('speed_kmh', 'end_position_m', 'wheel_radius_m') == before
+
+
+def test_an_inconsistent_combination_is_refused_as_a_whole(running):
+    _, probe = running
+    result = probe.set_atomically(Parameter('speed_kmh', value=50.0),
+                                  Parameter('start_position_m', value=6.0))
+    assert not result.successful
+    assert "'end_position_m'" in result.reason and 'start_position_m' in result.reason
+    assert probe.get('speed_kmh', 'start_position_m') == {
+        'speed_kmh': 100.0, 'start_position_m': OVERRIDES['start_position_m']}
+
+
+def test_the_node_keeps_publishing_after_refusals(running):
+    _, probe = running
+    count = len(probe.take('wheel/contact_force'))
+    wait_for(lambda: len(probe.take('wheel/contact_force')) > count + 20, 60.0,
+             'samples after the refused changes')
+
+
+def test_a_change_applies_at_the_next_passage(running):
+    node, probe = running
+    last_before = max(passages_seen(probe))
+    # An INTEGER for a float parameter is accepted (as `ros2 param set` sends it).
+    result = probe.set_atomically(Parameter('speed_kmh', value=80),
+                                  Parameter('flat_angle_mode', value='random'),
+                                  Parameter('random_seed', value=7))
+    assert result.successful, result.reason
+    assert probe.get('speed_kmh', 'flat_angle_mode', 'random_seed') == {
+        'speed_kmh': 80.0, 'flat_angle_mode': 'random', 'random_seed': 7}
+    new_speed = 80.0 / 3.6
+
+    def new_passages():
+        states = probe.take('wheel/state')
+        firsts = sorted({int(state_value(m, 'passage_index')) for m in states
+                         if close(state_value(m, 'wheel_speed'), new_speed)})
+        return firsts if len(firsts) >= 3 else None
+    first, second, third = wait_for(new_passages, 120.0, 'passages at the new speed')[:3]
+    assert first > last_before
+    states = probe.take('wheel/state')
+    for msg in states:
+        index = int(state_value(msg, 'passage_index'))
+        speed = state_value(msg, 'wheel_speed')
+        # A passage runs with one parameter set: the change starts at a passage.
+        assert close(speed, new_speed if index >= first else 100.0 / 3.6), index
+
+    # The random entry angles follow the seed from the first new passage on.
+    new_params = schema.resolve({'speed_kmh': 80.0, 'flat_angle_mode': 'random',
+                                 'random_seed': 7}, base=node.values)
+    sim = Simulation(new_params)
+    passages = [sim.start_passage() for _ in range(3)]
+    entry = {int(state_value(m, 'passage_index')): state_value(m, 'flat_entry_angle')
+             for m in states}
+    for index, passage in zip((first, second, third), passages):
+        assert close(entry[index], passage.flat_angle_rad, rtol=1e-12)
+
+    # And the values are the offline model's for the new scenario.
+    record = passages[0].advance(sim.passage_steps() + 10)
+    forces = {ns_of(m.header.stamp): m.wrench.force.z
+              for m in probe.take('wheel/contact_force')}
+    checked = 0
+    for msg in states:
+        if int(state_value(msg, 'passage_index')) == first:
+            row = int(round(state_value(msg, 'passage_time') / new_params['time_step_s'])) - 1
+            assert close(forces[ns_of(msg.header.stamp)], record.contact_force[row])
+            checked += 1
+    assert checked >= 2
+
+    # The node said when the change took effect.
+    applied = [log.msg for log in list(probe.logs) if 'applying' in log.msg]
+    assert any(f'passage {first}: applying' in text and 'speed_kmh = 80.0' in text
+               for text in applied), applied
+
+
+def test_an_unreachable_target_is_reported_as_a_warning(running):
+    _, probe = running
+    (result,) = probe.set(Parameter('real_time_factor', value=1000.0))
+    assert result.successful, result.reason
+
+    def warned():
+        for msg in probe.take('diagnostics'):
+            status = msg.status[0]
+            values = {kv.key: kv.value for kv in status.values}
+            if values['real_time_factor_target'] == '1000':
+                return status
+        return None
+    status = wait_for(warned, 60.0, 'diagnostics with the new target')
+    assert status.level == DiagnosticStatus.WARN
+    assert 'below the target' in status.message
+
+
+def test_solver_errors_are_logged_and_the_node_goes_on(running):
+    """Newton-Raphson allowed one iteration fails at once: logged, counted, next passage."""
+    ns = f'{NS}_failing'
+    context = running[0].context
+    node = TrackSimNode(
+        namespace=ns, context=context,
+        cli_args=['--ros-args', '-r', f'/clock:={ns}/clock', '-r',
+                  f'/diagnostics:={ns}/diagnostics'],
+        parameter_overrides=[Parameter(k, value=v) for k, v in OVERRIDES.items()]
+        + [Parameter('newton_max_iterations', value=1)])
+    watcher = Node('track_sim_failing_probe', context=context)
+    reports, logs = [], []
+    watcher.create_subscription(DiagnosticArray, f'{ns}/diagnostics', reports.append, 10)
+    watcher.create_subscription(
+        Log, '/rosout', lambda m: logs.append(m) if m.name == f'{ns[1:]}.track_sim' else None,
+        QoSProfile(depth=1000))
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    executor.add_node(watcher)
+    spinner = threading.Thread(target=executor.spin, daemon=True)
+    spinner.start()
+    node.start()
+    try:
+        def failed_twice():
+            for msg in reports:
+                values = {kv.key: kv.value for kv in msg.status[0].values}
+                if int(values['solver_errors']) >= 2:
+                    return msg.status[0]
+            return None
+        status = wait_for(failed_twice, START_TIMEOUT_S, 'two solver errors')
+        assert status.level == DiagnosticStatus.WARN
+        assert 'solver error' in status.message and 'Newton-Raphson' in status.message
+        errors = [m.msg for m in logs if 'did not converge' in m.msg]
+        assert errors and all('\n' not in text for text in errors)
+        assert all(thread.is_alive() for thread in node._threads)
+    finally:
+        node.stop()
+        executor.shutdown(timeout_sec=1.0)
+        node.destroy_node()
+        watcher.destroy_node()

@@ -1,0 +1,314 @@
+# Copyright 2026 The wheelflat_ros Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""The schema as ROS parameters: descriptors, conversions and the change gate.
+
+Everything here is generated from :data:`wheelflat_ros.schema.PARAMETERS`;
+no default, range or unit is restated.  Values cross the ROS boundary in
+two directions: :func:`to_python` turns an rclpy parameter into the plain
+value the schema validates (an INTEGER for a float parameter is fine, as in
+the schema), :func:`to_ros` turns a validated value into an rclpy parameter
+of the declared type.  :class:`ParameterGate` validates a change against the
+whole parameter set at once and keeps the accepted set until the solver
+takes it at the start of the next passage.
+"""
+
+import array
+import re
+import sys
+import threading
+from typing import Any, Callable, Dict, List, Mapping, Optional, Sequence, Tuple
+
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.parameter import Parameter as RosParameter
+
+from .. import schema
+from ..schema import ParameterError
+
+#: ROS type of each schema type.
+ROS_TYPES = {
+    'float': RosParameter.Type.DOUBLE,
+    'int': RosParameter.Type.INTEGER,
+    'bool': RosParameter.Type.BOOL,
+    'str': RosParameter.Type.STRING,
+    'int_list': RosParameter.Type.INTEGER_ARRAY,
+}
+
+#: Parameters that rclpy itself declares or accepts; not the schema's business.
+ROS_OWN_PARAMETERS = ('use_sim_time', 'start_type_description_service')
+
+
+def is_ros_own(name: str) -> bool:
+    """Whether ``name`` is a parameter of rclpy itself rather than of the schema."""
+    return name in ROS_OWN_PARAMETERS or name.startswith('qos_overrides.')
+
+
+def descriptor(spec: schema.Parameter) -> ParameterDescriptor:
+    """Return the ParameterDescriptor of a schema entry (type, unit, range, read-only)."""
+    unit = f' [{spec.unit}]' if spec.unit else ''
+    when = ('live: a change takes effect at the start of the next passage' if spec.live
+            else 'read-only while the node runs: set it at start-up '
+                 '(--params-file or -p)')
+    desc = ParameterDescriptor(
+        name=spec.name, type=ROS_TYPES[spec.type].value,
+        description=f'{spec.description}{unit}',
+        additional_constraints=f'allowed: {spec.allowed()}; {when}',
+        read_only=not spec.live)
+    if spec.type == 'float':
+        low = -sys.float_info.max if spec.min is None else float(spec.min)
+        high = sys.float_info.max if spec.max is None else float(spec.max)
+        desc.floating_point_range = [FloatingPointRange(from_value=low, to_value=high,
+                                                        step=0.0)]
+    elif spec.type in ('int', 'int_list'):
+        # For int_list the range is that of every entry.
+        low = -2 ** 63 if spec.min is None else int(spec.min)
+        high = 2 ** 63 - 1 if spec.max is None else int(spec.max)
+        desc.integer_range = [IntegerRange(from_value=low, to_value=high, step=0)]
+    return desc
+
+
+def to_python(spec: schema.Parameter, param: RosParameter) -> Any:
+    """Return the plain Python value of an rclpy parameter, for ``spec.validate``.
+
+    ROS has no typed empty array (a YAML ``[]`` arrives as NOT_SET, an empty
+    Python list as BYTE_ARRAY), so for an int_list these mean the empty list.
+    """
+    value = param.value
+    if spec.type == 'int_list':
+        if param.type_ == RosParameter.Type.NOT_SET:
+            return []
+        if isinstance(value, (array.array, tuple, list)):
+            return list(value)
+        return value
+    if isinstance(value, array.array):
+        return list(value)
+    return value
+
+
+def to_ros(spec: schema.Parameter, value: Any) -> RosParameter:
+    """Return a validated value as an rclpy parameter of the declared type."""
+    kind = ROS_TYPES[spec.type]
+    if spec.type == 'float':
+        value = float(value)
+    elif spec.type == 'int':
+        value = int(value)
+    elif spec.type == 'int_list':
+        value = [int(v) for v in value]
+    return RosParameter(spec.name, kind, value)
+
+
+def declaration(spec: schema.Parameter, value: Any) -> Tuple[str, Any, ParameterDescriptor]:
+    """Arguments of ``Node.declare_parameter`` for ``spec`` with its start-up value.
+
+    An empty int_list is declared by type (INTEGER_ARRAY, no value): rclpy
+    would infer BYTE_ARRAY from an empty list.
+    """
+    if spec.type == 'int_list' and not value:
+        return spec.name, RosParameter.Type.INTEGER_ARRAY, descriptor(spec)
+    return spec.name, to_ros(spec, value).value, descriptor(spec)
+
+
+def read_only_reason(spec: schema.Parameter) -> str:
+    """Why a change of a read-only parameter is refused."""
+    return (f'parameter {spec.name!r} is read-only while the node runs (allowed '
+            f'{spec.allowed()} at start-up, with --params-file or -p '
+            f'{spec.name}:=...)')
+
+
+def _named(message: str) -> Optional[str]:
+    match = re.search(r"parameter '(\w+)'", message)
+    return match.group(1) if match else None
+
+
+def startup_values(overrides: Mapping[str, RosParameter],
+                   source: Callable[[str], str] = lambda name: 'parameter override'
+                   ) -> Dict[str, Any]:
+    """Validate the start-up overrides (params files, ``-p``) on the defaults.
+
+    ``source(name)`` names where a parameter came from, for the message of
+    the ParameterError raised for an unknown name, a bad value or an
+    inconsistent combination.
+    """
+    raw = {}
+    for name, param in overrides.items():
+        if is_ros_own(name):
+            continue
+        if name not in schema.BY_NAME:
+            raise ParameterError(
+                f'{source(name)}: unknown parameter {name!r}; see the parameter table '
+                'in README.md')
+        spec = schema.BY_NAME[name]
+        try:
+            raw[name] = spec.validate(to_python(spec, param))
+        except ParameterError as exc:
+            raise ParameterError(f'{source(name)}: {exc}') from None
+    try:
+        return schema.resolve(raw)
+    except ParameterError as exc:
+        name = _named(str(exc))
+        where = source(name) if name in raw else 'parameters'
+        raise ParameterError(f'{where}: {exc}') from None
+
+
+class ParameterGate:
+    """Check parameter changes and hold the accepted set for the next passage.
+
+    ``check`` is what the set-parameters services run first: it refuses
+    unknown names, read-only parameters, wrong types, NaN and out-of-range
+    values with the schema's one-line reason (which names the allowed
+    range), and checks the resulting full set with :func:`schema.resolve`.
+    ``commit`` stores an accepted set; ``take`` hands it to the solver once.
+    """
+
+    def __init__(self, values: Mapping[str, Any]):
+        self._lock = threading.Lock()
+        self._pending = dict(values)
+        self._version = 0
+        self._taken = 0
+
+    @property
+    def pending(self) -> Dict[str, Any]:
+        """Return the latest accepted parameter set (applied or not yet)."""
+        with self._lock:
+            return dict(self._pending)
+
+    def check(self, params: Sequence[RosParameter]
+              ) -> Tuple[Optional[List[RosParameter]], Optional[Dict[str, Any]], str]:
+        """Validate a change of ``params`` (all at once) on the accepted set.
+
+        Returns (the parameters converted to their declared ROS types, the
+        new full set, '') or (None, None, reason).  Parameters rclpy owns
+        (use_sim_time, ...) pass through unchanged.
+        """
+        updates = {}
+        converted = []
+        for param in params:
+            if is_ros_own(param.name):
+                converted.append(param)
+                continue
+            spec = schema.BY_NAME.get(param.name)
+            if spec is None:
+                return None, None, (f'unknown parameter {param.name!r}; see the parameter '
+                                    'table in README.md')
+            if not spec.live:
+                return None, None, read_only_reason(spec)
+            try:
+                # The schema refuses NaN and infinities for every type.
+                updates[spec.name] = spec.validate(to_python(spec, param))
+            except ParameterError as exc:
+                return None, None, str(exc)
+            converted.append(to_ros(spec, updates[spec.name]))
+        with self._lock:
+            base = dict(self._pending)
+        try:
+            values = schema.resolve(updates, base=base)
+        except ParameterError as exc:
+            return None, None, str(exc)
+        return converted, values, ''
+
+    def commit(self, values: Mapping[str, Any]) -> List[str]:
+        """Store an accepted full set; returns the names that changed."""
+        with self._lock:
+            names = schema.changed(self._pending, values)
+            if names:
+                self._pending = dict(values)
+                self._version += 1
+            return names
+
+    def has_news(self) -> bool:
+        """Whether a set was accepted since the last :meth:`take`."""
+        with self._lock:
+            return self._version != self._taken
+
+    def take(self) -> Optional[Dict[str, Any]]:
+        """Return the accepted set if it changed since the last call, else None."""
+        with self._lock:
+            if self._version == self._taken:
+                return None
+            self._taken = self._version
+            return dict(self._pending)
+
+
+# -- where start-up values came from ------------------------------------------
+
+def ros_arguments(argv: Sequence[str]) -> List[str]:
+    """Return the tokens inside the ``--ros-args`` sections of a command line."""
+    out = []
+    inside = False
+    for token in argv:
+        if token == '--ros-args':
+            inside = True
+        elif token == '--' and inside:
+            inside = False
+        elif inside:
+            out.append(token)
+    return out
+
+
+def params_files(argv: Sequence[str]) -> List[str]:
+    """Return the ``--params-file`` paths of a command line, in order."""
+    args = ros_arguments(argv)
+    return [args[i + 1] for i, token in enumerate(args[:-1]) if token == '--params-file']
+
+
+def param_assignments(argv: Sequence[str]) -> Dict[str, str]:
+    """Return the ``-p name:=value`` rules of a command line (the last one wins)."""
+    args = ros_arguments(argv)
+    rules = {}
+    for i, token in enumerate(args[:-1]):
+        if token in ('-p', '--param') and ':=' in args[i + 1]:
+            name = args[i + 1].split(':=', 1)[0]
+            rules[name] = args[i + 1]
+    return rules
+
+
+def check_params_files(argv: Sequence[str]) -> None:
+    """Raise a ParameterError for a params file that is missing or not YAML.
+
+    Unknown names are not decided here: a file may hold other nodes too, so
+    they are checked on what rcl matched to this node.
+    """
+    for path in params_files(argv):
+        try:
+            schema.load_params_file(path)
+        except ParameterError as exc:
+            if 'unknown parameter' not in str(exc):
+                raise
+
+
+def source_namer(argv: Optional[Sequence[str]]) -> Callable[[str], str]:
+    """Return a function naming where a start-up parameter came from, for messages."""
+    if not argv:
+        return lambda name: 'parameter override'
+    rules = param_assignments(argv)
+    files = params_files(argv)
+
+    def source(name: str) -> str:
+        if name in rules:
+            return f'-p {rules[name]}'
+        holding = [path for path in files if _file_mentions(path, name)]
+        chosen = holding or files
+        if chosen:
+            return 'params file ' + ', '.join(repr(path) for path in chosen)
+        return 'parameter override'
+    return source
+
+
+def _file_mentions(path: str, name: str) -> bool:
+    try:
+        with open(path, encoding='utf-8') as stream:
+            text = stream.read()
+    except OSError:
+        return False
+    return re.search(rf'^\s*{re.escape(name)}\s*:', text, re.M) is not None
