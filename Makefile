@@ -12,10 +12,11 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.wheelflat_ros-installed
 COLCON_WS := build-colcon
 
-.PHONY: help venv run test test-quick bench bench-node params colcon clean distclean
+.PHONY: help venv run paper test test-quick bench bench-node params colcon clean distclean
 
 help:
-	@echo 'make run         set up .venv if needed, run the paper case offline (results/paper)'
+	@echo 'make run         set up .venv if needed, start the node track_sim with the defaults (Ctrl-C stops)'
+	@echo 'make paper       run the paper case offline into results/paper and print its summary'
 	@echo 'make test        set up .venv if needed, run every test (slow ones included)'
 	@echo 'make test-quick  the tests without the slow paper-length runs'
 	@echo 'make bench       time the solver (wheelflat-sim bench)'
@@ -42,6 +43,9 @@ $(STAMP): requirements.txt setup.py setup.cfg
 	@touch $@
 
 run: venv
+	$(VENV)/bin/track_sim --ros-args --params-file config/params.yaml
+
+paper: venv
 	$(VENV)/bin/wheelflat-sim run --out results/paper
 
 test: venv

@@ -1,6 +1,7 @@
 # Generated from wheelflat_ros/schema.py by `wheelflat-sim params --yaml`.
 # Do not edit by hand: change the schema and regenerate.
-track_sim:
+# Keyed /** so that it applies to track_sim in any namespace.
+/**:
   ros__parameters:
     # -- scenario
     # Train speed V. [km/h]

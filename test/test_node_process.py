@@ -94,7 +94,7 @@ BAD_STARTS = [
     (['--params-file', '{inconsistent}'], ['inconsistent.yaml', "'end_position_m'",
                                            'start_position_m']),
     (['--params-file', PARAMS, '-p', 'end_position_m:=1.0', '-p', 'start_position_m:=2.0'],
-     ["'end_position_m'", 'greater than start_position_m']),
+     ["'end_position_m'", 'at least start_position_m']),
 ]
 
 

@@ -252,7 +252,7 @@ def test_readme_table_is_generated_from_the_schema():
 
 def test_yaml_lists_every_parameter_once():
     data = yaml.safe_load(schema.to_yaml())
-    params = data[schema.NODE_NAME]['ros__parameters']
+    params = data['/**']['ros__parameters']
     assert list(params) == [p.name for p in schema.PARAMETERS]
 
 

@@ -392,10 +392,12 @@ def check_consistency(values: Mapping[str, Any]) -> None:
             raise ParameterError(
                 f'parameter {name!r}: got {values[name]:g}, allowed [{lo:g}, {hi:g}] m '
                 f'(the contact window must stay on the {track_length:g} m track)')
-    if values['end_position_m'] <= values['start_position_m']:
+    step_m = values['speed_kmh'] / 3.6 * values['time_step_s']
+    if values['end_position_m'] < values['start_position_m'] + step_m:
         raise ParameterError(
-            f"parameter 'end_position_m': got {values['end_position_m']:g}, must be "
-            f"greater than start_position_m ({values['start_position_m']:g})")
+            f"parameter 'end_position_m': got {values['end_position_m']:g}, must be at "
+            f"least start_position_m + one time step of travel "
+            f"({values['start_position_m'] + step_m:g} m)")
     for name in ('voided_sleepers', 'instrumented_sleepers'):
         bad = [i for i in values[name] if i > values['n_sleepers']]
         if bad:
@@ -471,7 +473,8 @@ def to_yaml() -> str:
     """Render the defaults as the ROS parameters file ``config/params.yaml``."""
     lines = ['# Generated from wheelflat_ros/schema.py by `wheelflat-sim params --yaml`.',
              '# Do not edit by hand: change the schema and regenerate.',
-             f'{NODE_NAME}:', '  ros__parameters:']
+             f'# Keyed /** so that it applies to {NODE_NAME} in any namespace.',
+             '/**:', '  ros__parameters:']
     group = None
     for p in PARAMETERS:
         if p.group != group:
