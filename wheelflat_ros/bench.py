@@ -88,8 +88,24 @@ def run_case(case: Case) -> Dict:
             'dt_s': dt, 'wall_s': wall, 'steps': case.steps, 'repeats': case.repeats}
 
 
+def warm_up(seconds: float = 2.0) -> None:
+    """Step the model untimed for a while: the first timed case otherwise runs slow.
+
+    On the virtual machines measured here the first seconds of stepping ran
+    about 1.5 times slower than the same case run again (docs/PERFORMANCE.md).
+    """
+    from .solver.simulation import Simulation
+    sim = Simulation(resolve({}))
+    end = time.perf_counter() + seconds
+    while time.perf_counter() < end:
+        passage = sim.start_passage()
+        while not passage.done and time.perf_counter() < end:
+            passage.advance(2000)
+
+
 def run_all(quick: bool = False) -> Iterator[Dict]:
-    """Yield the result row of every standard case in turn."""
+    """Yield the result row of every standard case in turn, after a warm-up."""
+    warm_up(0.5 if quick else 2.0)
     for case in standard_cases(quick):
         yield run_case(case)
 
