@@ -18,7 +18,8 @@ Usage: .venv/bin/python tools/profile_step.py [--phase impact|rolling] [--set na
 
 Builds a state of the paper's case, either just after a flat impact (the
 costliest phase: the whole window can touch) or rolling on the round part
-of the wheel, then times every piece the step kernel calls on that state, as the minimum
+of the wheel, then times every piece the step kernel calls on that state,
+each called from a jitted loop as the kernel calls it, as the minimum
 over 20 batches (this machine's speed varies between runs).  The pieces do
 not add up exactly to the whole step (the step also gathers the condensed
 matrix, solves the small Newton system and updates the state).
@@ -28,6 +29,7 @@ import argparse
 import math
 import time
 
+import numba
 import numpy as np
 
 from wheelflat_ros import schema
@@ -38,14 +40,30 @@ from wheelflat_ros.solver.newmark import newmark_rhs, SCREEN_MARGIN, window_set
 from wheelflat_ros.solver.simulation import Simulation
 
 
+_REPEATERS = {}
+
+
+def _repeater(fn):
+    """A jitted loop calling ``fn``: timing from Python would also time the
+    boxing of its arguments (some 8 us for the model tuple), which the step
+    kernel, calling from numba, never pays."""
+    if fn not in _REPEATERS:
+        @numba.njit
+        def repeat(n, args):
+            for _ in range(n):
+                fn(*args)
+        _REPEATERS[fn] = repeat
+    return _REPEATERS[fn]
+
+
 def best_us(fn, *args, batch=200, batches=20):
     """Return the fastest mean time of one call over ``batches`` batches, in us."""
-    fn(*args)
+    repeat = _repeater(fn)
+    repeat(1, args)
     best = math.inf
     for _ in range(batches):
         t0 = time.perf_counter()
-        for _ in range(batch):
-            fn(*args)
+        repeat(batch, args)
         best = min(best, (time.perf_counter() - t0) / batch * 1e6)
     return best
 
