@@ -164,6 +164,16 @@ def state_value(msg, name):
     return msg.position[STATE[name]]
 
 
+def start_spinning(context, node, other):
+    """Spin ``node`` and ``other`` in a background executor, then start the node."""
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    executor.add_node(other)
+    threading.Thread(target=executor.spin, daemon=True).start()
+    node.start()
+    return executor
+
+
 @pytest.fixture(scope='module')
 def running():
     context = rclpy.Context()     # a context of our own: other modules may use rclpy
@@ -172,12 +182,7 @@ def running():
                         parameter_overrides=[Parameter(k, value=v)
                                              for k, v in OVERRIDES.items()])
     probe = Probe(context)
-    executor = SingleThreadedExecutor(context=context)
-    executor.add_node(node)
-    executor.add_node(probe)
-    spinner = threading.Thread(target=executor.spin, daemon=True)
-    spinner.start()
-    node.start()
+    executor = start_spinning(context, node, probe)
     try:
         wait_for(lambda: len(probe.take('wheel/state')) > 0, START_TIMEOUT_S,
                  'the first sample')
@@ -520,12 +525,7 @@ def test_solver_errors_are_logged_and_the_node_goes_on(running):
     watcher.create_subscription(
         Log, '/rosout', lambda m: logs.append(m) if m.name == f'{ns[1:]}.track_sim' else None,
         QoSProfile(depth=1000))
-    executor = SingleThreadedExecutor(context=context)
-    executor.add_node(node)
-    executor.add_node(watcher)
-    spinner = threading.Thread(target=executor.spin, daemon=True)
-    spinner.start()
-    node.start()
+    executor = start_spinning(context, node, watcher)
     try:
         def failed_twice():
             for msg in reports:

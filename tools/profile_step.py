@@ -44,9 +44,12 @@ _REPEATERS = {}
 
 
 def _repeater(fn):
-    """A jitted loop calling ``fn``: timing from Python would also time the
-    boxing of its arguments (some 8 us for the model tuple), which the step
-    kernel, calling from numba, never pays."""
+    """Return a jitted loop calling ``fn``.
+
+    Timing from Python would also time the boxing of its arguments (some
+    8 us for the model tuple), which the step kernel, calling from numba,
+    never pays.
+    """
     if fn not in _REPEATERS:
         @numba.njit
         def repeat(n, args):
