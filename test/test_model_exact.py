@@ -283,3 +283,66 @@ def test_failing_newton_names_time_and_residual():
     assert '\n' not in message
     assert 'Newton-Raphson did not converge at t = 0.0000' in message
     assert 'residual' in message and 'newton_max_iterations = 1' in message
+
+
+def test_voided_sleeper_pad_carries_only_beyond_its_gap():
+    # Eqs. 15-17: the pad under a hanging sleeper is unilateral with a gap.
+    # The wheel stands over sleeper 11, whose closed pad would compress by
+    # about 0.24 mm: a 5 mm gap leaves it unloaded, a 0.1 mm gap engages it
+    # with k (closure - gap); either way all pads together carry the vehicle.
+    for gap_mm in (5.0, 0.1):
+        sim = Simulation(params(voided_sleepers=[11], void_gap_mm=gap_mm))
+        passage = sim.start_passage()
+        _, pads = sim.static_outputs(passage.static_u)
+        m = sim.model
+        closure = passage.static_u[m.pad_sleeper[10]] - passage.static_u[m.pad_rail[10]]
+        expected = m.pad_k * max(closure - gap_mm * 1e-3, 0.0)
+        assert pads[10] == pytest.approx(expected, rel=1e-9, abs=1e-6)
+        assert pads.sum() == pytest.approx(m.vehicle_weight, rel=1e-3)
+        if gap_mm == 5.0:
+            assert pads[10] == 0.0
+        else:
+            assert pads[10] > 1000.0
+
+
+def test_voided_sleeper_dynamics_match_the_reference():
+    # The wheel rolls from sleeper 11 towards the voided 13 (0.8 mm gap: the
+    # rail above it sinks from 0.4 to 1.1 mm over the run, so the gap closes):
+    # their pads open and close as it passes; the condensed Newton must follow
+    # the full one.  (With a flat impact on top, the full Newton of
+    # solver.reference cycles between pad states and stalls; the fast path's
+    # residual check still holds there.)
+    from wheelflat_ros.solver.reference import reference_steps
+    sim = Simulation(params(voided_sleepers=[13], void_gap_mm=0.8, flat_length_mm=0.0))
+    ref = reference_steps(sim, 800, math.pi)
+    fast = sim.start_passage(math.pi).advance(800)
+    closed = fast.pad_force[:, 12] > 0.0
+    assert closed.any() and not closed.all()           # the gap closed
+    np.testing.assert_allclose(fast.contact_force, ref['contact_force'],
+                               atol=1e-6 * ref['contact_force'].max())
+    linear = np.delete(np.arange(sim.model.n_sleepers), 12)
+    np.testing.assert_allclose(fast.pad_force[:, linear], ref['pad_force'][:, linear],
+                               atol=1e-6 * ref['pad_force'].max())
+
+
+def test_track_self_weight_rests_on_the_pads():
+    # With the rail's weight (Eq. 11) the pads carry it too; the sleepers'
+    # and ballast's own weight goes below the pads.
+    sim = Simulation(params(track_self_weight=True))
+    passage = sim.start_passage()
+    _, pads = sim.static_outputs(passage.static_u)
+    p = sim.params
+    rail_weight = (p['rail_density_kg_m3'] * p['rail_area_m2'] * p['gravity_mps2']
+                   * (p['n_sleepers'] - 1) * p['sleeper_spacing_m'])
+    assert pads.sum() == pytest.approx(sim.model.vehicle_weight + rail_weight, rel=1e-3)
+
+
+def test_friction_is_bounded_by_coulomb():
+    # |F_x| = |sum f_k mu(eps_k) cos psi_k| <= mu sum f_k (Eqs. 64-65), and the
+    # slip of a smooth wheel rolling steadily stays small, so the force is
+    # also well below that bound there.
+    sim = Simulation(params(flat_angle_deg=8.0))
+    rec = sim.start_passage(math.radians(8.0)).advance(600)
+    mu = sim.params['friction_coefficient']
+    assert np.all(np.abs(rec.friction_force) <= mu * rec.contact_force * (1 + 1e-12) + 1e-9)
+    assert np.any(rec.friction_force != 0.0)

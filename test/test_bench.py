@@ -1,0 +1,41 @@
+# Copyright 2026 The wheelflat_ros Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""The benchmark's cases and its report (no timing is asserted)."""
+
+import json
+
+from wheelflat_ros import bench
+from wheelflat_ros.cli import main
+
+
+def test_standard_cases_cover_the_issue():
+    cases = {c.name: c for c in bench.standard_cases()}
+    assert cases['full_dt2e-5'].overrides['time_step_s'] == 2e-5
+    assert cases['paper_dt1e-6_0.56s'].overrides['time_step_s'] == 1e-6
+    assert cases['paper_dt1e-6_0.56s'].steps == 560_000
+    assert {f'sleepers_{n}' for n in (41, 81, 161, 321)} <= set(cases)
+    assert all(c.repeats >= 5 for c in cases.values() if c.repeats > 1)
+
+
+def test_run_case_reports_the_json_keys(capsys):
+    row = bench.run_case(bench.Case('tiny', {'time_step_s': 2e-5}, 20, 2))
+    assert row['case'] == 'tiny' and row['n_dofs'] == 970 and row['contact_points'] == 1001
+    assert row['dt_s'] == 2e-5 and row['us_per_step'] > 0 and row['rtf'] > 0
+    line = bench.format_row(row)
+    assert line.startswith('tiny') and len(line.split()) == len(bench.HEADER.split())
+
+
+def test_bench_is_a_subcommand():
+    assert main(['bench', '--help']) == 0
