@@ -14,7 +14,6 @@
 
 """The benchmark's cases and its report (no timing is asserted)."""
 
-import json
 
 from wheelflat_ros import bench
 from wheelflat_ros.cli import main
