@@ -12,7 +12,7 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The wheel profile with a flat (Eqs. 30-31) and its lower envelope.
+"""The wheel profile with a flat (Eqs. 30-31) and the surface points the contact sees.
 
 Angles: ``theta`` is measured on the wheel from the centre of the flat;
 ``psi`` is the direction of a surface point from the wheel centre, measured

@@ -16,8 +16,9 @@
 
 It solves Eq. 71 on the whole system at every Newton iteration, with the
 full Newmark matrix and the full tangent, by a sparse direct solve (scipy).
-No condensation, no envelope factor, no precomputed inverse columns: only
-the contact law itself (model.contact) is shared with the fast path.
+No condensation, no block factor, no precomputed inverse columns, no
+screening of the contact points: only the contact law itself
+(model.contact) is shared with the fast path.
 """
 
 import math
