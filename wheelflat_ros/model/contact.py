@@ -68,15 +68,6 @@ def window_directions(half_width, n_points, nominal_radius):
     return np.arcsin(np.linspace(-half_width, half_width, n_points) / nominal_radius)
 
 
-def trapezoid_weights(points):
-    """Quadrature weights h_k of the window points (trapezoidal rule)."""
-    h = np.zeros_like(points)
-    d = np.diff(points)
-    h[:-1] += 0.5 * d
-    h[1:] += 0.5 * d
-    return h
-
-
 @numba.njit(cache=True, nogil=True, fastmath={'contract'})
 def window_geometry(table, dips, screen, nominal_radius, psi, sin_psi, cos_psi, beta, spin,
                     kappa, hertz_coef, offset, offset_rate, gap, gap_rate, radius, stiffness,
