@@ -300,6 +300,12 @@ def test_load_missing_file(tmp_path):
     assert 'No such file' in message
 
 
+def test_load_binary_file(tmp_path):
+    path = tmp_path / 'bad.yaml'
+    path.write_bytes(b'\xff\xfe\x00speed_kmh: 1\n')
+    assert 'not UTF-8 text' in load_error(path)
+
+
 def test_load_malformed_yaml(tmp_path):
     path = tmp_path / 'bad.yaml'
     path.write_text('speed_kmh: 80\nflat_length_mm: [1, 2\n')

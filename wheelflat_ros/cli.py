@@ -68,10 +68,7 @@ def resolve_params(params_file: Optional[str], assignments) -> Dict[str, Any]:
     """Return the parameters: the file's, then each ``name=value`` in order, validated."""
     values: Dict[str, Any] = {}
     if params_file is not None:
-        try:
-            raw = schema.load_params_file(params_file)
-        except UnicodeDecodeError:      # schema reads the file as UTF-8 text
-            raise ParameterError(f'params file {params_file!r}: not UTF-8 text') from None
+        raw = schema.load_params_file(params_file)
         for name, value in raw.items():
             try:
                 values[name] = schema.lookup(name).validate(value)

@@ -447,6 +447,8 @@ def load_params_file(path: str) -> Dict[str, Any]:
             data = yaml.safe_load(stream)
     except OSError as exc:
         raise ParameterError(f'params file {path!r}: {exc.strerror}') from None
+    except UnicodeDecodeError:
+        raise ParameterError(f'params file {path!r}: not UTF-8 text') from None
     except yaml.YAMLError as exc:
         mark = getattr(exc, 'problem_mark', None)
         where = f' at line {mark.line + 1}' if mark is not None else ''

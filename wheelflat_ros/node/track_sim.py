@@ -313,13 +313,9 @@ class TrackSimNode(Node):
             cursor.start_ns += int(round(last_t * 1e9))
             if cursor.step != steps_before:
                 cursor.index += 1
-        if cursor.step == steps_before and not self._stop.is_set():
-            if not failed:
-                self._solver_error(
-                    f'passage {index} has no time step: end_position_m - '
-                    'start_position_m is shorter than one step (speed x time_step_s)',
-                    kind='empty')
-            # Nothing came of the passage: do not spin on it.
+        if failed and cursor.step == steps_before and not self._stop.is_set():
+            # The first step already failed (the schema rules out passages
+            # without a step): back off instead of spinning on the scenario.
             self._stop.wait(1.0)
 
     def _build(self, values: Dict[str, Any]):

@@ -68,7 +68,7 @@ class StaticSolver:
         # start: rail under a point load W, wheel sunk by the Hertz approach
         u_s = np.zeros(m)
         point = np.zeros(m)
-        point[track] = self._point_load(x_centre, node_first, dofs[track], weight)
+        point[track] = self._point_load(x_centre, dofs[track], weight)
         u_s[track] = self._u_lin[dofs[track]] + g @ point[track]
         w_centre = self._rail_height(x_centre, node_first, u_s)
         hertz = (weight / (4.0 / 3.0 * mdl.e_ekv * math.sqrt(mdl.nominal_radius))) ** (2 / 3)
@@ -100,19 +100,23 @@ class StaticSolver:
         u[mdl.first_vehicle:mdl.first_vehicle + 4] = u_s[iq1] + self._offsets
         return u, total
 
-    def _point_load(self, x, node_first, track_dofs, weight):
-        """Consistent nodal loads of a downward point force W at x."""
+    def _shape(self, x):
+        """Element holding x and the shape functions there."""
         le = self.model.element_length
         e = min(int(x / le), self.model.n_elements - 1)
         n, _, _ = shape(x / le - e, le)
+        return e, n
+
+    def _point_load(self, x, track_dofs, weight):
+        """Consistent nodal loads of a downward point force W at x."""
+        e, n = self._shape(x)
         load = np.zeros(track_dofs.size)
         for a in range(4):
             load[np.flatnonzero(track_dofs == 2 * e + a)[0]] = -weight * n[a]
         return load
 
     def _rail_height(self, x, node_first, u_s):
-        le = self.model.element_length
-        e = min(int(x / le), self.model.n_elements - 1)
-        n, _, _ = shape(x / le - e, le)
+        """Rail displacement at x from the local unknowns."""
+        e, n = self._shape(x)
         base = 2 * (e - node_first)
         return float(n @ u_s[base:base + 4])
