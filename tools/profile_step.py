@@ -35,8 +35,8 @@ import numpy as np
 from wheelflat_ros import schema
 from wheelflat_ros.model.contact import (candidate_range, friction_outputs, nonlinear_forces,
                                          rail_reach, window_geometry)
-from wheelflat_ros.solver.blocktri import block_solve
 from wheelflat_ros.solver.newmark import newmark_rhs, SCREEN_MARGIN, window_set
+from wheelflat_ros.solver.substructure import solve, solve_work
 from wheelflat_ros.solver.simulation import Simulation
 
 
@@ -89,7 +89,8 @@ def main():
     p = integ.a1 * state.u + integ.a2 * state.v + integ.a3 * state.a
     q = integ.a4 * state.u + integ.a5 * state.v + integ.a6 * state.a
     rhs, u_lin = np.empty(n), np.empty(n)
-    blk_d, blk_r = np.zeros(integ.blk_dofs.shape), np.zeros(integ.blk_dofs.shape[1])
+    sub = integ.sub
+    work = solve_work(sub)
     xc = passage.position_m
     beta = state.clock[2] - model.spin * passage.time_s
     dofs, node_first, iq1, void_r, void_s = window_set(model, xc)
@@ -100,14 +101,18 @@ def main():
                                  model.ripple, model.flat_zone, model.psi[0], model.psi[-1])
     geo = [np.zeros(model.psi.shape[0]) for _ in range(6)]
     force, jac = np.zeros(dofs.size), np.zeros((dofs.size, dofs.size))
+    force_rhs = np.zeros(n)
+    force_rhs[dofs] = state.f_nl[dofs]
+    epb = model.n_elements // sub.bay_first.shape[0]
+    window_bays = [min(node_first // epb, sub.bay_first.shape[0] - 1),
+                   min((node_first + iq1 // 2 - 1) // epb, sub.bay_first.shape[0] - 1)]
     rows = [
         ('right-hand side b_n (M p + C q)', best_us(
-            newmark_rhs, model.rail_element_mass, model.n_elements, model.point_mass,
-            model.damp_indptr, model.damp_indices, model.damp_data, model.load, p, q, rhs)),
-        ('block solve A^-1 b_n', best_us(
-            block_solve, integ.blk_dofs, integ.blk_inv_diag_t, integ.blk_lower_t,
-            integ.blk_upper_t, integ.blk_lower_cols, integ.blk_upper_cols, rhs, u_lin, blk_d,
-            blk_r)),
+            newmark_rhs, model.rail_element_mass, model.n_nodes, model.point_mass,
+            model.damp_rows, model.damp_row_cols, model.damp_row_data, model.load, p, q, rhs)),
+        ('substructured solve A^-1 b_n', best_us(solve, sub, rhs, u_lin, work, 0, sub.bay_first.shape[0] - 1)),
+        ('update solve A^-1 P_S F (from the window on)', best_us(
+            solve, sub, force_rhs, u_lin, work, *window_bays)),
         (f'window geometry ({k_hi - k_lo + 1} candidate points)', best_us(
             window_geometry, model.table, model.dips, reach + SCREEN_MARGIN,
             model.nominal_radius, model.psi, model.sin_psi, model.cos_psi, beta, model.spin,
@@ -117,7 +122,7 @@ def main():
             geo[2], geo[3], geo[5], model.damping_factor, integ.a4, model.pad_c, void_r,
             void_s, force, jac, k_lo, k_hi)),
         ('friction outputs (recorded steps only)', best_us(
-            friction_outputs, u_s, v_s, node_first, iq1, iq1, xc, model.element_length,
+            friction_outputs, model.poly_n, u_s, v_s, node_first, iq1, iq1, xc, model.element_length,
             model.n_elements, geo[0], geo[1], geo[2], geo[3], geo[5], model.exponent,
             model.damping_factor, model.speed, model.spin, geo[4], model.cos_psi,
             model.sin_psi, model.head_height, model.mu, model.slip_scale, k_lo, k_hi)),

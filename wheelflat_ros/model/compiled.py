@@ -28,7 +28,7 @@ import numpy as np
 from ..schema import contact_window_half_width_m
 from .contact import equivalent_modulus, window_directions
 from .rail import shape_polynomials
-from .track import assemble, bay_blocks, Layout
+from .track import assemble, Layout, substructures
 from .wheel import dip_table, flat_depth, radius_table
 
 CONTACT_DISTRIBUTED = 0
@@ -57,10 +57,16 @@ class Model(NamedTuple):
     damp_indptr: np.ndarray
     damp_indices: np.ndarray
     damp_data: np.ndarray
+    damp_rows: np.ndarray        # C again, by its nonempty rows (ELL: padded to one width)
+    damp_row_cols: np.ndarray    # (rows, width) columns, 0 for padding
+    damp_row_data: np.ndarray    # (rows, width) values, 0 for padding
     stiff_indptr: np.ndarray
     stiff_indices: np.ndarray
     stiff_data: np.ndarray
-    block_dofs: np.ndarray       # (n_blocks, width) unknowns by bay, -1 = padding
+    bay_first: np.ndarray        # (n_bays,) first unknown of each bay's interior
+    n_interior: int              # unknowns of one bay's interior
+    bay_ends: np.ndarray         # (n_bays, 4) rail unknowns at the bay's two sleepers
+    separator_blocks: np.ndarray  # (n_blocks, 6) sleeper columns and vehicle, -1 = padding
     rail_element_mass: np.ndarray   # M_e (4, 4) of every rail element
     point_mass: np.ndarray       # lumped masses by unknown (0 on the rail), kg
     load: np.ndarray             # weights (Eq. 68 F(t)), N
@@ -130,6 +136,7 @@ def compile_model(p) -> Model:
     poly = shape_polynomials(lay.element_length)
     zone, ripple = profile_zone(table, length, radius)
     m, c, k = asm.mass, asm.damping, asm.stiffness
+    sub = substructures(lay)
     return Model(
         n_dofs=lay.n_dofs, n_nodes=lay.n_nodes, n_elements=lay.n_elements,
         n_sleepers=lay.n_sleepers, element_length=lay.element_length,
@@ -138,10 +145,11 @@ def compile_model(p) -> Model:
         mass_indptr=m.indptr.astype(np.int64), mass_indices=m.indices.astype(np.int64),
         mass_data=m.data,
         damp_indptr=c.indptr.astype(np.int64), damp_indices=c.indices.astype(np.int64),
-        damp_data=c.data,
+        damp_data=c.data, **_by_rows(c, 'damp'),
         stiff_indptr=k.indptr.astype(np.int64), stiff_indices=k.indices.astype(np.int64),
         stiff_data=k.data,
-        block_dofs=_padded(bay_blocks(lay)), rail_element_mass=asm.rail_element_mass,
+        bay_first=sub.bay_first, n_interior=sub.n_interior, bay_ends=sub.bay_ends,
+        separator_blocks=_padded(sub.separator_blocks), rail_element_mass=asm.rail_element_mass,
         point_mass=asm.point_mass, load=asm.gravity_load,
         vehicle_weight=asm.vehicle_weight,
         pad_rail=pad_rail, pad_sleeper=pad_sleeper, pad_voided=voided,
@@ -175,6 +183,25 @@ def profile_zone(table, length, radius):
     theta = np.where(theta > np.pi, theta - 2.0 * np.pi, theta)
     outside = np.abs(theta) > zone
     return zone, float(np.max(np.abs(table[outside] - radius)))
+
+
+def _by_rows(matrix, name):
+    """The nonempty rows of a CSR matrix, each padded to the longest (ELL format).
+
+    A fixed number of entries per row lets the right-hand side's loop run
+    without the mispredicted branches of varying row lengths.
+    """
+    counts = np.diff(matrix.indptr)
+    rows = np.flatnonzero(counts)
+    width = max(int(counts.max()), 1)
+    cols = np.zeros((rows.size, width), dtype=np.int64)
+    data = np.zeros((rows.size, width))
+    for r, g in enumerate(rows):
+        lo, hi = matrix.indptr[g], matrix.indptr[g + 1]
+        cols[r, :hi - lo] = matrix.indices[lo:hi]
+        data[r, :hi - lo] = matrix.data[lo:hi]
+    return {name + '_rows': rows.astype(np.int64), name + '_row_cols': cols,
+            name + '_row_data': data}
 
 
 def _padded(blocks):

@@ -49,7 +49,6 @@ import math
 import numba
 import numpy as np
 
-from .rail import shape_at
 from .wheel import surface_point
 
 
@@ -172,7 +171,7 @@ def candidate_range(reach, beta, nominal_radius, window_half, spacing, n_points,
 @numba.njit(cache=True, nogil=True, fastmath={'contract'})
 def nonlinear_forces(model, u, v, node_first, n_rail, iq1, x_centre, offset, offset_rate,
                      gap, gap_rate, stiffness, damping_factor, rate_coef, pad_c, void_rail,
-                     void_sleeper, force, jac, k_lo, k_hi):
+                     void_sleeper, force, jac, k_lo, k_hi, jacobian=True):
     """Nonlinear forces on the local unknowns and their Jacobian.
 
     ``u``, ``v``: local displacements and velocities (the first ``n_rail``
@@ -180,8 +179,9 @@ def nonlinear_forces(model, u, v, node_first, n_rail, iq1, x_centre, offset, off
     d(velocity)/d(displacement) of the integrator (gamma / (beta dt) for
     Newmark, 0 for statics); ``damping_factor`` is 3/4 (1 - e^2) / delta_max
     (0 disables Eq. 40); ``pad_c`` the voided pads' damping (0 for statics).
-    Fills ``force`` and ``jac`` = d force / d u.  Only window points
-    ``k_lo..k_hi`` are visited.
+    Fills ``force`` and, if ``jacobian``, ``jac`` = d force / d u (a
+    Newton iteration that only checks its residual skips it).  Only window
+    points ``k_lo..k_hi`` are visited.
 
     On an element w, w_dot and w' are polynomials in xi, and the point
     contributions enter the element's forces and Jacobian only through the
@@ -193,8 +193,10 @@ def nonlinear_forces(model, u, v, node_first, n_rail, iq1, x_centre, offset, off
     m = u.shape[0]
     for i in range(m):
         force[i] = 0.0
-        for j in range(m):
-            jac[i, j] = 0.0
+    if jacobian:
+        for i in range(m):
+            for j in range(m):
+                jac[i, j] = 0.0
     le = model.element_length
     inv_le = 1.0 / le
     speed = model.speed
@@ -230,7 +232,7 @@ def nonlinear_forces(model, u, v, node_first, n_rail, iq1, x_centre, offset, off
             if e_cur >= 0 and (md0 != 0.0 or mf0 != 0.0):
                 _add_element(model, base, iq1, force, jac, mf0, mf1, mf2, mf3,
                              md0, md1, md2, md3, md4, md5, md6,
-                             mv0, mv1, mv2, mv3, mv4, mv5)
+                             mv0, mv1, mv2, mv3, mv4, mv5, jacobian)
             if last:
                 break
             e_cur = e
@@ -276,18 +278,20 @@ def nonlinear_forces(model, u, v, node_first, n_rail, iq1, x_centre, offset, off
             slope = exponent * kp * pen ** (exponent - 1.0)
         f = elastic * d
         total += f
-        # df/du = (slope D + elastic c_e rate_coef) B + elastic c_e advect B'
-        ds = slope * d + elastic * damping_factor * rate_coef
-        dv = elastic * damping_factor * advect
         x2 = xi * xi
         x3 = x2 * xi
-        x4 = x2 * x2
-        x5 = x4 * xi
-        x6 = x3 * x3
         mf0 += f
         mf1 += f * xi
         mf2 += f * x2
         mf3 += f * x3
+        if not jacobian:
+            continue
+        # df/du = (slope D + elastic c_e rate_coef) B + elastic c_e advect B'
+        ds = slope * d + elastic * damping_factor * rate_coef
+        dv = elastic * damping_factor * advect
+        x4 = x2 * x2
+        x5 = x4 * xi
+        x6 = x3 * x3
         md0 += ds
         md1 += ds * xi
         md2 += ds * x2
@@ -312,6 +316,8 @@ def nonlinear_forces(model, u, v, node_first, n_rail, iq1, x_centre, offset, off
             continue
         force[r] += f
         force[s] -= f
+        if not jacobian:
+            continue
         kk = model.pad_k + pad_c * rate_coef
         jac[r, s] += kk
         jac[r, r] -= kk
@@ -322,8 +328,8 @@ def nonlinear_forces(model, u, v, node_first, n_rail, iq1, x_centre, offset, off
 
 @numba.njit(cache=True, nogil=True, inline='always')
 def _add_element(model, base, iq1, force, jac, mf0, mf1, mf2, mf3, md0, md1, md2, md3,
-                 md4, md5, md6, mv0, mv1, mv2, mv3, mv4, mv5):
-    """Add one element's contact moments to the forces and the Jacobian.
+                 md4, md5, md6, mv0, mv1, mv2, mv3, mv4, mv5, jacobian):
+    """Add one element's contact moments to the forces and (if asked) the Jacobian.
 
     F_a = -sum f N_a; J_ba = -sum N_b (ds N_a + dv N_a'); the m_bg1 row and
     column follow from B = [N, -1] (Eqs. 49-50, 55-57).
@@ -337,6 +343,10 @@ def _add_element(model, base, iq1, force, jac, mf0, mf1, mf2, mf3, md0, md1, md2
     for a in range(4):
         fa = pn[a, 0] * mf0 + pn[a, 1] * mf1 + pn[a, 2] * mf2 + pn[a, 3] * mf3
         force[base + a] -= fa
+    force[iq1] += mf0
+    if not jacobian:
+        return
+    for a in range(4):
         ga = 0.0                       # sum ds N_a + dv N_a'
         for p in range(4):
             ga += pn[a, p] * md[p] + pdn[a, p] * mv[p]
@@ -350,13 +360,12 @@ def _add_element(model, base, iq1, force, jac, mf0, mf1, mf2, mf3, md0, md1, md2
             for p in range(7):
                 s += nn[b, a, p] * md[p] + ndn[b, a, p] * mv[p]
             jac[base + b, base + a] -= s
-    force[iq1] += mf0
     jac[iq1, iq1] -= md0
 
 
-@numba.njit(cache=True, nogil=True)
-def friction_outputs(u, v, node_first, n_rail, iq1, x_centre, element_length, n_elements,
-                     offset, offset_rate, gap, gap_rate, stiffness, exponent,
+@numba.njit(cache=True, nogil=True, fastmath={'contract'})
+def friction_outputs(poly_n, u, v, node_first, n_rail, iq1, x_centre, element_length,
+                     n_elements, offset, offset_rate, gap, gap_rate, stiffness, exponent,
                      damping_factor, speed, spin, radius, cos_psi, sin_psi, head_height,
                      mu, slip_scale, k_lo, k_hi):
     """Friction force and torque on the wheel (Eqs. 61-66); outputs only.
@@ -365,40 +374,65 @@ def friction_outputs(u, v, node_first, n_rail, iq1, x_centre, element_length, n_
     eps = (V - Omega r cos(psi) - u_dot) / V with the rail surface's
     longitudinal velocity u_dot = h (w_dot' + V w''), and mu(eps) =
     mu tanh(eps / eps0) regularises pure rolling.  The angle alpha of
-    Eqs. 65-66 between the vertical and the radius is psi.
+    Eqs. 65-66 between the vertical and the radius is psi.  As in
+    ``nonlinear_forces``, w and w_dot are cubics in xi on each element
+    (``poly_n``: rail.shape_polynomials), evaluated point by point.
     """
-    n = np.empty(4)
-    dn = np.empty(4)
-    ddn = np.empty(4)
-    inv_length = 1.0 / element_length
+    inv_le = 1.0 / element_length
+    inv_le2 = inv_le * inv_le
     fx = 0.0
     my = 0.0
+    q1 = u[iq1]
+    vq1 = v[iq1]
     reach = rail_reach(u, n_rail, iq1, element_length)
+    e_cur = -1
+    c0 = c1 = c2 = c3 = 0.0         # w(xi)
+    d0 = d1 = d2 = d3 = 0.0         # w_dot(xi)
     for k in range(k_lo, k_hi + 1):
         if gap[k] >= reach:
             continue
-        x = x_centre + offset[k]
-        e = shape_at(x, element_length, inv_length, n_elements, n, dn, ddn)
-        base = 2 * (e - node_first)
-        w = 0.0
-        for a in range(4):
-            w += n[a] * u[base + a]
-        pen = w - u[iq1] - gap[k]
+        xu = (x_centre + offset[k]) * inv_le
+        e = min(max(int(xu), 0), n_elements - 1)
+        if e != e_cur:
+            e_cur = e
+            base = 2 * (e - node_first)
+            c0 = c1 = c2 = c3 = 0.0
+            d0 = d1 = d2 = d3 = 0.0
+            for a in range(4):
+                ua = u[base + a]
+                va = v[base + a]
+                c0 += poly_n[a, 0] * ua
+                c1 += poly_n[a, 1] * ua
+                c2 += poly_n[a, 2] * ua
+                c3 += poly_n[a, 3] * ua
+                d0 += poly_n[a, 0] * va
+                d1 += poly_n[a, 1] * va
+                d2 += poly_n[a, 2] * va
+                d3 += poly_n[a, 3] * va
+        xi = xu - e
+        pen = ((c3 * xi + c2) * xi + c1) * xi + c0 - q1 - gap[k]
         if pen <= 0.0:
             continue
-        advect = speed + offset_rate[k]
-        w_rate = 0.0
-        surface_rate = 0.0
-        for a in range(4):
-            w_rate += n[a] * v[base + a] + advect * dn[a] * u[base + a]
-            surface_rate += dn[a] * v[base + a] + speed * ddn[a] * u[base + a]
-        d = 1.0 + damping_factor * (w_rate - v[iq1] - gap_rate[k])
+        slope = ((3.0 * c3 * xi + 2.0 * c2) * xi + c1) * inv_le            # w'
+        curvature = (6.0 * c3 * xi + 2.0 * c2) * inv_le2                     # w''
+        w_dot = ((d3 * xi + d2) * xi + d1) * xi + d0
+        slope_dot = ((3.0 * d3 * xi + 2.0 * d2) * xi + d1) * inv_le          # w_dot'
+        w_rate = w_dot + (speed + offset_rate[k]) * slope
+        d = 1.0 + damping_factor * (w_rate - vq1 - gap_rate[k])
         if d <= 0.0:
             continue
         elastic = stiffness[k] * pen if exponent == 1.0 else stiffness[k] * pen ** exponent
         f = elastic * d
-        slip = (speed - spin * radius[k] * cos_psi[k] - head_height * surface_rate) / speed
-        mu_k = mu * math.tanh(slip / slip_scale)
+        slip = (speed - spin * radius[k] * cos_psi[k]
+                - head_height * (slope_dot + speed * curvature)) / speed
+        mu_k = mu * _tanh(slip / slip_scale)
         fx -= f * mu_k * cos_psi[k]
         my += f * mu_k * radius[k] + f * radius[k] * sin_psi[k]
     return fx, my
+
+
+@numba.njit(cache=True, nogil=True, inline='always')
+def _tanh(x):
+    """tanh(x) from expm1, exact to rounding and faster than libm's tanh."""
+    e = math.expm1(-2.0 * abs(x))
+    return math.copysign(-e / (e + 2.0), x)

@@ -69,25 +69,39 @@ class Layout(NamedTuple):
         return j * self.elements_per_bay
 
 
-def bay_blocks(lay: Layout):
-    """Unknowns grouped by bay along the track, for the block factorisation.
+class Substructures(NamedTuple):
+    """The unknowns split for the substructured solve (solver.substructure)."""
 
-    Block j holds sleeper j's column (ballast 3 up to the sleeper), its rail
-    node and the interior rail nodes of the bay that follows; the vehicle is
-    the last block.  Only neighbouring blocks are coupled (rail elements
-    across a bay boundary, shear elements between neighbouring sleepers), so
-    the Newmark matrix is block-tridiagonal over them.
+    bay_first: np.ndarray         # (n_bays,) first unknown of each bay's interior
+    n_interior: int               # unknowns in one bay's interior
+    bay_ends: np.ndarray          # (n_bays, 4) w, theta of the rail nodes at its ends
+    separator_blocks: list        # per sleeper and the vehicle, arrays of unknowns
+
+
+def substructures(lay: Layout) -> Substructures:
+    """Split the unknowns into bay interiors and separators.
+
+    A bay's interior is its rail nodes strictly between two sleepers: they
+    are consecutive unknowns, coupled only to the rail nodes above the
+    sleepers at the bay's ends.  The separators are, per sleeper, the rail
+    node above it, the sleeper and its ballast column (six unknowns); the
+    vehicle is a separator block of its own.  Once the interiors are
+    condensed, each sleeper's block is coupled only to its neighbours'
+    (through the condensed rail and the ballast shear elements).
     """
+    n_bays = lay.n_sleepers - 1
+    bay_first = np.array([2 * (lay.sleeper_node(b) + 1) for b in range(n_bays)],
+                         dtype=np.int64)
+    ends = np.array([[2 * lay.sleeper_node(b), 2 * lay.sleeper_node(b) + 1,
+                      2 * lay.sleeper_node(b + 1), 2 * lay.sleeper_node(b + 1) + 1]
+                     for b in range(n_bays)], dtype=np.int64).reshape(n_bays, 4)
     blocks = []
     for j in range(lay.n_sleepers):
-        block = [lay.ballast(j, 3), lay.ballast(j, 2), lay.ballast(j, 1), lay.sleeper(j)]
-        first = lay.sleeper_node(j)
-        last = lay.sleeper_node(j + 1) if j + 1 < lay.n_sleepers else first + 1
-        for node in range(first, last):
-            block += [2 * node, 2 * node + 1]
-        blocks.append(np.array(block, dtype=np.int64))
+        node = lay.sleeper_node(j)
+        blocks.append(np.array([2 * node, 2 * node + 1, lay.sleeper(j), lay.ballast(j, 1),
+                                lay.ballast(j, 2), lay.ballast(j, 3)], dtype=np.int64))
     blocks.append(np.array([lay.vehicle(i) for i in range(4)], dtype=np.int64))
-    return blocks
+    return Substructures(bay_first, 2 * (lay.elements_per_bay - 1), ends, blocks)
 
 
 def make_layout(p):

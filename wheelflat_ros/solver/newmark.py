@@ -21,16 +21,19 @@ With beta = 1/4, gamma = 1/2 the step equation (Eq. 71) is
 where ``b_n`` collects the weights and the Newmark predictor terms.  The
 nonlinear forces act only on a small set S of unknowns: the rail unknowns
 under the contact window, m_bg1, and the pads of voided sleepers.  Since A
-is constant (factored once, block-tridiagonal by bays: solver.blocktri), the
+is constant (factored once by substructures: solver.substructure), the
 step is solved by condensation:
 
-    u = A^-1 b_n + A^-1[:, S] F_nl(u_S),
+    u = A^-1 b_n + A^-1 P_S F_nl(u_S),
 
 so Newton-Raphson iterates on the few unknowns u_S only, with the exact
-Jacobian I - A^-1[S, S] dF_nl/du_S (this is Eq. 71 restricted to S), and the
-full update is one block solve plus |S| precomputed columns of A^-1.
-Every step ends with a residual check; a step that does not converge stops
-the kernel with a status the caller turns into an error.
+Jacobian I - A^-1[S, S] dF_nl/du_S (this is Eq. 71 restricted to S).  The
+entries of A^-1[S, S] are tabulated once (a band about the rail's diagonal,
+the voided pads' columns and the vehicle's block: memory linear in the
+track's length), and the full update is a second solve whose right-hand
+side, the converged forces, is zero behind the wheel.  Every step ends
+with a residual check; a step that does not converge stops the kernel
+with a status the caller turns into an error.
 """
 
 import math
@@ -41,7 +44,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from .blocktri import block_factor, block_solve, BlockFactor
+from .substructure import solve, solve_work, substructure, Substructure
 from .record import n_columns
 from ..model.compiled import Model
 from ..model.contact import (candidate_range, friction_outputs, nonlinear_forces, rail_reach,
@@ -68,14 +71,11 @@ class Integrator(NamedTuple):
     a6: float        # dt (gamma / (2 beta) - 1)
     tolerance: float
     max_iterations: int
-    blk_dofs: np.ndarray     # block Thomas factor of A (solver.blocktri)
-    blk_inv_diag_t: np.ndarray
-    blk_lower_t: np.ndarray
-    blk_upper_t: np.ndarray
-    blk_lower_cols: np.ndarray
-    blk_upper_cols: np.ndarray
-    inv_cols: np.ndarray     # columns of A^-1 for the unknowns that can be in S
-    inv_index: np.ndarray    # global unknown -> row of inv_cols, or -1
+    sub: Substructure        # the factor of A (solver.substructure)
+    inv_band: np.ndarray     # (rail unknowns, 2 h + 1): A^-1[g, g - h + k] on the rail
+    inv_void: np.ndarray     # (voided pads' unknowns, n): their columns of A^-1
+    void_index: np.ndarray   # global unknown -> row of inv_void, or -1
+    inv_vehicle: np.ndarray  # (4, 4): the vehicle's block of A^-1
 
 
 class State(NamedTuple):
@@ -102,32 +102,77 @@ def newmark_matrix(model: Model, dt: float) -> sp.csr_matrix:
             + 1.0 / (BETA * dt * dt) * csr(model, 'mass')).tocsr()
 
 
-def nonlinear_unknowns(model: Model) -> np.ndarray:
-    """Every unknown that can carry a nonlinear force: rail, m_bg1, voided pads."""
-    rail = np.arange(2 * model.n_nodes)
-    return np.unique(np.concatenate([rail, [model.iq1], model.void_sleeper]))
+@numba.njit(cache=True, nogil=True)
+def window_capacity(model):
+    """Largest number of unknowns the nonlinear set S can have."""
+    window_elements = int(2.0 * model.window_half / model.element_length) + 2
+    return min(2 * (window_elements + 2) + 1 + 2 * model.void_rail.shape[0], model.n_dofs)
 
 
 def make_integrator(model: Model, dt: float, tolerance: float,
                     max_iterations: int) -> Integrator:
-    """Factor A once and precompute its inverse columns on the nonlinear set."""
+    """Factor A once and tabulate the entries of A^-1 that S can need."""
     a = newmark_matrix(model, dt)
-    blocks = [row[row >= 0] for row in model.block_dofs]
-    fac: BlockFactor = block_factor(a, blocks)
-    cols = nonlinear_unknowns(model)
-    unit = np.zeros((model.n_dofs, cols.size))
-    unit[cols, np.arange(cols.size)] = 1.0
-    inv = spla.splu(a.tocsc()).solve(unit)
-    index = np.full(model.n_dofs, -1, dtype=np.int64)
-    index[cols] = np.arange(cols.size)
+    blocks = [row[row >= 0] for row in model.separator_blocks]
+    sub = substructure(a, model.bay_first, model.n_interior, model.bay_ends, blocks)
+    lu = spla.splu(a.tocsc())
+    n = model.n_dofs
+    n_rail = 2 * model.n_nodes
+    half = min(2 * (int(2.0 * model.window_half / model.element_length) + 4), n_rail - 1)
+    band = np.zeros((n_rail, 2 * half + 1))
+    chunk = 256
+    for lo in range(0, n_rail, chunk):
+        cols = np.arange(lo, min(lo + chunk, n_rail))
+        unit = np.zeros((n, cols.size))
+        unit[cols, np.arange(cols.size)] = 1.0
+        inv = lu.solve(unit)
+        for c, g in enumerate(cols):
+            rows = np.arange(max(g - half, 0), min(g + half + 1, n_rail))
+            band[rows, g - rows + half] = inv[rows, c]
+    voided = np.unique(np.concatenate([model.void_rail, model.void_sleeper]))
+    unit = np.zeros((n, voided.size))
+    unit[voided, np.arange(voided.size)] = 1.0
+    inv_void = np.ascontiguousarray(lu.solve(unit).T)
+    void_index = np.full(n, -1, dtype=np.int64)
+    void_index[voided] = np.arange(voided.size)
+    vehicle = np.arange(model.first_vehicle, model.first_vehicle + 4)
+    unit = np.zeros((n, 4))
+    unit[vehicle, np.arange(4)] = 1.0
+    inv_vehicle = lu.solve(unit)[vehicle]
     return Integrator(
         dt=dt, a1=1.0 / (BETA * dt * dt), a2=1.0 / (BETA * dt),
         a3=1.0 / (2.0 * BETA) - 1.0, a4=GAMMA / (BETA * dt), a5=GAMMA / BETA - 1.0,
         a6=dt * (GAMMA / (2.0 * BETA) - 1.0), tolerance=tolerance,
-        max_iterations=max_iterations, blk_dofs=fac.dofs, blk_inv_diag_t=fac.inv_diag_t,
-        blk_lower_t=fac.lower_t, blk_upper_t=fac.upper_t, blk_lower_cols=fac.lower_cols,
-        blk_upper_cols=fac.upper_cols, inv_cols=np.ascontiguousarray(inv.T),
-        inv_index=index)
+        max_iterations=max_iterations, sub=sub, inv_band=band, inv_void=inv_void,
+        void_index=void_index, inv_vehicle=np.ascontiguousarray(inv_vehicle))
+
+
+@numba.njit(cache=True, nogil=True)
+def window_inverse(inv_band, inv_void, void_index, inv_vehicle, first_vehicle, dofs, m, g):
+    """Fill g[:m, :m] with A^-1[S, S] for the nonlinear set S = dofs[:m].
+
+    The tables are an Integrator's.  Track and vehicle are not coupled in A,
+    so their mixed entries are zero; rail pairs in one window lie within the
+    tabulated band.
+    """
+    half = (inv_band.shape[1] - 1) // 2
+    for i in range(m):
+        gi = dofs[i]
+        ki = void_index[gi]
+        for j in range(m):
+            gj = dofs[j]
+            kj = void_index[gj]
+            if kj >= 0:
+                g[i, j] = inv_void[kj, gi]
+            elif ki >= 0:
+                g[i, j] = inv_void[ki, gj]
+            elif gi >= first_vehicle or gj >= first_vehicle:
+                if gi >= first_vehicle and gj >= first_vehicle:
+                    g[i, j] = inv_vehicle[gi - first_vehicle, gj - first_vehicle]
+                else:
+                    g[i, j] = 0.0
+            else:
+                g[i, j] = inv_band[gi, gj - gi + half]
 
 
 def new_state(model: Model, u, x_start: float, beta_start: float) -> State:
@@ -139,28 +184,40 @@ def new_state(model: Model, u, x_start: float, beta_start: float) -> State:
 
 
 @numba.njit(cache=True, nogil=True, fastmath={'contract'})
-def newmark_rhs(rail_element_mass, n_elements, point_mass, c_indptr, c_indices, c_data,
-                load, p, q, out):
+def newmark_rhs(rail_element_mass, n_nodes, point_mass, c_rows, c_cols, c_data, load, p, q,
+                out):
     """Form the right-hand side b_n = load + M p + C q of Eq. 71 in ``out``.
 
-    M is the rail's consistent mass, applied element by element (every
-    element has the same 4x4 M_e of Eq. 8), plus the lumped masses; C is
-    sparse (pads, ballast, vehicle and any Rayleigh damping of the rail).
+    M is the rail's consistent mass (every element has the same 4x4 M_e of
+    Eq. 8, so a rail node's two rows are one stencil over its neighbours)
+    plus the lumped masses; C is sparse (pads, ballast, vehicle and any
+    Rayleigh damping of the rail), given by its nonempty rows ``c_rows``
+    with their ``c_cols`` and ``c_data`` padded to one width.
     """
     for g in range(out.shape[0]):
-        s = load[g] + point_mass[g] * p[g]
-        for k in range(c_indptr[g], c_indptr[g + 1]):
-            s += c_data[k] * q[c_indices[k]]
-        out[g] = s
+        out[g] = load[g] + point_mass[g] * p[g]
     me = rail_element_mass
-    for e in range(n_elements):
-        b = 2 * e
-        p0 = p[b]
-        p1 = p[b + 1]
-        p2 = p[b + 2]
-        p3 = p[b + 3]
-        for i in range(4):
-            out[b + i] += me[i, 0] * p0 + me[i, 1] * p1 + me[i, 2] * p2 + me[i, 3] * p3
+    for i in range(2):                       # the end nodes: one element each
+        out[i] += me[i, 0] * p[0] + me[i, 1] * p[1] + me[i, 2] * p[2] + me[i, 3] * p[3]
+        g = 2 * (n_nodes - 2)
+        out[g + 2 + i] += (me[2 + i, 0] * p[g] + me[2 + i, 1] * p[g + 1]
+                           + me[2 + i, 2] * p[g + 2] + me[2 + i, 3] * p[g + 3])
+    w0, w1, w2 = me[2, 0], me[2, 1], me[2, 2] + me[0, 0]
+    w3, w4, w5 = me[2, 3] + me[0, 1], me[0, 2], me[0, 3]
+    t0, t1, t2 = me[3, 0], me[3, 1], me[3, 2] + me[1, 0]
+    t3, t4, t5 = me[3, 3] + me[1, 1], me[1, 2], me[1, 3]
+    for node in range(1, n_nodes - 1):       # the elements on both sides
+        g = 2 * node
+        out[g] += (w0 * p[g - 2] + w1 * p[g - 1] + w2 * p[g] + w3 * p[g + 1]
+                   + w4 * p[g + 2] + w5 * p[g + 3])
+        out[g + 1] += (t0 * p[g - 2] + t1 * p[g - 1] + t2 * p[g] + t3 * p[g + 1]
+                       + t4 * p[g + 2] + t5 * p[g + 3])
+    width = c_cols.shape[1]
+    for r in range(c_rows.shape[0]):
+        s = 0.0
+        for k in range(width):
+            s += c_data[r, k] * q[c_cols[r, k]]
+        out[c_rows[r]] += s
 
 
 @numba.njit(cache=True, nogil=True)
@@ -268,8 +325,7 @@ def advance(model, integ, state, n_steps, x_end, record_every, record_phase, out
     radius = np.zeros(n_pts)
     stiffness = np.zeros(n_pts)
     n_void = model.void_rail.shape[0]
-    window_elements = int(2.0 * model.window_half / model.element_length) + 2
-    max_m = min(2 * (window_elements + 2) + 1 + 2 * n_void, n)
+    max_m = window_capacity(model)
     dofs = np.empty(max_m, dtype=np.int64)
     void_r = np.empty(n_void, dtype=np.int64)
     void_s = np.empty(n_void, dtype=np.int64)
@@ -277,8 +333,12 @@ def advance(model, integ, state, n_steps, x_end, record_every, record_phase, out
     rhs = np.empty(n)
     pvec = np.empty(n)
     qvec = np.empty(n)
-    blk_d = np.zeros(integ.blk_dofs.shape)
-    blk_r = np.zeros(integ.blk_dofs.shape[1])
+    corr = np.empty(n)
+    f_rhs = np.zeros(n)             # the converged forces, zero off S
+    sub = integ.sub
+    work = solve_work(sub)
+    n_bays = sub.bay_first.shape[0]
+    epb = model.n_elements // max(n_bays, 1)
     g = np.empty((max_m, max_m))
     jac = np.empty((max_m, max_m))
     newton = np.empty((max_m, max_m))
@@ -293,6 +353,9 @@ def advance(model, integ, state, n_steps, x_end, record_every, record_phase, out
     sh = np.empty(4)
     dsh = np.empty(4)
     ddsh = np.empty(4)
+    dofs_prev = np.empty(max_m, dtype=np.int64)    # S of the last step: f_nl lives there
+    m_prev, _, _ = window_unknowns(model, state.clock[1] + model.speed * state.clock[0],
+                                   dofs_prev, void_r, void_s)
     u, v, a = state.u, state.v, state.a
     ns = model.n_sleepers
     width = out.shape[1]
@@ -310,17 +373,14 @@ def advance(model, integ, state, n_steps, x_end, record_every, record_phase, out
         for i in range(n):
             pvec[i] = integ.a1 * u[i] + integ.a2 * v[i] + integ.a3 * a[i]
             qvec[i] = integ.a4 * u[i] + integ.a5 * v[i] + integ.a6 * a[i]
-        newmark_rhs(model.rail_element_mass, model.n_elements, model.point_mass,
-                    model.damp_indptr, model.damp_indices, model.damp_data, model.load,
+        newmark_rhs(model.rail_element_mass, model.n_nodes, model.point_mass,
+                    model.damp_rows, model.damp_row_cols, model.damp_row_data, model.load,
                     pvec, qvec, rhs)
-        block_solve(integ.blk_dofs, integ.blk_inv_diag_t, integ.blk_lower_t,
-                    integ.blk_upper_t, integ.blk_lower_cols, integ.blk_upper_cols, rhs,
-                    u_lin, blk_d, blk_r)
+        solve(sub, rhs, u_lin, work, 0, n_bays - 1)
 
         # condensed Newton-Raphson on S, warm-started from the last step's forces
-        for i in range(m):
-            for j in range(m):
-                g[i, j] = integ.inv_cols[integ.inv_index[dofs[j]], dofs[i]]
+        window_inverse(integ.inv_band, integ.inv_void, integ.void_index, integ.inv_vehicle,
+                       model.first_vehicle, dofs, m, g)
         for i in range(m):
             lin_s[i] = u_lin[dofs[i]]
             un_s[i] = u[dofs[i]]
@@ -349,13 +409,15 @@ def advance(model, integ, state, n_steps, x_end, record_every, record_phase, out
                                 model.sin_psi, model.cos_psi, beta, model.spin, model.kappa,
                                 model.hertz_coef, offset, offset_rate, gap, gap_rate,
                                 radius, stiffness, k_lo, k_hi)
+            with_jacobian = True    # after a Newton update, first only check the residual
             while True:
                 for i in range(m):
                     v_s[i] = integ.a4 * (u_s[i] - un_s[i]) + vel_const[i]
                 total, max_pen, touching = nonlinear_forces(
                     model, u_s[:m], v_s[:m], node_first, iq1, iq1, xc, offset,
                     offset_rate, gap, gap_rate, stiffness, model.damping_factor, integ.a4,
-                    model.pad_c, void_r, void_s, force[:m], jac[:m, :m], k_lo, k_hi)
+                    model.pad_c, void_r, void_s, force[:m], jac[:m, :m], k_lo, k_hi,
+                    with_jacobian)
                 res_norm = 0.0
                 for i in range(m):
                     r = u_s[i] - lin_s[i]
@@ -371,6 +433,9 @@ def advance(model, integ, state, n_steps, x_end, record_every, record_phase, out
                     break
                 if iterations >= integ.max_iterations:
                     break
+                if not with_jacobian:       # not converged yet: the same u with J
+                    with_jacobian = True
+                    continue
                 for i in range(m):
                     for j in range(m):
                         r = 0.0
@@ -383,6 +448,7 @@ def advance(model, integ, state, n_steps, x_end, record_every, record_phase, out
                 for i in range(m):
                     u_s[i] += delta[i]
                 iterations += 1
+                with_jacobian = False
             if not converged:
                 break
             reach = rail_reach(u_s, iq1, iq1, model.element_length)
@@ -397,22 +463,40 @@ def advance(model, integ, state, n_steps, x_end, record_every, record_phase, out
             state.status[3] = iterations
             break
 
-        # full update and Newmark velocities/accelerations
-        for i in range(n):
-            state.f_nl[i] = 0.0
+        # full update u = u_lin + A^-1 P_S F and Newmark velocities/accelerations
+        for i in range(m_prev):
+            state.f_nl[dofs_prev[i]] = 0.0
+        first_bay = n_bays          # the bays the forces reach: the update's solve
+        last_bay = 0
+        any_force = False
         for j in range(m):
-            fj = force[j]
-            state.f_nl[dofs[j]] = fj
-            if fj != 0.0:
-                col = integ.inv_cols[integ.inv_index[dofs[j]]]
-                for i in range(n):
-                    u_lin[i] += fj * col[i]
+            g_j = dofs[j]
+            state.f_nl[g_j] = force[j]
+            dofs_prev[j] = g_j
+            if force[j] != 0.0:
+                any_force = True
+                f_rhs[g_j] = force[j]
+                if g_j < 2 * model.n_nodes:             # rail
+                    bay = min(g_j // 2 // epb, n_bays - 1)
+                    first_bay = min(first_bay, bay)
+                    last_bay = max(last_bay, bay)
+                elif g_j < model.first_vehicle:         # a voided pad's sleeper
+                    first_bay = min(first_bay, (g_j - 2 * model.n_nodes) // 4)
+        m_prev = m
+        if any_force:
+            solve(sub, f_rhs, corr, work, min(first_bay, n_bays - 1), last_bay)
+            for j in range(m):
+                f_rhs[dofs[j]] = 0.0
+        else:
+            for i in range(n):
+                corr[i] = 0.0
         check = 0.0                 # NaN or inf anywhere makes the sum non-finite
         for i in range(n):
-            a_new = integ.a1 * (u_lin[i] - u[i]) - integ.a2 * v[i] - integ.a3 * a[i]
+            u_new = u_lin[i] + corr[i]
+            a_new = integ.a1 * (u_new - u[i]) - integ.a2 * v[i] - integ.a3 * a[i]
             v[i] = v[i] + dt * ((1.0 - GAMMA) * a[i] + GAMMA * a_new)
             a[i] = a_new
-            u[i] = u_lin[i]
+            u[i] = u_new
             check += a_new
         state.clock[0] = t
         state.clock[3] += 1.0
@@ -430,7 +514,7 @@ def advance(model, integ, state, n_steps, x_end, record_every, record_phase, out
             u_s[i] = u[dofs[i]]
             v_s[i] = v[dofs[i]]
         fx, my = friction_outputs(
-            u_s[:m], v_s[:m], node_first, iq1, iq1, xc, model.element_length,
+            model.poly_n, u_s[:m], v_s[:m], node_first, iq1, iq1, xc, model.element_length,
             model.n_elements, offset, offset_rate, gap, gap_rate, stiffness, model.exponent,
             model.damping_factor, model.speed, model.spin, radius, model.cos_psi,
             model.sin_psi, model.head_height, model.mu, model.slip_scale, k_lo, k_hi)

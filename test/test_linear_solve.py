@@ -1,0 +1,118 @@
+# Copyright 2026 The wheelflat_ros Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""The substructured solve and the tabulated A^-1[S, S] against SuperLU and a dense inverse.
+
+Both sides are backward-stable direct solves of the SPD Newmark matrix, whose
+condition number is 3.5e5 (dt 5e-5 s) to 8.4e7 (dt 1e-6 s) on the paper's
+track; they can differ by about cond(A) times the rounding unit, so the
+checks allow 1e-8 of the solution's largest entry at dt 1e-6 s and 1e-10
+elsewhere.  A wrong coupling or a missed bay is off by order one.
+"""
+
+import numpy as np
+import pytest
+import scipy.sparse.linalg as spla
+
+from wheelflat_ros import schema
+from wheelflat_ros.model.compiled import compile_model
+from wheelflat_ros.solver.newmark import (make_integrator, newmark_matrix, window_inverse,
+                                          window_set)
+from wheelflat_ros.solver.substructure import solve, solve_work, substructure
+
+CASES = [
+    ({}, 2e-5, 1e-10),
+    ({}, 1e-6, 1e-8),
+    ({'elements_per_bay': 1, 'n_sleepers': 9, 'start_position_m': 1.0,
+      'end_position_m': 3.0, 'instrumented_sleepers': [4, 5]}, 5e-5, 1e-10),
+    ({'elements_per_bay': 2, 'n_sleepers': 3, 'start_position_m': 0.3,
+      'end_position_m': 0.7, 'instrumented_sleepers': [2]}, 5e-5, 1e-10),
+    ({'elements_per_bay': 3, 'voided_sleepers': [5, 6], 'rail_rayleigh_alpha_per_s': 4.0,
+      'rail_rayleigh_beta_s': 2e-5}, 5e-5, 1e-10),
+]
+
+
+def _setup(overrides, dt):
+    model = compile_model(schema.resolve(overrides))
+    integ = make_integrator(model, dt, 1e-10, 30)
+    return model, integ, newmark_matrix(model, dt).tocsc()
+
+
+@pytest.mark.parametrize('overrides, dt, tol', CASES)
+def test_general_solve_equals_superlu(overrides, dt, tol):
+    model, integ, a = _setup(overrides, dt)
+    rng = np.random.default_rng(3)
+    rhs = rng.standard_normal(model.n_dofs)
+    out = np.full(model.n_dofs, np.nan)        # every entry must be written
+    n_bays = integ.sub.bay_first.shape[0]
+    solve(integ.sub, rhs, out, solve_work(integ.sub), 0, n_bays - 1)
+    ref = spla.spsolve(a, rhs)
+    assert np.max(np.abs(out - ref)) <= tol * np.max(np.abs(ref))
+
+
+@pytest.mark.parametrize('overrides, dt, tol', CASES)
+def test_solve_from_the_wheel_on_equals_superlu(overrides, dt, tol):
+    # The contact forces' right-hand side: the rail under a window in bays
+    # lo..hi, the sleepers from bay lo on (voided pads) and the vehicle.
+    model, integ, a = _setup(overrides, dt)
+    sub = integ.sub
+    n_bays = sub.bay_first.shape[0]
+    epb = model.n_elements // n_bays
+    rng = np.random.default_rng(4)
+    for lo, hi in ((0, 0), (n_bays // 2, min(n_bays // 2 + 1, n_bays - 1)),
+                   (n_bays - 1, n_bays - 1)):
+        rhs = np.zeros(model.n_dofs)
+        rail = slice(2 * lo * epb, 2 * ((hi + 1) * epb + 1))
+        rhs[rail] = rng.standard_normal(rhs[rail].size)
+        rhs[2 * model.n_nodes + 4 * lo:model.first_vehicle] = rng.standard_normal(
+            model.first_vehicle - 2 * model.n_nodes - 4 * lo)
+        rhs[model.first_vehicle:] = rng.standard_normal(4)
+        out = np.full(model.n_dofs, np.nan)
+        solve(sub, rhs, out, solve_work(sub), lo, hi)
+        ref = spla.spsolve(a, rhs)
+        assert np.max(np.abs(out - ref)) <= tol * np.max(np.abs(ref)), (lo, hi)
+
+
+@pytest.mark.parametrize('overrides, dt, tol', CASES)
+def test_tabulated_inverse_on_the_window_equals_the_dense_inverse(overrides, dt, tol):
+    model, integ, a = _setup(overrides, dt)
+    inverse = np.linalg.inv(a.toarray())
+    track = model.n_elements * model.element_length
+    for x in np.linspace(model.window_half, track - model.window_half, 7):
+        dofs, *_ = window_set(model, x)
+        g = np.full((dofs.size, dofs.size), np.nan)
+        window_inverse(integ.inv_band, integ.inv_void, integ.void_index, integ.inv_vehicle,
+                       model.first_vehicle, dofs, dofs.size, g)
+        ref = inverse[np.ix_(dofs, dofs)]
+        assert np.max(np.abs(g - ref)) <= tol * np.max(np.abs(ref)), x
+
+
+def test_a_bay_that_differs_is_refused():
+    model = compile_model(schema.resolve({}))
+    a = newmark_matrix(model, 5e-5).tolil()
+    k = model.bay_first[7] + 3
+    a[k, k] *= 1.001
+    blocks = [row[row >= 0] for row in model.separator_blocks]
+    with pytest.raises(ValueError, match='bay 7 differs'):
+        substructure(a.tocsr(), model.bay_first, model.n_interior, model.bay_ends, blocks)
+
+
+def test_an_interior_coupled_past_its_bay_is_refused():
+    model = compile_model(schema.resolve({}))
+    a = newmark_matrix(model, 5e-5).tolil()
+    i, j = model.bay_first[3], model.bay_first[5]
+    a[i, j] = a[j, i] = 1.0
+    blocks = [row[row >= 0] for row in model.separator_blocks]
+    with pytest.raises(ValueError, match='bay 3 interior is coupled'):
+        substructure(a.tocsr(), model.bay_first, model.n_interior, model.bay_ends, blocks)

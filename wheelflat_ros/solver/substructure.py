@@ -1,0 +1,245 @@
+# Copyright 2026 The wheelflat_ros Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""Substructured solve of the constant Newmark matrix A.
+
+The unknowns split into the *interiors* I of the bays (the rail nodes
+between two sleepers) and the *separators* S: each sleeper's rail node,
+the sleeper and its three ballast masses, and the vehicle.  A bay's
+interior is coupled only to the rail nodes at its two ends, so
+
+    A = [A_II  A_IS]      A_II block-diagonal by bays,
+        [A_SI  A_SS],
+
+and with W = A_II,b^-1 A_IS,b (n_int x 4), the same for every bay of the
+uniform track,
+
+    y_I,b = A_II,b^-1 b_I,b                          (banded LDL^T)
+    (A_SS - sum_b A_SI,b W) x_S = b_S - sum_b A_SI,b y_I,b     (Schur)
+    x_I,b = y_I,b - W x_S,b.
+
+A_II,b is a beam's band (half-width 3), factored as L D L^T without fill.
+The bays are worked on together, bay index innermost, so each operation of
+the band solve and each product of W or A_SI is one vector operation
+across all bays.  The Schur complement is block-tridiagonal over sleepers
+in blocks of six (plus the vehicle's), solved by block Thomas
+(solver.blocktri).
+
+A right-hand side that is zero before some bay (the contact forces, which
+sit under the wheel) is solved from that bay on: see ``solve``.
+"""
+
+from typing import NamedTuple
+
+import numba
+import numpy as np
+import scipy.sparse as sp
+
+from .blocktri import block_factor, block_solve, BlockFactor
+
+
+class Substructure(NamedTuple):
+    """The factor of A by bays: interiors condensed on the separators."""
+
+    bay_first: np.ndarray   # (n_bays,) first global unknown of each bay's interior
+    end_local: np.ndarray   # (n_bays, 4) separator-local index of the rail unknowns at its ends
+    band_lower: np.ndarray  # (n_int, 3): L[k, k-1-j] of A_II,b = L D L^T, every bay's
+    band_upper: np.ndarray  # (n_int, 3): L[k+1+j, k] (zero outside the matrix)
+    band_dinv: np.ndarray   # (n_int,): 1 / D
+    si_end: np.ndarray      # (nnz,) the nonzeros of A_SI,b: which end unknown (0..3),
+    si_int: np.ndarray      # (nnz,) which interior unknown,
+    si_val: np.ndarray      # (nnz,) and the value
+    w: np.ndarray           # (n_int, 4): A_II,b^-1 A_IS,b
+    sep_bay: np.ndarray     # (n_bays,) separator block at the bay's left end
+    sep_global: np.ndarray  # (n_sep,) separator-local index -> global unknown
+    schur: BlockFactor      # block Thomas factor of the Schur complement (local numbers)
+
+
+def substructure(matrix: sp.spmatrix, bay_first, n_interior: int, bay_ends,
+                 separator_blocks) -> Substructure:
+    """Factor ``matrix`` over the given bay interiors and separator blocks.
+
+    ``bay_first[b]`` is the first of the ``n_interior`` consecutive unknowns
+    of bay b's interior, ``bay_ends[b]`` the four unknowns (w, theta at the
+    left end, then at the right end) it couples to; ``separator_blocks``
+    are consecutive groups of the other unknowns, each coupled only to its
+    neighbours once the interiors are condensed.  Raises ValueError when
+    the matrix does not have that structure or its bays differ.
+    """
+    a = sp.csr_matrix(matrix)
+    n = a.shape[0]
+    bay_first = np.asarray(bay_first, dtype=np.int64)
+    n_bays = bay_first.size
+    bay_ends = np.asarray(bay_ends, dtype=np.int64).reshape(n_bays, 4)
+    sep_global = np.concatenate([np.asarray(b, dtype=np.int64) for b in separator_blocks])
+    sep_local = np.full(n, -1, dtype=np.int64)
+    sep_local[sep_global] = np.arange(sep_global.size)
+    interior = np.zeros(n, dtype=bool)
+    for first in bay_first:
+        interior[first:first + n_interior] = True
+    if np.any(interior[sep_global]) or interior.sum() + sep_global.size != n \
+            or np.unique(sep_global).size != sep_global.size:
+        raise ValueError('the interiors and separators must split the unknowns')
+
+    a_ii = a_si = None
+    schur = sp.lil_matrix(a[sep_global][:, sep_global])
+    for b, first in enumerate(bay_first):
+        rows = np.arange(first, first + n_interior)
+        block_rows = a[rows]
+        outside = np.setdiff1d(block_rows.indices, np.concatenate([rows, bay_ends[b]]))
+        if outside.size:
+            raise ValueError(f'bay {b} interior is coupled beyond the rail nodes at its ends')
+        a_ii_b = block_rows[:, rows].toarray()
+        a_si_b = block_rows[:, bay_ends[b]].toarray().T
+        if a_ii is None:
+            a_ii, a_si = a_ii_b, a_si_b
+            w = np.linalg.solve(a_ii, a_si.T) if n_interior else np.zeros((0, 4))
+            correction = a_si @ w
+        elif not (np.array_equal(a_ii, a_ii_b) and np.array_equal(a_si, a_si_b)):
+            raise ValueError(f'bay {b} differs from bay 0: the bays must be uniform')
+        ends = sep_local[bay_ends[b]]
+        schur[np.ix_(ends, ends)] = schur[np.ix_(ends, ends)].toarray() - correction
+    if a_ii is None:
+        a_ii, a_si, w = (np.zeros((n_interior, n_interior)), np.zeros((4, n_interior)),
+                         np.zeros((n_interior, 4)))
+    band_lower, band_upper, band_dinv = _band_ldl(a_ii)
+    si_end, si_int = np.nonzero(a_si)
+
+    local_blocks = [sep_local[np.asarray(b, dtype=np.int64)] for b in separator_blocks]
+    fac = block_factor(schur.tocsr(), local_blocks)
+    block_of = np.empty(sep_global.size, dtype=np.int64)
+    for j, blk in enumerate(local_blocks):
+        block_of[blk] = j
+    end_local = sep_local[bay_ends]
+    return Substructure(bay_first=bay_first, end_local=end_local, band_lower=band_lower,
+                        band_upper=band_upper, band_dinv=band_dinv, si_end=si_end.astype(np.int64),
+                        si_int=si_int.astype(np.int64), si_val=a_si[si_end, si_int].copy(),
+                        w=np.ascontiguousarray(w), sep_bay=block_of[end_local[:, 0]],
+                        sep_global=sep_global, schur=fac)
+
+
+#: half-bandwidth of a bay's interior (a beam: two unknowns a node)
+BAND = 3
+
+
+def _band_ldl(matrix):
+    """Return the band of L by rows and by columns, and 1 / D, of ``matrix`` = L D L^T.
+
+    ``lower[k, j] = L[k, k-1-j]`` and ``upper[k, j] = L[k+1+j, k]``, zero
+    outside the matrix: the band of the Cholesky factor is that of the
+    matrix (no fill), at most ``BAND`` wide.
+    """
+    n = matrix.shape[0]
+    rows, cols = np.nonzero(matrix)
+    if n and np.max(np.abs(rows - cols)) > BAND:
+        raise ValueError(f'the bay interior is wider than a band of {BAND}')
+    chol = np.linalg.cholesky(matrix) if n else np.zeros((0, 0))
+    diag = np.diag(chol).copy()
+    unit = chol / diag
+    lower = np.zeros((n, BAND))
+    upper = np.zeros((n, BAND))
+    for k in range(n):
+        for j in range(BAND):
+            if k - 1 - j >= 0:
+                lower[k, j] = unit[k, k - 1 - j]
+            if k + 1 + j < n:
+                upper[k, j] = unit[k + 1 + j, k]
+    return lower, upper, 1.0 / diag ** 2
+
+
+class SolveWork(NamedTuple):
+    """Scratch arrays of ``solve`` (one set per caller)."""
+
+    y_int: np.ndarray       # (BAND + n_int + BAND, n_bays) the interiors by bay, zero-padded
+    ends: np.ndarray        # (4, n_bays)
+    sep_rhs: np.ndarray     # (n_sep,)
+    sep_x: np.ndarray       # (n_sep,)
+    blk_d: np.ndarray       # (n_blocks, width)
+    blk_work: np.ndarray    # (2, width, n_blocks)
+
+
+@numba.njit(cache=True, nogil=True)
+def solve_work(sub):
+    """Allocate the scratch arrays of ``solve`` for ``sub``."""
+    n_int = sub.w.shape[0]
+    n_bays = sub.bay_first.shape[0]
+    n_sep = sub.sep_global.shape[0]
+    return SolveWork(np.zeros((n_int + 2 * BAND, n_bays)), np.zeros((4, n_bays)),
+                     np.zeros(n_sep),
+                     np.zeros(n_sep), np.zeros(sub.schur.dofs.shape),
+                     np.zeros((2, sub.schur.dofs.shape[1], sub.schur.dofs.shape[0])))
+
+
+@numba.njit(cache=True, nogil=True, fastmath={'contract'})
+def solve(sub, rhs, out, work, first_bay, last_bay):
+    """Solve A out = rhs for a right-hand side that is zero behind ``first_bay``.
+
+    ``rhs`` must be zero on the sleepers before ``first_bay`` and in the
+    bays' interiors outside ``first_bay..last_bay``; that part is not read.
+    ``0, n_bays - 1`` is the general solve; a right-hand side that lives
+    under the wheel (and on the vehicle) skips the other bays' forward work.
+    Every entry of ``out`` is written.
+    """
+    n_bays = sub.bay_first.shape[0]
+    n_int = sub.w.shape[0]
+    lo = min(max(first_bay, 0), n_bays)
+    nb = max(min(last_bay + 1, n_bays) - lo, 0)
+    y_int, ends, sep_rhs = work.y_int, work.ends, work.sep_rhs
+    for i in range(sub.sep_global.shape[0]):
+        sep_rhs[i] = rhs[sub.sep_global[i]]
+    for k in range(n_int + 2 * BAND):       # row BAND + k holds interior unknown k
+        row = y_int[k]
+        for b in range(n_bays):
+            row[b] = 0.0
+    first = sub.bay_first[lo:]
+    for k in range(n_int):                  # y_I = A_II^-1 b_I for the bays lo..lo+nb-1:
+        row = y_int[BAND + k, lo:]          # L, forward
+        y1 = y_int[BAND + k - 1, lo:]
+        y2 = y_int[BAND + k - 2, lo:]
+        y3 = y_int[BAND + k - 3, lo:]
+        l1, l2, l3 = sub.band_lower[k, 0], sub.band_lower[k, 1], sub.band_lower[k, 2]
+        for b in range(nb):
+            row[b] = rhs[first[b] + k] - l1 * y1[b] - l2 * y2[b] - l3 * y3[b]
+    for k in range(n_int - 1, -1, -1):      # D, then L^T, backward
+        row = y_int[BAND + k, lo:]
+        y1 = y_int[BAND + k + 1, lo:]
+        y2 = y_int[BAND + k + 2, lo:]
+        y3 = y_int[BAND + k + 3, lo:]
+        dk = sub.band_dinv[k]
+        u1, u2, u3 = sub.band_upper[k, 0], sub.band_upper[k, 1], sub.band_upper[k, 2]
+        for b in range(nb):
+            row[b] = row[b] * dk - u1 * y1[b] - u2 * y2[b] - u3 * y3[b]
+    local = sub.end_local[lo:]
+    for e in range(sub.si_val.shape[0]):    # b_S -= A_SI y_I
+        c = sub.si_end[e]
+        v = sub.si_val[e]
+        src = y_int[BAND + sub.si_int[e], lo:]
+        for b in range(nb):
+            sep_rhs[local[b, c]] -= v * src[b]
+    block_solve(sub.schur, sep_rhs, work.sep_x, work.blk_d, work.blk_work,
+                sub.sep_bay[lo] if lo < n_bays else 0)
+    sep_x = work.sep_x
+    for i in range(sub.sep_global.shape[0]):
+        out[sub.sep_global[i]] = sep_x[i]
+    for c in range(4):                      # x_I = y_I - W x_S
+        row = ends[c]
+        for b in range(n_bays):
+            row[b] = sep_x[sub.end_local[b, c]]
+    e0, e1, e2, e3 = ends[0], ends[1], ends[2], ends[3]
+    first = sub.bay_first
+    for k in range(n_int):
+        src = y_int[BAND + k]
+        w0, w1, w2, w3 = sub.w[k, 0], sub.w[k, 1], sub.w[k, 2], sub.w[k, 3]
+        for b in range(n_bays):
+            out[first[b] + k] = src[b] - w0 * e0[b] - w1 * e1[b] - w2 * e2[b] - w3 * e3[b]
