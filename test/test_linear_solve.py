@@ -56,7 +56,7 @@ def test_general_solve_equals_superlu(overrides, dt, tol):
     rhs = rng.standard_normal(model.n_dofs)
     out = np.full(model.n_dofs, np.nan)        # every entry must be written
     n_bays = integ.sub.bay_first.shape[0]
-    solve(integ.sub, rhs, out, solve_work(integ.sub), 0, n_bays - 1)
+    solve(integ.sub, rhs, out, solve_work(integ.sub), 0, n_bays - 1, 0, n_bays)
     ref = spla.spsolve(a, rhs)
     assert np.max(np.abs(out - ref)) <= tol * np.max(np.abs(ref))
 
@@ -64,24 +64,29 @@ def test_general_solve_equals_superlu(overrides, dt, tol):
 @pytest.mark.parametrize('overrides, dt, tol', CASES)
 def test_solve_from_the_wheel_on_equals_superlu(overrides, dt, tol):
     # The contact forces' right-hand side: the rail under a window in bays
-    # lo..hi, the sleepers from bay lo on (voided pads) and the vehicle.
+    # lo..hi, some sleepers (voided pads, behind or ahead) and the vehicle.
     model, integ, a = _setup(overrides, dt)
     sub = integ.sub
     n_bays = sub.bay_first.shape[0]
     epb = model.n_elements // n_bays
     rng = np.random.default_rng(4)
-    for lo, hi in ((0, 0), (n_bays // 2, min(n_bays // 2 + 1, n_bays - 1)),
-                   (n_bays - 1, n_bays - 1)):
+    mid = n_bays // 2
+    for lo, hi, sleepers in ((0, 0, []), (mid, min(mid + 1, n_bays - 1), [mid]),
+                             (mid, mid, [0, n_bays]), (n_bays - 1, n_bays - 1, [1]),
+                             (1, 0, [mid])):
         rhs = np.zeros(model.n_dofs)
-        rail = slice(2 * lo * epb, 2 * ((hi + 1) * epb + 1))
-        rhs[rail] = rng.standard_normal(rhs[rail].size)
-        rhs[2 * model.n_nodes + 4 * lo:model.first_vehicle] = rng.standard_normal(
-            model.first_vehicle - 2 * model.n_nodes - 4 * lo)
+        for b in range(lo, hi + 1):            # interiors
+            rhs[2 * (b * epb + 1):2 * (b + 1) * epb] = rng.standard_normal(2 * (epb - 1))
+        for j in sleepers:                     # rail node, sleeper and ballast
+            rhs[2 * j * epb:2 * j * epb + 2] = rng.standard_normal(2)
+            rhs[2 * model.n_nodes + 4 * j:2 * model.n_nodes + 4 * j + 4] = \
+                rng.standard_normal(4)
         rhs[model.first_vehicle:] = rng.standard_normal(4)
         out = np.full(model.n_dofs, np.nan)
-        solve(sub, rhs, out, solve_work(sub), lo, hi)
+        solve(sub, rhs, out, solve_work(sub), lo, hi, min(sleepers, default=n_bays + 1),
+              max(sleepers, default=-1))
         ref = spla.spsolve(a, rhs)
-        assert np.max(np.abs(out - ref)) <= tol * np.max(np.abs(ref)), (lo, hi)
+        assert np.max(np.abs(out - ref)) <= tol * np.max(np.abs(ref)), (lo, hi, sleepers)
 
 
 @pytest.mark.parametrize('overrides, dt, tol', CASES)
@@ -103,9 +108,8 @@ def test_a_bay_that_differs_is_refused():
     a = newmark_matrix(model, 5e-5).tolil()
     k = model.bay_first[7] + 3
     a[k, k] *= 1.001
-    blocks = [row[row >= 0] for row in model.separator_blocks]
     with pytest.raises(ValueError, match='bay 7 differs'):
-        substructure(a.tocsr(), model.bay_first, model.n_interior, model.bay_ends, blocks)
+        _substructure(model, a)
 
 
 def test_an_interior_coupled_past_its_bay_is_refused():
@@ -113,6 +117,19 @@ def test_an_interior_coupled_past_its_bay_is_refused():
     a = newmark_matrix(model, 5e-5).tolil()
     i, j = model.bay_first[3], model.bay_first[5]
     a[i, j] = a[j, i] = 1.0
-    blocks = [row[row >= 0] for row in model.separator_blocks]
     with pytest.raises(ValueError, match='bay 3 interior is coupled'):
-        substructure(a.tocsr(), model.bay_first, model.n_interior, model.bay_ends, blocks)
+        _substructure(model, a)
+
+
+def test_a_vehicle_coupled_to_the_track_is_refused():
+    model = compile_model(schema.resolve({}))
+    a = newmark_matrix(model, 5e-5).tolil()
+    a[model.first_vehicle, 0] = a[0, model.first_vehicle] = 1.0
+    with pytest.raises(ValueError, match='vehicle is coupled'):
+        _substructure(model, a)
+
+
+def _substructure(model, matrix):
+    return substructure(matrix.tocsr(), model.bay_first, model.n_interior, model.bay_ends,
+                        list(model.separator_blocks),
+                        np.arange(model.first_vehicle, model.n_dofs))

@@ -110,9 +110,10 @@ def main():
         ('right-hand side b_n (M p + C q)', best_us(
             newmark_rhs, model.rail_element_mass, model.n_nodes, model.point_mass,
             model.damp_rows, model.damp_row_cols, model.damp_row_data, model.load, p, q, rhs)),
-        ('substructured solve A^-1 b_n', best_us(solve, sub, rhs, u_lin, work, 0, sub.bay_first.shape[0] - 1)),
+        ('substructured solve A^-1 b_n', best_us(
+            solve, sub, rhs, u_lin, work, 0, model.n_sleepers - 2, 0, model.n_sleepers - 1)),
         ('update solve A^-1 P_S F (from the window on)', best_us(
-            solve, sub, force_rhs, u_lin, work, *window_bays)),
+            solve, sub, force_rhs, u_lin, work, *window_bays, model.n_sleepers, -1)),
         (f'window geometry ({k_hi - k_lo + 1} candidate points)', best_us(
             window_geometry, model.table, model.dips, reach + SCREEN_MARGIN,
             model.nominal_radius, model.psi, model.sin_psi, model.cos_psi, beta, model.spin,

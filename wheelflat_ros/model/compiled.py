@@ -66,7 +66,7 @@ class Model(NamedTuple):
     bay_first: np.ndarray        # (n_bays,) first unknown of each bay's interior
     n_interior: int              # unknowns of one bay's interior
     bay_ends: np.ndarray         # (n_bays, 4) rail unknowns at the bay's two sleepers
-    separator_blocks: np.ndarray  # (n_blocks, 6) sleeper columns and vehicle, -1 = padding
+    separator_blocks: np.ndarray  # (n_sleepers, 6) rail node, sleeper, ballast 1-3
     rail_element_mass: np.ndarray   # M_e (4, 4) of every rail element
     point_mass: np.ndarray       # lumped masses by unknown (0 on the rail), kg
     load: np.ndarray             # weights (Eq. 68 F(t)), N
@@ -149,7 +149,7 @@ def compile_model(p) -> Model:
         stiff_indptr=k.indptr.astype(np.int64), stiff_indices=k.indices.astype(np.int64),
         stiff_data=k.data,
         bay_first=sub.bay_first, n_interior=sub.n_interior, bay_ends=sub.bay_ends,
-        separator_blocks=_padded(sub.separator_blocks), rail_element_mass=asm.rail_element_mass,
+        separator_blocks=np.array(sub.separator_blocks, dtype=np.int64), rail_element_mass=asm.rail_element_mass,
         point_mass=asm.point_mass, load=asm.gravity_load,
         vehicle_weight=asm.vehicle_weight,
         pad_rail=pad_rail, pad_sleeper=pad_sleeper, pad_voided=voided,
@@ -202,12 +202,3 @@ def _by_rows(matrix, name):
         data[r, :hi - lo] = matrix.data[lo:hi]
     return {name + '_rows': rows.astype(np.int64), name + '_row_cols': cols,
             name + '_row_data': data}
-
-
-def _padded(blocks):
-    """Stack index arrays into one (n, width) array padded with -1."""
-    width = max(len(b) for b in blocks)
-    out = np.full((len(blocks), width), -1, dtype=np.int64)
-    for j, b in enumerate(blocks):
-        out[j, :len(b)] = b
-    return out

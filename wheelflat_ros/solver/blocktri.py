@@ -12,23 +12,34 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Block-tridiagonal solve (block Thomas) on small blocks.
+"""Twisted block-tridiagonal solve (block Thomas from both ends) on small blocks.
 
 For a symmetric block-tridiagonal matrix with diagonal blocks A_jj and
-couplings A_j,j-1, factoring once
+couplings B_j = A_j,j-1 (j = 0..N-1), eliminating from the left and from
+the right,
 
-    S_0 = A_00,   S_j = A_jj - A_j,j-1 S_j-1^-1 A_j-1,j,
+    S_0 = A_00,          S_j = A_jj - B_j S_j-1^-1 B_j^T,
+    R_N-1 = A_N-1,N-1,   R_j = A_jj - B_j+1^T R_j+1^-1 B_j+1,
+    T_j = A_jj - B_j S_j-1^-1 B_j^T - B_j+1^T R_j+1^-1 B_j+1,
 
-and keeping S_j^-1, L_j = S_j^-1 A_j,j-1 and U_j = S_j^-1 A_j,j+1, a solve
-is
+a solve meeting at block k (the twist) is
 
-    c_j = S_j^-1 b_j,   d_j = c_j - L_j d_j-1,   x_j = d_j - U_j x_j+1.
+    d_j = S_j^-1 b_j - (S_j^-1 B_j) d_j-1                  j < k,
+    d_j = R_j^-1 b_j - (R_j^-1 B_j+1^T) d_j+1              j > k,
+    x_k = T_k^-1 b_k - (T_k^-1 B_k) d_k-1 - (T_k^-1 B_k+1^T) d_k+1,
+    x_j = d_j - (S_j^-1 B_j+1^T) x_j+1                     j < k,
+    x_j = d_j - (R_j^-1 B_j) x_j-1                         j > k.
 
-The products c_j do not depend on each other: they are computed for all
-blocks at once, block index innermost, as vector operations.  What is left
-to the two sweeps, whose steps wait for each other, is the couplings:
-a few unknowns (the solver.substructure separators share the rail node and
-the ballast), so only their columns of L_j and U_j are kept, and a block's
+Each sweep is two chains of dependent steps, one from each end, that the
+processor runs side by side.  A right-hand side that is zero outside
+blocks first..last needs no forward work outside them: with the twist at
+``last``, the solution beyond it only propagates outwards.  That is the
+solve of the contact forces, which sit under the wheel.
+
+The products S_j^-1 b_j (and R, T) do not depend on each other: they are
+computed for a run of blocks at once, block index innermost.  The couplings
+go through a few unknowns (the solver.substructure separators share the
+rail node and the ballast), so only their columns are kept, and a block's
 unknowns are held in six registers (``WIDTH``: a sleeper's column).
 """
 
@@ -41,28 +52,40 @@ import scipy.sparse as sp
 #: the most unknowns a block can have (the sweeps are written out for it)
 WIDTH = 6
 
-class BlockFactor(NamedTuple):
-    """Block Thomas factor; every block is padded to ``WIDTH`` unknowns."""
 
-    dofs: np.ndarray        # (n_blocks, width) unknowns of each block, -1 = padding
-    inv_diag: np.ndarray    # (width, width, n_blocks): S_j^-1[i, k] at [i, k, j]
-    lower_t: np.ndarray     # (n_blocks, n_low, width): the nonzero columns of L_j
-    upper_t: np.ndarray     # (n_blocks, n_up, width): the nonzero columns of U_j
-    lower_cols: np.ndarray  # (n_blocks, n_low): which columns those are (0 with zero data)
-    upper_cols: np.ndarray  # (n_blocks, n_up)
+class TwistedFactor(NamedTuple):
+    """The twisted block factor; every block is padded to ``WIDTH`` unknowns.
+
+    ``*_inv`` are (WIDTH, WIDTH, n_blocks) with [i, k, j] the (i, k) entry
+    of block j's inverse; the couplings are (n_blocks, n_c, WIDTH): column c
+    of block j's matrix, transposed, for the unknown ``prev_cols[j, c]`` of
+    block j-1 or ``next_cols[j, c]`` of block j+1 (index 0 and zero data pad).
+    """
+
+    dofs: np.ndarray        # (n_blocks, WIDTH) unknowns of each block, -1 = padding
+    prev_cols: np.ndarray   # (n_blocks, n_c) unknowns of block j-1 that B_j reaches
+    next_cols: np.ndarray   # (n_blocks, n_c) unknowns of block j+1 that B_j+1^T reaches
+    left_inv: np.ndarray    # S_j^-1
+    left_prev: np.ndarray   # S_j^-1 B_j
+    left_next: np.ndarray   # S_j^-1 B_j+1^T
+    right_inv: np.ndarray   # R_j^-1
+    right_prev: np.ndarray  # R_j^-1 B_j
+    right_next: np.ndarray  # R_j^-1 B_j+1^T
+    twist_inv: np.ndarray   # T_j^-1
+    twist_prev: np.ndarray  # T_j^-1 B_j
+    twist_next: np.ndarray  # T_j^-1 B_j+1^T
 
 
-def block_factor(matrix: sp.spmatrix, blocks: Sequence[np.ndarray]) -> BlockFactor:
+def twisted_factor(matrix: sp.spmatrix, blocks: Sequence[np.ndarray]) -> TwistedFactor:
     """Factor ``matrix`` over the consecutive ``blocks`` of unknowns.
 
     Raises ValueError if a block has more than ``WIDTH`` unknowns or the
     matrix couples blocks that are not neighbours.
     """
     a = sp.csr_matrix(matrix)
-    n_blocks = len(blocks)
-    width = WIDTH
-    if max(len(b) for b in blocks) > width:
-        raise ValueError(f'a block has more than {width} unknowns')
+    n = len(blocks)
+    if max(len(b) for b in blocks) > WIDTH:
+        raise ValueError(f'a block has more than {WIDTH} unknowns')
     which = np.full(a.shape[0], -1, dtype=np.int64)
     for j, b in enumerate(blocks):
         which[b] = j
@@ -71,129 +94,175 @@ def block_factor(matrix: sp.spmatrix, blocks: Sequence[np.ndarray]) -> BlockFact
     coo = a.tocoo()
     if np.any(np.abs(which[coo.row] - which[coo.col]) > 1):
         raise ValueError('the matrix is not block-tridiagonal over these blocks')
-    dofs = np.full((n_blocks, width), -1, dtype=np.int64)
-    inv_diag = np.zeros((width, width, n_blocks))
-    lower = np.zeros((n_blocks, width, width))
-    upper = np.zeros((n_blocks, width, width))
-    s_inv_prev = None
-    for j, b in enumerate(blocks):
-        nb = len(b)
-        dofs[j, :nb] = b
-        s = a[b][:, b].toarray()
-        low = None
+
+    def block(j, i):
+        out = np.zeros((WIDTH, WIDTH))
+        if 0 <= i < n:
+            out[:len(blocks[j]), :len(blocks[i])] = a[blocks[j]][:, blocks[i]].toarray()
+        return out
+
+    diag = [block(j, j) for j in range(n)]
+    for j in range(n):                      # padding: unit diagonal, decoupled
+        for i in range(len(blocks[j]), WIDTH):
+            diag[j][i, i] = 1.0
+    low = [block(j, j - 1) for j in range(n)]      # B_j
+    up = [block(j, j + 1) for j in range(n)]       # B_j+1^T
+    s_inv, r_inv = [None] * n, [None] * n
+    for j in range(n):
+        s = diag[j] - (low[j] @ s_inv[j - 1] @ low[j].T if j > 0 else 0.0)
+        s_inv[j] = np.linalg.inv(s)
+    for j in range(n - 1, -1, -1):
+        r = diag[j] - (up[j] @ r_inv[j + 1] @ up[j].T if j < n - 1 else 0.0)
+        r_inv[j] = np.linalg.inv(r)
+    t_inv = []
+    for j in range(n):
+        t = diag[j].copy()
         if j > 0:
-            prev = blocks[j - 1]
-            low = a[b][:, prev].toarray()
-            s -= low @ s_inv_prev @ low.T
-        s_inv = np.linalg.inv(s)
-        inv_diag[:nb, :nb, j] = s_inv
-        if low is not None:
-            lower[j, :low.shape[1], :nb] = (s_inv @ low).T
-        if j + 1 < n_blocks:
-            up = a[b][:, blocks[j + 1]].toarray()
-            upper[j, :up.shape[1], :nb] = (s_inv @ up).T
-        s_inv_prev = s_inv
-    low_cols, low = _compact(lower)
-    up_cols, up = _compact(upper)
-    return BlockFactor(dofs, inv_diag, low, up, low_cols, up_cols)
+            t -= low[j] @ s_inv[j - 1] @ low[j].T
+        if j < n - 1:
+            t -= up[j] @ r_inv[j + 1] @ up[j].T
+        t_inv.append(np.linalg.inv(t))
 
+    prev_keep = [np.flatnonzero(np.any(low[j] != 0.0, axis=0)) for j in range(n)]
+    next_keep = [np.flatnonzero(np.any(up[j] != 0.0, axis=0)) for j in range(n)]
+    n_c = max(1, max(k.size for k in prev_keep + next_keep))
+    prev_cols = np.zeros((n, n_c), dtype=np.int64)
+    next_cols = np.zeros((n, n_c), dtype=np.int64)
+    for j in range(n):
+        prev_cols[j, :prev_keep[j].size] = prev_keep[j]
+        next_cols[j, :next_keep[j].size] = next_keep[j]
 
-def _compact(blocks):
-    """Keep only the columns (rows, transposed) that are not all zero.
+    def inverses(mats):
+        return np.ascontiguousarray(np.stack(mats, axis=2))
 
-    The coupling of two blocks is through a few unknowns.
+    def couplings(mats, keep):
+        out = np.zeros((n, n_c, WIDTH))
+        for j in range(n):
+            out[j, :keep[j].size] = mats[j][:, keep[j]].T
+        return out
 
-    Blocks with fewer such columns are padded with column 0 and zero data,
-    so that the sweeps need no branches.
-    """
-    n_blocks, width, _ = blocks.shape
-    keep = [np.flatnonzero(np.any(blocks[j] != 0.0, axis=1)) for j in range(n_blocks)]
-    n_keep = max(1, max(k.size for k in keep))
-    cols = np.zeros((n_blocks, n_keep), dtype=np.int64)
-    data = np.zeros((n_blocks, n_keep, width))
-    for j, k in enumerate(keep):
-        cols[j, :k.size] = k
-        data[j, :k.size] = blocks[j][k]
-    return cols, data
+    dofs = np.full((n, WIDTH), -1, dtype=np.int64)
+    for j, b in enumerate(blocks):
+        dofs[j, :len(b)] = b
+    return TwistedFactor(
+        dofs=dofs, prev_cols=prev_cols, next_cols=next_cols,
+        left_inv=inverses(s_inv),
+        left_prev=couplings([s_inv[j] @ low[j] for j in range(n)], prev_keep),
+        left_next=couplings([s_inv[j] @ up[j] for j in range(n)], next_keep),
+        right_inv=inverses(r_inv),
+        right_prev=couplings([r_inv[j] @ low[j] for j in range(n)], prev_keep),
+        right_next=couplings([r_inv[j] @ up[j] for j in range(n)], next_keep),
+        twist_inv=inverses(t_inv),
+        twist_prev=couplings([t_inv[j] @ low[j] for j in range(n)], prev_keep),
+        twist_next=couplings([t_inv[j] @ up[j] for j in range(n)], next_keep))
 
 
 @numba.njit(cache=True, nogil=True, fastmath={'contract'})
-def block_solve(fac, rhs, out, d, work, first):
-    """Solve A out = rhs, where ``rhs`` is zero in the blocks before ``first``.
+def _products(inv, r_t, c_t, lo, hi):
+    """c_j = inv_j r_j for the blocks lo..hi-1, block index innermost.
 
-    ``fac`` is a BlockFactor; ``d`` (n_blocks, width) and ``work`` (2,
-    width, n_blocks) are scratch.  The forward work starts at block
-    ``first`` (0: the general solve).
+    The hot kernels index arrays directly: taking a view (a slice) costs an
+    atomic reference count, so views are taken once, outside the loops.
     """
-    n_blocks, width = fac.dofs.shape
-    n_low = fac.lower_cols.shape[1]
-    n_up = fac.upper_cols.shape[1]
-    nb = n_blocks - first
-    b_t = work[0]                           # b_j and c_j, by unknown then block
+    m = hi - lo
+    if m <= 0:
+        return
+    s = inv[:, :, lo:hi]
+    b = r_t[:, lo:hi]
+    c = c_t[:, lo:hi]
+    for i in range(WIDTH):
+        for j in range(m):
+            c[i, j] = (s[i, 0, j] * b[0, j] + s[i, 1, j] * b[1, j] + s[i, 2, j] * b[2, j]
+                       + s[i, 3, j] * b[3, j] + s[i, 4, j] * b[4, j] + s[i, 5, j] * b[5, j])
+
+
+@numba.njit(cache=True, nogil=True, fastmath={'contract'}, inline='always')
+def _couple(a, coupling, cols, j, d, k):
+    """Return a - sum_c coupling[j, c] d[k, cols[j, c]], for six unknowns."""
+    a0, a1, a2, a3, a4, a5 = a
+    for c in range(cols.shape[1]):
+        x = d[k, cols[j, c]]
+        a0 -= coupling[j, c, 0] * x
+        a1 -= coupling[j, c, 1] * x
+        a2 -= coupling[j, c, 2] * x
+        a3 -= coupling[j, c, 3] * x
+        a4 -= coupling[j, c, 4] * x
+        a5 -= coupling[j, c, 5] * x
+    return a0, a1, a2, a3, a4, a5
+
+
+@numba.njit(cache=True, nogil=True, inline='always')
+def _column(c_t, j):
+    return c_t[0, j], c_t[1, j], c_t[2, j], c_t[3, j], c_t[4, j], c_t[5, j]
+
+
+@numba.njit(cache=True, nogil=True, inline='always')
+def _row(d, j):
+    return d[j, 0], d[j, 1], d[j, 2], d[j, 3], d[j, 4], d[j, 5]
+
+
+@numba.njit(cache=True, nogil=True, inline='always')
+def _store(d, j, a):
+    d[j, 0] = a[0]
+    d[j, 1] = a[1]
+    d[j, 2] = a[2]
+    d[j, 3] = a[3]
+    d[j, 4] = a[4]
+    d[j, 5] = a[5]
+
+
+@numba.njit(cache=True, nogil=True, fastmath={'contract'})
+def twisted_solve(fac, rhs, out, d, work, first, last, twist):
+    """Solve A out = rhs, where ``rhs`` is zero outside blocks ``first..last``.
+
+    ``twist`` is the block where the sweeps meet (first <= twist <= last;
+    0, N-1 and N // 2 is the general solve).  ``d`` (N, WIDTH) and
+    ``work`` (2, WIDTH, N) are scratch.  Every unknown of ``out`` is written.
+    """
+    n = fac.dofs.shape[0]
+    r_t = work[0]
     c_t = work[1]
-    for i in range(width):
-        row = b_t[i, first:]
-        dofs = fac.dofs[first:, i]
-        for j in range(nb):
-            g = dofs[j]
-            row[j] = rhs[g] if g >= 0 else 0.0
-    b0, b1, b2 = b_t[0, first:], b_t[1, first:], b_t[2, first:]
-    b3, b4, b5 = b_t[3, first:], b_t[4, first:], b_t[5, first:]
-    for i in range(width):                  # c_j = S_j^-1 b_j, all blocks at once
-        acc = c_t[i, first:]
-        s = fac.inv_diag[i]
-        s0, s1, s2 = s[0, first:], s[1, first:], s[2, first:]
-        s3, s4, s5 = s[3, first:], s[4, first:], s[5, first:]
-        for j in range(nb):
-            acc[j] = (s0[j] * b0[j] + s1[j] * b1[j] + s2[j] * b2[j] + s3[j] * b3[j]
-                      + s4[j] * b4[j] + s5[j] * b5[j])
-    for j in range(first):
-        for i in range(width):
-            d[j, i] = 0.0
-    a0, a1, a2 = c_t[0, first], c_t[1, first], c_t[2, first]
-    a3, a4, a5 = c_t[3, first], c_t[4, first], c_t[5, first]
-    _store(d[first], a0, a1, a2, a3, a4, a5)
-    for j in range(first + 1, n_blocks):    # d_j = c_j - L_j d_j-1
-        a0, a1, a2 = c_t[0, j], c_t[1, j], c_t[2, j]
-        a3, a4, a5 = c_t[3, j], c_t[4, j], c_t[5, j]
-        prev = d[j - 1]
-        for c in range(n_low):
-            dk = prev[fac.lower_cols[j, c]]
-            col = fac.lower_t[j, c]
-            a0 -= col[0] * dk
-            a1 -= col[1] * dk
-            a2 -= col[2] * dk
-            a3 -= col[3] * dk
-            a4 -= col[4] * dk
-            a5 -= col[5] * dk
-        _store(d[j], a0, a1, a2, a3, a4, a5)
-    for j in range(n_blocks - 2, -1, -1):   # x_j = d_j - U_j x_j+1
-        dj = d[j]
-        a0, a1, a2, a3, a4, a5 = dj[0], dj[1], dj[2], dj[3], dj[4], dj[5]
-        nxt = d[j + 1]
-        for c in range(n_up):
-            xk = nxt[fac.upper_cols[j, c]]
-            col = fac.upper_t[j, c]
-            a0 -= col[0] * xk
-            a1 -= col[1] * xk
-            a2 -= col[2] * xk
-            a3 -= col[3] * xk
-            a4 -= col[4] * xk
-            a5 -= col[5] * xk
-        _store(dj, a0, a1, a2, a3, a4, a5)
-    for j in range(n_blocks):
-        for i in range(width):
-            g = fac.dofs[j, i]
+    dofs = fac.dofs
+    for i in range(WIDTH):
+        for j in range(first, last + 1):
+            g = dofs[j, i]
+            r_t[i, j] = rhs[g] if g >= 0 else 0.0
+    _products(fac.left_inv, r_t, c_t, first, twist)
+    _products(fac.twist_inv, r_t, c_t, twist, twist + 1)
+    _products(fac.right_inv, r_t, c_t, twist + 1, last + 1)
+    n_left = twist - first                  # forward: first -> twist, last -> twist
+    n_right = last - twist
+    for t in range(max(n_left, n_right)):
+        if t < n_left:
+            j = first + t
+            acc = _column(c_t, j)
+            if t > 0:
+                acc = _couple(acc, fac.left_prev, fac.prev_cols, j, d, j - 1)
+            _store(d, j, acc)
+        if t < n_right:
+            j = last - t
+            acc = _column(c_t, j)
+            if t > 0:
+                acc = _couple(acc, fac.right_next, fac.next_cols, j, d, j + 1)
+            _store(d, j, acc)
+    acc = _column(c_t, twist)
+    if n_left > 0:
+        acc = _couple(acc, fac.twist_prev, fac.prev_cols, twist, d, twist - 1)
+    if n_right > 0:
+        acc = _couple(acc, fac.twist_next, fac.next_cols, twist, d, twist + 1)
+    _store(d, twist, acc)
+    zero = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    for t in range(1, max(twist, n - 1 - twist) + 1):   # backward, outwards
+        j = twist - t
+        if j >= 0:
+            acc = _row(d, j) if j >= first else zero
+            _store(d, j, _couple(acc, fac.left_next, fac.next_cols, j, d, j + 1))
+        j = twist + t
+        if j < n:
+            acc = _row(d, j) if j <= last else zero
+            _store(d, j, _couple(acc, fac.right_prev, fac.prev_cols, j, d, j - 1))
+    for j in range(n):
+        for i in range(WIDTH):
+            g = dofs[j, i]
             if g >= 0:
                 out[g] = d[j, i]
-
-
-@numba.njit(inline='always')
-def _store(dst, a0, a1, a2, a3, a4, a5):
-    """Write a block's six values."""
-    dst[0] = a0
-    dst[1] = a1
-    dst[2] = a2
-    dst[3] = a3
-    dst[4] = a4
-    dst[5] = a5

@@ -113,8 +113,9 @@ def make_integrator(model: Model, dt: float, tolerance: float,
                     max_iterations: int) -> Integrator:
     """Factor A once and tabulate the entries of A^-1 that S can need."""
     a = newmark_matrix(model, dt)
-    blocks = [row[row >= 0] for row in model.separator_blocks]
-    sub = substructure(a, model.bay_first, model.n_interior, model.bay_ends, blocks)
+    sub = substructure(a, model.bay_first, model.n_interior, model.bay_ends,
+                       list(model.separator_blocks),
+                       np.arange(model.first_vehicle, model.n_dofs))
     lu = spla.splu(a.tocsc())
     n = model.n_dofs
     n_rail = 2 * model.n_nodes
@@ -376,7 +377,7 @@ def advance(model, integ, state, n_steps, x_end, record_every, record_phase, out
         newmark_rhs(model.rail_element_mass, model.n_nodes, model.point_mass,
                     model.damp_rows, model.damp_row_cols, model.damp_row_data, model.load,
                     pvec, qvec, rhs)
-        solve(sub, rhs, u_lin, work, 0, n_bays - 1)
+        solve(sub, rhs, u_lin, work, 0, n_bays - 1, 0, ns - 1)
 
         # condensed Newton-Raphson on S, warm-started from the last step's forces
         window_inverse(integ.inv_band, integ.inv_void, integ.void_index, integ.inv_vehicle,
@@ -466,8 +467,10 @@ def advance(model, integ, state, n_steps, x_end, record_every, record_phase, out
         # full update u = u_lin + A^-1 P_S F and Newmark velocities/accelerations
         for i in range(m_prev):
             state.f_nl[dofs_prev[i]] = 0.0
-        first_bay = n_bays          # the bays the forces reach: the update's solve
-        last_bay = 0
+        bay_lo = n_bays             # where the forces are: the update's solve
+        bay_hi = -1
+        sleeper_lo = ns
+        sleeper_hi = -1
         any_force = False
         for j in range(m):
             g_j = dofs[j]
@@ -477,14 +480,20 @@ def advance(model, integ, state, n_steps, x_end, record_every, record_phase, out
                 any_force = True
                 f_rhs[g_j] = force[j]
                 if g_j < 2 * model.n_nodes:             # rail
-                    bay = min(g_j // 2 // epb, n_bays - 1)
-                    first_bay = min(first_bay, bay)
-                    last_bay = max(last_bay, bay)
+                    node = g_j // 2
+                    if node % epb == 0:                 # above a sleeper
+                        sleeper_lo = min(sleeper_lo, node // epb)
+                        sleeper_hi = max(sleeper_hi, node // epb)
+                    else:
+                        bay_lo = min(bay_lo, node // epb)
+                        bay_hi = max(bay_hi, node // epb)
                 elif g_j < model.first_vehicle:         # a voided pad's sleeper
-                    first_bay = min(first_bay, (g_j - 2 * model.n_nodes) // 4)
+                    sleeper = (g_j - 2 * model.n_nodes) // 4
+                    sleeper_lo = min(sleeper_lo, sleeper)
+                    sleeper_hi = max(sleeper_hi, sleeper)
         m_prev = m
         if any_force:
-            solve(sub, f_rhs, corr, work, min(first_bay, n_bays - 1), last_bay)
+            solve(sub, f_rhs, corr, work, bay_lo, bay_hi, sleeper_lo, sleeper_hi)
             for j in range(m):
                 f_rhs[dofs[j]] = 0.0
         else:

@@ -15,9 +15,10 @@
 """Substructured solve of the constant Newmark matrix A.
 
 The unknowns split into the *interiors* I of the bays (the rail nodes
-between two sleepers) and the *separators* S: each sleeper's rail node,
-the sleeper and its three ballast masses, and the vehicle.  A bay's
-interior is coupled only to the rail nodes at its two ends, so
+between two sleepers), the *separators* S (each sleeper's rail node, the
+sleeper and its three ballast masses) and the vehicle, which A does not
+couple to the track (the contact is nonlinear).  A bay's interior is
+coupled only to the rail nodes at its two ends, so
 
     A = [A_II  A_IS]      A_II block-diagonal by bays,
         [A_SI  A_SS],
@@ -32,12 +33,12 @@ uniform track,
 A_II,b is a beam's band (half-width 3), factored as L D L^T without fill.
 The bays are worked on together, bay index innermost, so each operation of
 the band solve and each product of W or A_SI is one vector operation
-across all bays.  The Schur complement is block-tridiagonal over sleepers
-in blocks of six (plus the vehicle's), solved by block Thomas
-(solver.blocktri).
+across the bays.  The Schur complement is block-tridiagonal over sleepers
+in blocks of six, solved from both ends (solver.blocktri).
 
-A right-hand side that is zero before some bay (the contact forces, which
-sit under the wheel) is solved from that bay on: see ``solve``.
+A right-hand side that lives under the wheel (the contact forces) is solved
+with forward work only there; beyond it the solution is propagated: see
+``solve``.
 """
 
 from typing import NamedTuple
@@ -46,7 +47,7 @@ import numba
 import numpy as np
 import scipy.sparse as sp
 
-from .blocktri import block_factor, block_solve, BlockFactor
+from .blocktri import twisted_factor, twisted_solve, TwistedFactor, WIDTH
 
 
 class Substructure(NamedTuple):
@@ -61,36 +62,42 @@ class Substructure(NamedTuple):
     si_int: np.ndarray      # (nnz,) which interior unknown,
     si_val: np.ndarray      # (nnz,) and the value
     w: np.ndarray           # (n_int, 4): A_II,b^-1 A_IS,b
-    sep_bay: np.ndarray     # (n_bays,) separator block at the bay's left end
     sep_global: np.ndarray  # (n_sep,) separator-local index -> global unknown
-    schur: BlockFactor      # block Thomas factor of the Schur complement (local numbers)
+    schur: TwistedFactor    # factor of the Schur complement, by sleeper (local numbers)
+    vehicle: np.ndarray     # (n_v,) the vehicle's unknowns
+    vehicle_inv: np.ndarray  # (n_v, n_v) the inverse of its block of A
 
 
 def substructure(matrix: sp.spmatrix, bay_first, n_interior: int, bay_ends,
-                 separator_blocks) -> Substructure:
-    """Factor ``matrix`` over the given bay interiors and separator blocks.
+                 separator_blocks, vehicle) -> Substructure:
+    """Factor ``matrix`` over the given bay interiors, separator blocks and vehicle.
 
     ``bay_first[b]`` is the first of the ``n_interior`` consecutive unknowns
     of bay b's interior, ``bay_ends[b]`` the four unknowns (w, theta at the
     left end, then at the right end) it couples to; ``separator_blocks``
-    are consecutive groups of the other unknowns, each coupled only to its
-    neighbours once the interiors are condensed.  Raises ValueError when
-    the matrix does not have that structure or its bays differ.
+    are the sleepers' groups of unknowns, in order along the track, each
+    coupled only to its neighbours once the interiors are condensed;
+    ``vehicle`` the unknowns coupled to nothing else.  Raises ValueError
+    when the matrix does not have that structure or its bays differ.
     """
     a = sp.csr_matrix(matrix)
     n = a.shape[0]
     bay_first = np.asarray(bay_first, dtype=np.int64)
     n_bays = bay_first.size
     bay_ends = np.asarray(bay_ends, dtype=np.int64).reshape(n_bays, 4)
+    vehicle = np.asarray(vehicle, dtype=np.int64)
     sep_global = np.concatenate([np.asarray(b, dtype=np.int64) for b in separator_blocks])
     sep_local = np.full(n, -1, dtype=np.int64)
     sep_local[sep_global] = np.arange(sep_global.size)
-    interior = np.zeros(n, dtype=bool)
+    kind = np.zeros(n, dtype=np.int64)      # 1 interior, 2 separator, 3 vehicle
     for first in bay_first:
-        interior[first:first + n_interior] = True
-    if np.any(interior[sep_global]) or interior.sum() + sep_global.size != n \
-            or np.unique(sep_global).size != sep_global.size:
-        raise ValueError('the interiors and separators must split the unknowns')
+        kind[first:first + n_interior] += 1
+    kind[sep_global] += 2
+    kind[vehicle] += 3
+    if np.any((kind == 0) | (kind > 3)) or np.unique(sep_global).size != sep_global.size:
+        raise ValueError('the interiors, separators and vehicle must split the unknowns')
+    if a[vehicle][:, np.flatnonzero(kind != 3)].nnz:
+        raise ValueError('the vehicle is coupled to the track')
 
     a_ii = a_si = None
     schur = sp.lil_matrix(a[sep_global][:, sep_global])
@@ -117,16 +124,13 @@ def substructure(matrix: sp.spmatrix, bay_first, n_interior: int, bay_ends,
     si_end, si_int = np.nonzero(a_si)
 
     local_blocks = [sep_local[np.asarray(b, dtype=np.int64)] for b in separator_blocks]
-    fac = block_factor(schur.tocsr(), local_blocks)
-    block_of = np.empty(sep_global.size, dtype=np.int64)
-    for j, blk in enumerate(local_blocks):
-        block_of[blk] = j
-    end_local = sep_local[bay_ends]
-    return Substructure(bay_first=bay_first, end_local=end_local, band_lower=band_lower,
-                        band_upper=band_upper, band_dinv=band_dinv, si_end=si_end.astype(np.int64),
-                        si_int=si_int.astype(np.int64), si_val=a_si[si_end, si_int].copy(),
-                        w=np.ascontiguousarray(w), sep_bay=block_of[end_local[:, 0]],
-                        sep_global=sep_global, schur=fac)
+    return Substructure(bay_first=bay_first, end_local=sep_local[bay_ends],
+                        band_lower=band_lower, band_upper=band_upper, band_dinv=band_dinv,
+                        si_end=si_end.astype(np.int64), si_int=si_int.astype(np.int64),
+                        si_val=a_si[si_end, si_int].copy(), w=np.ascontiguousarray(w),
+                        sep_global=sep_global,
+                        schur=twisted_factor(schur.tocsr(), local_blocks), vehicle=vehicle,
+                        vehicle_inv=np.linalg.inv(a[vehicle][:, vehicle].toarray()))
 
 
 #: half-bandwidth of a bay's interior (a beam: two unknowns a node)
@@ -165,8 +169,8 @@ class SolveWork(NamedTuple):
     ends: np.ndarray        # (4, n_bays)
     sep_rhs: np.ndarray     # (n_sep,)
     sep_x: np.ndarray       # (n_sep,)
-    blk_d: np.ndarray       # (n_blocks, width)
-    blk_work: np.ndarray    # (2, width, n_blocks)
+    blk_d: np.ndarray       # (n_sleepers, WIDTH)
+    blk_work: np.ndarray    # (2, WIDTH, n_sleepers)
 
 
 @numba.njit(cache=True, nogil=True)
@@ -175,71 +179,93 @@ def solve_work(sub):
     n_int = sub.w.shape[0]
     n_bays = sub.bay_first.shape[0]
     n_sep = sub.sep_global.shape[0]
+    n_blocks = sub.schur.dofs.shape[0]
     return SolveWork(np.zeros((n_int + 2 * BAND, n_bays)), np.zeros((4, n_bays)),
-                     np.zeros(n_sep),
-                     np.zeros(n_sep), np.zeros(sub.schur.dofs.shape),
-                     np.zeros((2, sub.schur.dofs.shape[1], sub.schur.dofs.shape[0])))
+                     np.zeros(n_sep), np.zeros(n_sep), np.zeros((n_blocks, WIDTH)),
+                     np.zeros((2, WIDTH, n_blocks)))
 
 
 @numba.njit(cache=True, nogil=True, fastmath={'contract'})
-def solve(sub, rhs, out, work, first_bay, last_bay):
-    """Solve A out = rhs for a right-hand side that is zero behind ``first_bay``.
+def solve(sub, rhs, out, work, bay_lo, bay_hi, sleeper_lo, sleeper_hi):
+    """Solve A out = rhs for a right-hand side that lives between two places.
 
-    ``rhs`` must be zero on the sleepers before ``first_bay`` and in the
-    bays' interiors outside ``first_bay..last_bay``; that part is not read.
-    ``0, n_bays - 1`` is the general solve; a right-hand side that lives
-    under the wheel (and on the vehicle) skips the other bays' forward work.
-    Every entry of ``out`` is written.
+    ``rhs`` must be zero in the interiors of the bays outside
+    ``bay_lo..bay_hi`` and on the sleepers' unknowns outside
+    ``sleeper_lo..sleeper_hi`` (either range may be empty, lo > hi); the
+    vehicle's part may be anything.  ``0, n_bays - 1, 0, n_sleepers - 1`` is
+    the general solve.  Every entry of ``out`` is written.
     """
     n_bays = sub.bay_first.shape[0]
     n_int = sub.w.shape[0]
-    lo = min(max(first_bay, 0), n_bays)
-    nb = max(min(last_bay + 1, n_bays) - lo, 0)
+    n_blocks = sub.schur.dofs.shape[0]
+    lo = max(bay_lo, 0)
+    nb = max(min(bay_hi, n_bays - 1) + 1 - lo, 0)
     y_int, ends, sep_rhs = work.y_int, work.ends, work.sep_rhs
-    for i in range(sub.sep_global.shape[0]):
+    have_sep = sleeper_lo <= sleeper_hi     # the sleepers the right-hand side reaches
+    if have_sep and nb > 0:                 # once the interiors are condensed
+        first, last = min(sleeper_lo, lo), max(sleeper_hi, lo + nb)
+    elif have_sep:
+        first, last = sleeper_lo, sleeper_hi
+    elif nb > 0:
+        first, last = lo, lo + nb
+    else:
+        first, last = 0, 0
+    first = min(max(first, 0), n_blocks - 1)
+    last = min(max(last, first), n_blocks - 1)
+    if nb < n_bays:                         # the bays without right-hand side: y_I = 0
+        for k in range(n_int):
+            row = y_int[BAND + k, :lo]
+            for b in range(lo):
+                row[b] = 0.0
+            row = y_int[BAND + k, lo + nb:]
+            for b in range(n_bays - lo - nb):
+                row[b] = 0.0
+    for i in range(WIDTH * first, min(WIDTH * (last + 1), sep_rhs.shape[0])):
         sep_rhs[i] = rhs[sub.sep_global[i]]
-    for k in range(n_int + 2 * BAND):       # row BAND + k holds interior unknown k
-        row = y_int[k]
-        for b in range(n_bays):
-            row[b] = 0.0
-    first = sub.bay_first[lo:]
+    bays = sub.bay_first[lo:lo + nb]
     for k in range(n_int):                  # y_I = A_II^-1 b_I for the bays lo..lo+nb-1:
-        row = y_int[BAND + k, lo:]          # L, forward
-        y1 = y_int[BAND + k - 1, lo:]
-        y2 = y_int[BAND + k - 2, lo:]
-        y3 = y_int[BAND + k - 3, lo:]
+        row = y_int[BAND + k, lo:lo + nb]   # L, forward
+        y1 = y_int[BAND + k - 1, lo:lo + nb]
+        y2 = y_int[BAND + k - 2, lo:lo + nb]
+        y3 = y_int[BAND + k - 3, lo:lo + nb]
         l1, l2, l3 = sub.band_lower[k, 0], sub.band_lower[k, 1], sub.band_lower[k, 2]
         for b in range(nb):
-            row[b] = rhs[first[b] + k] - l1 * y1[b] - l2 * y2[b] - l3 * y3[b]
+            row[b] = rhs[bays[b] + k] - l1 * y1[b] - l2 * y2[b] - l3 * y3[b]
     for k in range(n_int - 1, -1, -1):      # D, then L^T, backward
-        row = y_int[BAND + k, lo:]
-        y1 = y_int[BAND + k + 1, lo:]
-        y2 = y_int[BAND + k + 2, lo:]
-        y3 = y_int[BAND + k + 3, lo:]
+        row = y_int[BAND + k, lo:lo + nb]
+        y1 = y_int[BAND + k + 1, lo:lo + nb]
+        y2 = y_int[BAND + k + 2, lo:lo + nb]
+        y3 = y_int[BAND + k + 3, lo:lo + nb]
         dk = sub.band_dinv[k]
         u1, u2, u3 = sub.band_upper[k, 0], sub.band_upper[k, 1], sub.band_upper[k, 2]
         for b in range(nb):
             row[b] = row[b] * dk - u1 * y1[b] - u2 * y2[b] - u3 * y3[b]
-    local = sub.end_local[lo:]
+    local = sub.end_local[lo:lo + nb]
     for e in range(sub.si_val.shape[0]):    # b_S -= A_SI y_I
         c = sub.si_end[e]
         v = sub.si_val[e]
-        src = y_int[BAND + sub.si_int[e], lo:]
+        src = y_int[BAND + sub.si_int[e], lo:lo + nb]
         for b in range(nb):
             sep_rhs[local[b, c]] -= v * src[b]
-    block_solve(sub.schur, sep_rhs, work.sep_x, work.blk_d, work.blk_work,
-                sub.sep_bay[lo] if lo < n_bays else 0)
+    twisted_solve(sub.schur, sep_rhs, work.sep_x, work.blk_d, work.blk_work, first, last,
+                  (first + last) // 2)
     sep_x = work.sep_x
     for i in range(sub.sep_global.shape[0]):
         out[sub.sep_global[i]] = sep_x[i]
+    nv = sub.vehicle.shape[0]
+    for i in range(nv):
+        s = 0.0
+        for k in range(nv):
+            s += sub.vehicle_inv[i, k] * rhs[sub.vehicle[k]]
+        out[sub.vehicle[i]] = s
     for c in range(4):                      # x_I = y_I - W x_S
         row = ends[c]
         for b in range(n_bays):
             row[b] = sep_x[sub.end_local[b, c]]
     e0, e1, e2, e3 = ends[0], ends[1], ends[2], ends[3]
-    first = sub.bay_first
     for k in range(n_int):
-        src = y_int[BAND + k]
         w0, w1, w2, w3 = sub.w[k, 0], sub.w[k, 1], sub.w[k, 2], sub.w[k, 3]
+        src = y_int[BAND + k]
         for b in range(n_bays):
-            out[first[b] + k] = src[b] - w0 * e0[b] - w1 * e1[b] - w2 * e2[b] - w3 * e3[b]
+            out[sub.bay_first[b] + k] = src[b] - w0 * e0[b] - w1 * e1[b] - w2 * e2[b] \
+                - w3 * e3[b]
