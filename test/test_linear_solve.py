@@ -55,7 +55,7 @@ def test_general_solve_equals_superlu(overrides, dt, tol):
     rng = np.random.default_rng(3)
     rhs = rng.standard_normal(model.n_dofs)
     out = np.full(model.n_dofs, np.nan)        # every entry must be written
-    n_bays = integ.sub.bay_first.shape[0]
+    n_bays = integ.sub.n_bays
     solve(integ.sub, rhs, out, solve_work(integ.sub), 0, n_bays - 1, 0, n_bays)
     ref = spla.spsolve(a, rhs)
     assert np.max(np.abs(out - ref)) <= tol * np.max(np.abs(ref))
@@ -67,7 +67,7 @@ def test_solve_from_the_wheel_on_equals_superlu(overrides, dt, tol):
     # lo..hi, some sleepers (voided pads, behind or ahead) and the vehicle.
     model, integ, a = _setup(overrides, dt)
     sub = integ.sub
-    n_bays = sub.bay_first.shape[0]
+    n_bays = sub.n_bays
     epb = model.n_elements // n_bays
     rng = np.random.default_rng(4)
     mid = n_bays // 2

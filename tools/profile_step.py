@@ -103,9 +103,9 @@ def main():
     force, jac = np.zeros(dofs.size), np.zeros((dofs.size, dofs.size))
     force_rhs = np.zeros(n)
     force_rhs[dofs] = state.f_nl[dofs]
-    epb = model.n_elements // sub.bay_first.shape[0]
-    window_bays = [min(node_first // epb, sub.bay_first.shape[0] - 1),
-                   min((node_first + iq1 // 2 - 1) // epb, sub.bay_first.shape[0] - 1)]
+    epb = model.n_elements // sub.n_bays
+    window_bays = [min(node_first // epb, sub.n_bays - 1),
+                   min((node_first + iq1 // 2 - 1) // epb, sub.n_bays - 1)]
     rows = [
         ('right-hand side b_n (M p + C q)', best_us(
             newmark_rhs, model.rail_element_mass, model.n_nodes, model.point_mass,

@@ -67,7 +67,7 @@ def window_directions(half_width, n_points, nominal_radius):
     return np.arcsin(np.linspace(-half_width, half_width, n_points) / nominal_radius)
 
 
-@numba.njit(cache=True, nogil=True, fastmath={'contract'})
+@numba.njit(cache=True, nogil=True, fastmath={'contract'}, inline='always')
 def window_geometry(table, dips, screen, nominal_radius, psi, sin_psi, cos_psi, beta, spin,
                     kappa, hertz_coef, offset, offset_rate, gap, gap_rate, radius, stiffness,
                     k_lo, k_hi):
@@ -168,7 +168,7 @@ def candidate_range(reach, beta, nominal_radius, window_half, spacing, n_points,
     return k_lo, k_hi
 
 
-@numba.njit(cache=True, nogil=True, fastmath={'contract'})
+@numba.njit(cache=True, nogil=True, fastmath={'contract'}, inline='always')
 def nonlinear_forces(model, u, v, node_first, n_rail, iq1, x_centre, offset, offset_rate,
                      gap, gap_rate, stiffness, damping_factor, rate_coef, pad_c, void_rail,
                      void_sleeper, force, jac, k_lo, k_hi, jacobian=True):
@@ -363,7 +363,7 @@ def _add_element(model, base, iq1, force, jac, mf0, mf1, mf2, mf3, md0, md1, md2
     jac[iq1, iq1] -= md0
 
 
-@numba.njit(cache=True, nogil=True, fastmath={'contract'})
+@numba.njit(cache=True, nogil=True, fastmath={'contract'}, inline='always')
 def friction_outputs(poly_n, u, v, node_first, n_rail, iq1, x_centre, element_length,
                      n_elements, offset, offset_rate, gap, gap_rate, stiffness, exponent,
                      damping_factor, speed, spin, radius, cos_psi, sin_psi, head_height,

@@ -30,8 +30,7 @@ a solve meeting at block k (the twist) is
     x_j = d_j - (S_j^-1 B_j+1^T) x_j+1                     j < k,
     x_j = d_j - (R_j^-1 B_j) x_j-1                         j > k.
 
-Each sweep is two chains of dependent steps, one from each end, that the
-processor runs side by side.  A right-hand side that is zero outside
+A right-hand side that is zero outside
 blocks first..last needs no forward work outside them: with the twist at
 ``last``, the solution beyond it only propagates outwards.  That is the
 solve of the contact forces, which sit under the wheel.
@@ -157,23 +156,19 @@ def twisted_factor(matrix: sp.spmatrix, blocks: Sequence[np.ndarray]) -> Twisted
         twist_next=couplings([t_inv[j] @ up[j] for j in range(n)], next_keep))
 
 
-@numba.njit(cache=True, nogil=True, fastmath={'contract'})
+@numba.njit(cache=True, nogil=True, fastmath={'contract'}, inline='always')
 def _products(inv, r_t, c_t, lo, hi):
     """c_j = inv_j r_j for the blocks lo..hi-1, block index innermost.
 
-    The hot kernels index arrays directly: taking a view (a slice) costs an
-    atomic reference count, so views are taken once, outside the loops.
+    The block index is unsigned: numba checks signed indices for
+    wrap-around, and that check keeps the loop from vectorising.
     """
-    m = hi - lo
-    if m <= 0:
-        return
-    s = inv[:, :, lo:hi]
-    b = r_t[:, lo:hi]
-    c = c_t[:, lo:hi]
     for i in range(WIDTH):
-        for j in range(m):
-            c[i, j] = (s[i, 0, j] * b[0, j] + s[i, 1, j] * b[1, j] + s[i, 2, j] * b[2, j]
-                       + s[i, 3, j] * b[3, j] + s[i, 4, j] * b[4, j] + s[i, 5, j] * b[5, j])
+        for jj in range(lo, hi):
+            j = np.uint64(jj)
+            c_t[i, j] = (inv[i, 0, j] * r_t[0, j] + inv[i, 1, j] * r_t[1, j]
+                         + inv[i, 2, j] * r_t[2, j] + inv[i, 3, j] * r_t[3, j]
+                         + inv[i, 4, j] * r_t[4, j] + inv[i, 5, j] * r_t[5, j])
 
 
 @numba.njit(cache=True, nogil=True, fastmath={'contract'}, inline='always')
@@ -211,58 +206,40 @@ def _store(d, j, a):
     d[j, 5] = a[5]
 
 
-@numba.njit(cache=True, nogil=True, fastmath={'contract'})
-def twisted_solve(fac, rhs, out, d, work, first, last, twist):
-    """Solve A out = rhs, where ``rhs`` is zero outside blocks ``first..last``.
+@numba.njit(cache=True, nogil=True, fastmath={'contract'}, inline='always')
+def twisted_solve(fac, r_t, c_t, d, first, last, twist):
+    """Solve A x = r, given by blocks, where r is zero outside blocks ``first..last``.
 
-    ``twist`` is the block where the sweeps meet (first <= twist <= last;
-    0, N-1 and N // 2 is the general solve).  ``d`` (N, WIDTH) and
-    ``work`` (2, WIDTH, N) are scratch.  Every unknown of ``out`` is written.
+    ``r_t`` (WIDTH, N) holds r by unknown then block (only blocks
+    first..last are read); ``twist`` is the block where the sweeps meet
+    (first <= twist <= last; 0, N-1 and N // 2 is the general solve).
+    ``c_t`` (WIDTH, N) is scratch; x is written to ``d`` (N, WIDTH), every
+    block, in the blocks' own numbering (``fac.dofs``).
     """
     n = fac.dofs.shape[0]
-    r_t = work[0]
-    c_t = work[1]
-    dofs = fac.dofs
-    for i in range(WIDTH):
-        for j in range(first, last + 1):
-            g = dofs[j, i]
-            r_t[i, j] = rhs[g] if g >= 0 else 0.0
     _products(fac.left_inv, r_t, c_t, first, twist)
     _products(fac.twist_inv, r_t, c_t, twist, twist + 1)
     _products(fac.right_inv, r_t, c_t, twist + 1, last + 1)
-    n_left = twist - first                  # forward: first -> twist, last -> twist
-    n_right = last - twist
-    for t in range(max(n_left, n_right)):
-        if t < n_left:
-            j = first + t
-            acc = _column(c_t, j)
-            if t > 0:
-                acc = _couple(acc, fac.left_prev, fac.prev_cols, j, d, j - 1)
-            _store(d, j, acc)
-        if t < n_right:
-            j = last - t
-            acc = _column(c_t, j)
-            if t > 0:
-                acc = _couple(acc, fac.right_next, fac.next_cols, j, d, j + 1)
-            _store(d, j, acc)
+    if twist > first:                       # forward: first -> twist
+        _store(d, first, _column(c_t, first))
+    for j in range(first + 1, twist):
+        _store(d, j, _couple(_column(c_t, j), fac.left_prev, fac.prev_cols, j, d, j - 1))
+    if last > twist:                        # and last -> twist
+        _store(d, last, _column(c_t, last))
+    for j in range(last - 1, twist, -1):
+        _store(d, j, _couple(_column(c_t, j), fac.right_next, fac.next_cols, j, d, j + 1))
     acc = _column(c_t, twist)
-    if n_left > 0:
+    if twist > first:
         acc = _couple(acc, fac.twist_prev, fac.prev_cols, twist, d, twist - 1)
-    if n_right > 0:
+    if last > twist:
         acc = _couple(acc, fac.twist_next, fac.next_cols, twist, d, twist + 1)
     _store(d, twist, acc)
     zero = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-    for t in range(1, max(twist, n - 1 - twist) + 1):   # backward, outwards
-        j = twist - t
-        if j >= 0:
-            acc = _row(d, j) if j >= first else zero
-            _store(d, j, _couple(acc, fac.left_next, fac.next_cols, j, d, j + 1))
-        j = twist + t
-        if j < n:
-            acc = _row(d, j) if j <= last else zero
-            _store(d, j, _couple(acc, fac.right_prev, fac.prev_cols, j, d, j - 1))
-    for j in range(n):
-        for i in range(WIDTH):
-            g = dofs[j, i]
-            if g >= 0:
-                out[g] = d[j, i]
+    for j in range(twist - 1, first - 1, -1):       # backward, outwards from the twist
+        _store(d, j, _couple(_row(d, j), fac.left_next, fac.next_cols, j, d, j + 1))
+    for j in range(first - 1, -1, -1):
+        _store(d, j, _couple(zero, fac.left_next, fac.next_cols, j, d, j + 1))
+    for j in range(twist + 1, last + 1):
+        _store(d, j, _couple(_row(d, j), fac.right_prev, fac.prev_cols, j, d, j - 1))
+    for j in range(last + 1, n):
+        _store(d, j, _couple(zero, fac.right_prev, fac.prev_cols, j, d, j - 1))

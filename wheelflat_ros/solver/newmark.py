@@ -148,7 +148,7 @@ def make_integrator(model: Model, dt: float, tolerance: float,
         void_index=void_index, inv_vehicle=np.ascontiguousarray(inv_vehicle))
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, inline='always')
 def window_inverse(inv_band, inv_void, void_index, inv_vehicle, first_vehicle, dofs, m, g):
     """Fill g[:m, :m] with A^-1[S, S] for the nonlinear set S = dofs[:m].
 
@@ -184,7 +184,7 @@ def new_state(model: Model, u, x_start: float, beta_start: float) -> State:
                  status=np.zeros(4))
 
 
-@numba.njit(cache=True, nogil=True, fastmath={'contract'})
+@numba.njit(cache=True, nogil=True, fastmath={'contract'}, inline='always')
 def newmark_rhs(rail_element_mass, n_nodes, point_mass, c_rows, c_cols, c_data, load, p, q,
                 out):
     """Form the right-hand side b_n = load + M p + C q of Eq. 71 in ``out``.
@@ -256,7 +256,7 @@ def _solve_dense(a, b, x):
     return True
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, inline='always')
 def window_unknowns(model, x_centre, dofs, void_r, void_s):
     """Fill ``dofs`` with the nonlinear set S at wheel position ``x_centre``.
 
@@ -338,7 +338,7 @@ def advance(model, integ, state, n_steps, x_end, record_every, record_phase, out
     f_rhs = np.zeros(n)             # the converged forces, zero off S
     sub = integ.sub
     work = solve_work(sub)
-    n_bays = sub.bay_first.shape[0]
+    n_bays = sub.n_bays
     epb = model.n_elements // max(n_bays, 1)
     g = np.empty((max_m, max_m))
     jac = np.empty((max_m, max_m))

@@ -53,8 +53,9 @@ from .blocktri import twisted_factor, twisted_solve, TwistedFactor, WIDTH
 class Substructure(NamedTuple):
     """The factor of A by bays: interiors condensed on the separators."""
 
-    bay_first: np.ndarray   # (n_bays,) first global unknown of each bay's interior
-    end_local: np.ndarray   # (n_bays, 4) separator-local index of the rail unknowns at its ends
+    bay_first: int          # first global unknown of bay 0's interior
+    bay_stride: int         # bay b's interior starts at bay_first + b bay_stride
+    n_bays: int
     band_lower: np.ndarray  # (n_int, 3): L[k, k-1-j] of A_II,b = L D L^T, every bay's
     band_upper: np.ndarray  # (n_int, 3): L[k+1+j, k] (zero outside the matrix)
     band_dinv: np.ndarray   # (n_int,): 1 / D
@@ -62,8 +63,8 @@ class Substructure(NamedTuple):
     si_int: np.ndarray      # (nnz,) which interior unknown,
     si_val: np.ndarray      # (nnz,) and the value
     w: np.ndarray           # (n_int, 4): A_II,b^-1 A_IS,b
-    sep_global: np.ndarray  # (n_sep,) separator-local index -> global unknown
-    schur: TwistedFactor    # factor of the Schur complement, by sleeper (local numbers)
+    sep_dofs: np.ndarray    # (n_sleepers, 6) global unknowns of each sleeper's block
+    schur: TwistedFactor    # factor of the Schur complement, by sleeper
     vehicle: np.ndarray     # (n_v,) the vehicle's unknowns
     vehicle_inv: np.ndarray  # (n_v, n_v) the inverse of its block of A
 
@@ -73,12 +74,14 @@ def substructure(matrix: sp.spmatrix, bay_first, n_interior: int, bay_ends,
     """Factor ``matrix`` over the given bay interiors, separator blocks and vehicle.
 
     ``bay_first[b]`` is the first of the ``n_interior`` consecutive unknowns
-    of bay b's interior, ``bay_ends[b]`` the four unknowns (w, theta at the
-    left end, then at the right end) it couples to; ``separator_blocks``
-    are the sleepers' groups of unknowns, in order along the track, each
-    coupled only to its neighbours once the interiors are condensed;
-    ``vehicle`` the unknowns coupled to nothing else.  Raises ValueError
-    when the matrix does not have that structure or its bays differ.
+    of bay b's interior (equally spaced), ``bay_ends[b]`` the four unknowns
+    (w, theta at the left end, then at the right end) it couples to;
+    ``separator_blocks`` are the sleepers' six unknowns each, in order along
+    the track and starting with the rail node's w and theta (bay b lies
+    between sleepers b and b + 1), each block coupled only to its
+    neighbours once the interiors are condensed; ``vehicle`` the unknowns
+    coupled to nothing else.  Raises ValueError when the matrix does not
+    have that structure or its bays differ.
     """
     a = sp.csr_matrix(matrix)
     n = a.shape[0]
@@ -86,7 +89,14 @@ def substructure(matrix: sp.spmatrix, bay_first, n_interior: int, bay_ends,
     n_bays = bay_first.size
     bay_ends = np.asarray(bay_ends, dtype=np.int64).reshape(n_bays, 4)
     vehicle = np.asarray(vehicle, dtype=np.int64)
-    sep_global = np.concatenate([np.asarray(b, dtype=np.int64) for b in separator_blocks])
+    sep_dofs = np.array(separator_blocks, dtype=np.int64).reshape(-1, WIDTH)
+    if sep_dofs.shape[0] != n_bays + 1 or (n_bays and not np.array_equal(
+            bay_ends, np.hstack([sep_dofs[:-1, :2], sep_dofs[1:, :2]]))):
+        raise ValueError('bay b must lie between the rail nodes of sleepers b and b + 1')
+    stride = int(bay_first[1] - bay_first[0]) if n_bays > 1 else 0
+    if np.any(bay_first != bay_first[0] + stride * np.arange(n_bays)):
+        raise ValueError('the bays must be equally spaced in the unknowns')
+    sep_global = sep_dofs.reshape(-1)
     sep_local = np.full(n, -1, dtype=np.int64)
     sep_local[sep_global] = np.arange(sep_global.size)
     kind = np.zeros(n, dtype=np.int64)      # 1 interior, 2 separator, 3 vehicle
@@ -123,12 +133,13 @@ def substructure(matrix: sp.spmatrix, bay_first, n_interior: int, bay_ends,
     band_lower, band_upper, band_dinv = _band_ldl(a_ii)
     si_end, si_int = np.nonzero(a_si)
 
-    local_blocks = [sep_local[np.asarray(b, dtype=np.int64)] for b in separator_blocks]
-    return Substructure(bay_first=bay_first, end_local=sep_local[bay_ends],
+    local_blocks = [sep_local[row] for row in sep_dofs]
+    return Substructure(bay_first=int(bay_first[0]) if n_bays else 0, bay_stride=stride,
+                        n_bays=n_bays,
                         band_lower=band_lower, band_upper=band_upper, band_dinv=band_dinv,
                         si_end=si_end.astype(np.int64), si_int=si_int.astype(np.int64),
                         si_val=a_si[si_end, si_int].copy(), w=np.ascontiguousarray(w),
-                        sep_global=sep_global,
+                        sep_dofs=sep_dofs,
                         schur=twisted_factor(schur.tocsr(), local_blocks), vehicle=vehicle,
                         vehicle_inv=np.linalg.inv(a[vehicle][:, vehicle].toarray()))
 
@@ -166,26 +177,28 @@ class SolveWork(NamedTuple):
     """Scratch arrays of ``solve`` (one set per caller)."""
 
     y_int: np.ndarray       # (BAND + n_int + BAND, n_bays) the interiors by bay, zero-padded
-    ends: np.ndarray        # (4, n_bays)
-    sep_rhs: np.ndarray     # (n_sep,)
-    sep_x: np.ndarray       # (n_sep,)
-    blk_d: np.ndarray       # (n_sleepers, WIDTH)
-    blk_work: np.ndarray    # (2, WIDTH, n_sleepers)
+    ends: np.ndarray        # (4, n_bays) x_S at each bay's ends
+    sep_rhs: np.ndarray     # (WIDTH, n_sleepers) the condensed right-hand side, by sleeper
+    sep_work: np.ndarray    # (WIDTH, n_sleepers)
+    sep_x: np.ndarray       # (n_sleepers, WIDTH) x_S, by sleeper
 
 
 @numba.njit(cache=True, nogil=True)
 def solve_work(sub):
     """Allocate the scratch arrays of ``solve`` for ``sub``."""
     n_int = sub.w.shape[0]
-    n_bays = sub.bay_first.shape[0]
-    n_sep = sub.sep_global.shape[0]
-    n_blocks = sub.schur.dofs.shape[0]
-    return SolveWork(np.zeros((n_int + 2 * BAND, n_bays)), np.zeros((4, n_bays)),
-                     np.zeros(n_sep), np.zeros(n_sep), np.zeros((n_blocks, WIDTH)),
-                     np.zeros((2, WIDTH, n_blocks)))
+    n_blocks = sub.sep_dofs.shape[0]
+    return SolveWork(np.zeros((n_int + 2 * BAND, sub.n_bays)), np.zeros((4, sub.n_bays)),
+                     np.zeros((WIDTH, n_blocks)), np.zeros((WIDTH, n_blocks)),
+                     np.zeros((n_blocks, WIDTH)))
 
 
-@numba.njit(cache=True, nogil=True, fastmath={'contract'})
+#: unsigned indices: numba checks signed ones for wrap-around (a negative index
+#: counts from the end), and that check keeps the loops from vectorising
+_U1 = np.uint64(1)
+
+
+@numba.njit(cache=True, nogil=True, fastmath={'contract'}, inline='always')
 def solve(sub, rhs, out, work, bay_lo, bay_hi, sleeper_lo, sleeper_hi):
     """Solve A out = rhs for a right-hand side that lives between two places.
 
@@ -195,77 +208,81 @@ def solve(sub, rhs, out, work, bay_lo, bay_hi, sleeper_lo, sleeper_hi):
     vehicle's part may be anything.  ``0, n_bays - 1, 0, n_sleepers - 1`` is
     the general solve.  Every entry of ``out`` is written.
     """
-    n_bays = sub.bay_first.shape[0]
+    n_bays = sub.n_bays
     n_int = sub.w.shape[0]
-    n_blocks = sub.schur.dofs.shape[0]
-    lo = max(bay_lo, 0)
-    nb = max(min(bay_hi, n_bays - 1) + 1 - lo, 0)
-    y_int, ends, sep_rhs = work.y_int, work.ends, work.sep_rhs
-    have_sep = sleeper_lo <= sleeper_hi     # the sleepers the right-hand side reaches
-    if have_sep and nb > 0:                 # once the interiors are condensed
-        first, last = min(sleeper_lo, lo), max(sleeper_hi, lo + nb)
-    elif have_sep:
+    n_blocks = sub.sep_dofs.shape[0]
+    lo = min(max(bay_lo, 0), n_bays)
+    hi = max(min(bay_hi + 1, n_bays), lo)   # the bays lo..hi-1 have a right-hand side
+    y, ends, r = work.y_int, work.ends, work.sep_rhs
+    if sleeper_lo <= sleeper_hi and hi > lo:    # the sleepers the right-hand side reaches
+        first, last = min(sleeper_lo, lo), max(sleeper_hi, hi)    # once condensed
+    elif sleeper_lo <= sleeper_hi:
         first, last = sleeper_lo, sleeper_hi
-    elif nb > 0:
-        first, last = lo, lo + nb
+    elif hi > lo:
+        first, last = lo, hi
     else:
         first, last = 0, 0
     first = min(max(first, 0), n_blocks - 1)
     last = min(max(last, first), n_blocks - 1)
-    if nb < n_bays:                         # the bays without right-hand side: y_I = 0
-        for k in range(n_int):
-            row = y_int[BAND + k, :lo]
-            for b in range(lo):
-                row[b] = 0.0
-            row = y_int[BAND + k, lo + nb:]
-            for b in range(n_bays - lo - nb):
-                row[b] = 0.0
-    for i in range(WIDTH * first, min(WIDTH * (last + 1), sep_rhs.shape[0])):
-        sep_rhs[i] = rhs[sub.sep_global[i]]
-    bays = sub.bay_first[lo:lo + nb]
-    for k in range(n_int):                  # y_I = A_II^-1 b_I for the bays lo..lo+nb-1:
-        row = y_int[BAND + k, lo:lo + nb]   # L, forward
-        y1 = y_int[BAND + k - 1, lo:lo + nb]
-        y2 = y_int[BAND + k - 2, lo:lo + nb]
-        y3 = y_int[BAND + k - 3, lo:lo + nb]
+    f0 = np.uint64(sub.bay_first)
+    stride = np.uint64(sub.bay_stride)
+    for k in range(n_int):                  # the bays without a right-hand side: y_I = 0
+        row = BAND + k
+        for bb in range(lo):
+            y[row, np.uint64(bb)] = 0.0
+        for bb in range(hi, n_bays):
+            y[row, np.uint64(bb)] = 0.0
+    for i in range(WIDTH):
+        for jj in range(first, last + 1):
+            j = np.uint64(jj)
+            r[i, j] = rhs[sub.sep_dofs[j, i]]
+    for k in range(n_int):                  # y_I = A_II^-1 b_I for the bays lo..hi-1:
+        row = BAND + k                      # L, forward
         l1, l2, l3 = sub.band_lower[k, 0], sub.band_lower[k, 1], sub.band_lower[k, 2]
-        for b in range(nb):
-            row[b] = rhs[bays[b] + k] - l1 * y1[b] - l2 * y2[b] - l3 * y3[b]
+        base = f0 + np.uint64(k)
+        for bb in range(lo, hi):
+            b = np.uint64(bb)
+            y[row, b] = (rhs[base + b * stride] - l1 * y[row - 1, b] - l2 * y[row - 2, b]
+                         - l3 * y[row - 3, b])
     for k in range(n_int - 1, -1, -1):      # D, then L^T, backward
-        row = y_int[BAND + k, lo:lo + nb]
-        y1 = y_int[BAND + k + 1, lo:lo + nb]
-        y2 = y_int[BAND + k + 2, lo:lo + nb]
-        y3 = y_int[BAND + k + 3, lo:lo + nb]
+        row = BAND + k
         dk = sub.band_dinv[k]
         u1, u2, u3 = sub.band_upper[k, 0], sub.band_upper[k, 1], sub.band_upper[k, 2]
-        for b in range(nb):
-            row[b] = row[b] * dk - u1 * y1[b] - u2 * y2[b] - u3 * y3[b]
-    local = sub.end_local[lo:lo + nb]
-    for e in range(sub.si_val.shape[0]):    # b_S -= A_SI y_I
-        c = sub.si_end[e]
+        for bb in range(lo, hi):
+            b = np.uint64(bb)
+            y[row, b] = (y[row, b] * dk - u1 * y[row + 1, b] - u2 * y[row + 2, b]
+                         - u3 * y[row + 3, b])
+    for e in range(sub.si_val.shape[0]):    # b_S -= A_SI y_I: end c of bay b is
+        c = sub.si_end[e]                   # unknown c % 2 of sleeper b + c // 2
         v = sub.si_val[e]
-        src = y_int[BAND + sub.si_int[e], lo:lo + nb]
-        for b in range(nb):
-            sep_rhs[local[b, c]] -= v * src[b]
-    twisted_solve(sub.schur, sep_rhs, work.sep_x, work.blk_d, work.blk_work, first, last,
-                  (first + last) // 2)
-    sep_x = work.sep_x
-    for i in range(sub.sep_global.shape[0]):
-        out[sub.sep_global[i]] = sep_x[i]
+        row = BAND + sub.si_int[e]
+        i = c % 2
+        shift = np.uint64(c // 2)
+        for bb in range(lo, hi):
+            b = np.uint64(bb)
+            r[i, b + shift] -= v * y[row, b]
+    twisted_solve(sub.schur, r, work.sep_work, work.sep_x, first, last, (first + last) // 2)
+    x = work.sep_x
+    for j in range(n_blocks):
+        for i in range(WIDTH):
+            out[sub.sep_dofs[j, i]] = x[j, i]
     nv = sub.vehicle.shape[0]
     for i in range(nv):
         s = 0.0
         for k in range(nv):
             s += sub.vehicle_inv[i, k] * rhs[sub.vehicle[k]]
         out[sub.vehicle[i]] = s
-    for c in range(4):                      # x_I = y_I - W x_S
-        row = ends[c]
-        for b in range(n_bays):
-            row[b] = sep_x[sub.end_local[b, c]]
-    e0, e1, e2, e3 = ends[0], ends[1], ends[2], ends[3]
+    for bb in range(n_bays):                # x_I = y_I - W x_S
+        b = np.uint64(bb)
+        ends[0, b] = x[b, 0]
+        ends[1, b] = x[b, 1]
+        ends[2, b] = x[b + _U1, 0]
+        ends[3, b] = x[b + _U1, 1]
     for k in range(n_int):
+        row = BAND + k
         w0, w1, w2, w3 = sub.w[k, 0], sub.w[k, 1], sub.w[k, 2], sub.w[k, 3]
-        src = y_int[BAND + k]
-        for b in range(n_bays):
-            out[sub.bay_first[b] + k] = src[b] - w0 * e0[b] - w1 * e1[b] - w2 * e2[b] \
-                - w3 * e3[b]
+        base = f0 + np.uint64(k)
+        for bb in range(n_bays):
+            b = np.uint64(bb)
+            out[base + b * stride] = (y[row, b] - w0 * ends[0, b] - w1 * ends[1, b]
+                                      - w2 * ends[2, b] - w3 * ends[3, b])
