@@ -93,9 +93,11 @@ def test_distributed_contact_equals_hertz_for_a_round_wheel(radius, penetration)
     model = compile_model(p)
     n = model.psi.shape[0]
     geo = [np.empty(n) for _ in range(6)]
-    window_geometry(model.table, model.dips, math.inf,
-                    model.nominal_radius, model.psi, model.sin_psi,
-                    model.cos_psi, 1.0, 0.0, model.kappa, model.hertz_coef, *geo, 0, n - 1)
+    cand = np.empty(n, dtype=np.int64)
+    n_cand = window_geometry(model.table, model.dips, math.inf,
+                             model.nominal_radius, model.psi, model.sin_psi,
+                             model.cos_psi, 1.0, 0.0, model.kappa, model.hertz_coef, *geo, 0,
+                             n - 1, cand)
     x = 10.0
     dofs, node_first, iq1, vr, vs = window_set(model, x)
     m = dofs.size
@@ -104,7 +106,7 @@ def test_distributed_contact_equals_hertz_for_a_round_wheel(radius, penetration)
     force, jac = np.zeros(m), np.zeros((m, m))
     total, max_pen, _ = nonlinear_forces(
         model, u, np.zeros(m), node_first, iq1, iq1, x, geo[0], geo[1], geo[2], geo[3],
-        geo[5], 0.0, 0.0, 0.0, vr, vs, force, jac, 0, n - 1)
+        geo[5], 0.0, 0.0, 0.0, vr, vs, force, jac, cand, n_cand)
     e_ekv = equivalent_modulus(206e9, 0.3, 210e9, 0.3)
     assert total == pytest.approx(hertz_force(e_ekv, radius, penetration), rel=5e-3)
     assert max_pen == pytest.approx(penetration, rel=1e-9)
@@ -118,10 +120,11 @@ def test_contact_jacobian_matches_finite_differences():
     model = compile_model(p)
     n = model.psi.shape[0]
     geo = [np.empty(n) for _ in range(6)]
-    window_geometry(model.table, model.dips, math.inf,
-                    model.nominal_radius, model.psi, model.sin_psi,
-                    model.cos_psi, 0.01, model.spin, model.kappa, model.hertz_coef, *geo, 0,
-                    n - 1)
+    cand = np.empty(n, dtype=np.int64)
+    n_cand = window_geometry(model.table, model.dips, math.inf,
+                             model.nominal_radius, model.psi, model.sin_psi,
+                             model.cos_psi, 0.01, model.spin, model.kappa, model.hertz_coef,
+                             *geo, 0, n - 1, cand)
     x = 8.0
     dofs, node_first, iq1, vr, vs = window_set(model, x)
     m = dofs.size
@@ -135,7 +138,7 @@ def test_contact_jacobian_matches_finite_differences():
         f, j = np.zeros(m), np.zeros((m, m))
         nonlinear_forces(model, uu, rate_coef * (uu - u_prev), node_first, iq1, iq1, x,
                          geo[0], geo[1], geo[2], geo[3], geo[5], model.damping_factor,
-                         rate_coef, 0.0, vr, vs, f, j, 0, n - 1)
+                         rate_coef, 0.0, vr, vs, f, j, cand, n_cand)
         return f, j
 
     f0, j0 = evaluate(u)
@@ -284,6 +287,23 @@ def test_failing_newton_names_time_and_residual():
     assert 'Newton-Raphson did not converge at t = 0.0000' in message
     assert 'residual' in message and 'newton_max_iterations = 1' in message
 
+
+
+@pytest.mark.parametrize('where', ['far sleeper', 'vehicle'])
+def test_a_non_finite_state_stops_the_step_and_names_the_time(where):
+    # A NaN away from the contact never enters Newton's small system: only the
+    # check over every unknown in the Newmark update can catch it.
+    sim = Simulation(params())
+    passage = sim.start_passage()
+    passage.advance(10)
+    dof = sim.model.pad_sleeper[-1] if where == 'far sleeper' else sim.model.n_dofs - 1
+    passage.state.v[dof] = np.inf
+    with pytest.raises(SolverError) as info:
+        passage.advance(10)
+    message = str(info.value)
+    assert '\n' not in message
+    assert 'the state became non-finite at t = 0.00055' in message
+    assert passage.steps == 10                  # the bad step is not counted
 
 def test_voided_sleeper_pad_carries_only_beyond_its_gap():
     # Eqs. 15-17: the pad under a hanging sleeper is unilateral with a gap.

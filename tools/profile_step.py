@@ -12,136 +12,126 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Where one time step's wall time goes: each kernel of the step timed alone.
+"""Where the step kernel's time goes, section by section, measured inside the kernel.
 
-Usage: .venv/bin/python tools/profile_step.py [--phase impact|rolling] [--set name=value ...]
+Usage: .venv/bin/python tools/profile_step.py [--phase impact|rolling]
+           [--record-every N] [--steps N] [--set name=value ...]
 
-Builds a state of the paper's case, either just after a flat impact (the
-costliest phase: the whole window can touch) or rolling on the round part
-of the wheel, then times every piece the step kernel calls on that state,
-each called from a jitted loop as the kernel calls it, as the minimum
-over 20 batches (this machine's speed varies between runs).  The pieces do
-not add up exactly to the whole step (the step also gathers the condensed
-matrix, solves the small Newton system and updates the state).
+The step kernel (solver.newmark.advance) marks its sections with
+``# [profile] name`` comments.  This tool compiles a copy of the kernel with
+the processor's cycle counter read at each mark (llvm.readcyclecounter,
+some 20 cycles a read), runs it on the paper's case, and shares the
+measured wall time out by the cycles counted in each section.  Timing the
+kernels one by one from outside would miss what inlining and the caches do
+to them inside the step.  The phase 'impact' starts 0.1 ms before the flat
+meets the rail, 'rolling' on the round part of the wheel; each is the best
+of 5 runs (this machine's speed varies between runs).
 """
 
 import argparse
+import inspect
 import math
+import re
 import time
 
+from llvmlite import ir
 import numba
+from numba import types
+from numba.core import cgutils
+from numba.extending import intrinsic
 import numpy as np
 
 from wheelflat_ros import schema
-from wheelflat_ros.model.contact import (candidate_range, friction_outputs, nonlinear_forces,
-                                         rail_reach, window_geometry)
-from wheelflat_ros.solver.newmark import newmark_rhs, SCREEN_MARGIN, window_set
-from wheelflat_ros.solver.substructure import solve, solve_work
+from wheelflat_ros.solver import newmark
 from wheelflat_ros.solver.simulation import Simulation
 
+MARK = re.compile(r'^(\s*)# \[profile\] (.+?)\s*$')
 
-_REPEATERS = {}
+
+@intrinsic
+def _cycles(typingctx):
+    """Read the processor's cycle counter."""
+    def codegen(context, builder, signature, args):
+        fnty = ir.FunctionType(ir.IntType(64), [])
+        fn = cgutils.get_or_insert_function(builder.module, fnty, 'llvm.readcyclecounter')
+        return builder.call(fn, [])
+    return types.int64(), codegen
 
 
-def _repeater(fn):
-    """Return a jitted loop calling ``fn``.
+def instrumented_advance():
+    """Return (advance with a cycle count per section, the section names).
 
-    Timing from Python would also time the boxing of its arguments (some
-    8 us for the model tuple), which the step kernel, calling from numba,
-    never pays.
+    The copy takes two more arguments: an int64 array of cycles and one of
+    entries, one slot per section (the last slot: before the first mark).
     """
-    if fn not in _REPEATERS:
-        @numba.njit
-        def repeat(n, args):
-            for _ in range(n):
-                fn(*args)
-        _REPEATERS[fn] = repeat
-    return _REPEATERS[fn]
-
-
-def best_us(fn, *args, batch=200, batches=20):
-    """Return the fastest mean time of one call over ``batches`` batches, in us."""
-    repeat = _repeater(fn)
-    repeat(1, args)
-    best = math.inf
-    for _ in range(batches):
-        t0 = time.perf_counter()
-        repeat(batch, args)
-        best = min(best, (time.perf_counter() - t0) / batch * 1e6)
-    return best
+    source = inspect.getsource(newmark.advance.py_func)
+    source = source[source.index('def advance'):]
+    names, lines = [], []
+    for line in source.splitlines():
+        found = MARK.match(line)
+        if found:
+            indent, name = found.groups()
+            if name not in names:
+                names.append(name)
+            k = names.index(name)
+            lines.append(f'{indent}_now = _cycles(); _spent[_section] += _now - _start; '
+                         f'_start = _now; _section = {k}; _entries[{k}] += 1')
+        lines.append(line)
+    code = '\n'.join(lines)
+    head = 'def advance(model, integ, state, n_steps, x_end, record_every, record_phase, out):'
+    if head not in code:
+        raise RuntimeError('the step kernel has a new signature: update tools/profile_step.py')
+    code = code.replace(head, head[:-2] + ', _spent, _entries):\n'
+                        f'    _start = _cycles()\n    _section = {len(names)}', 1)
+    code = code.replace('    return done, rows',
+                        '    _spent[_section] += _cycles() - _start\n    return done, rows')
+    namespace = dict(vars(newmark), _cycles=_cycles)
+    exec(compile(code, '<instrumented advance>', 'exec'), namespace)
+    return numba.njit(fastmath={'contract'})(namespace['advance']), names
 
 
 def main():
     """Print the table."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument('--set', action='append', default=[], metavar='NAME=VALUE')
     parser.add_argument('--phase', choices=('impact', 'rolling'), default='impact')
+    parser.add_argument('--record-every', type=int, default=1, metavar='N',
+                        help='record every N-th step (1: as wheelflat-sim run does)')
+    parser.add_argument('--steps', type=int, default=2000)
+    parser.add_argument('--set', action='append', default=[], metavar='NAME=VALUE')
     args = parser.parse_args()
-    lead_deg = 2.0 if args.phase == 'impact' else 60.0       # ms before the flat arrives
-    overrides = {'flat_angle_deg': math.degrees(lead_deg * 1e-3 * (100 / 3.6) / 0.495)}
+    lead_ms = 0.1 if args.phase == 'impact' else 30.0     # before the flat arrives
+    overrides = {'time_step_s': 2e-5}
     overrides.update(dict(schema.parse_assignment(a) for a in args.set))
+    speed = schema.resolve(overrides)['speed_kmh'] / 3.6
+    radius = schema.resolve(overrides)['wheel_radius_m']
+    overrides['flat_angle_deg'] = math.degrees(lead_ms * 1e-3 * speed / radius)
     sim = Simulation(schema.resolve(overrides))
-    model, integ = sim.model, sim.integrator
-    passage = sim.start_passage()
-    passage.advance(int(round(0.0021 / integ.dt)))          # just after the impact
-    state = passage.state
-    n = model.n_dofs
-    p = integ.a1 * state.u + integ.a2 * state.v + integ.a3 * state.a
-    q = integ.a4 * state.u + integ.a5 * state.v + integ.a6 * state.a
-    rhs, u_lin = np.empty(n), np.empty(n)
-    sub = integ.sub
-    work = solve_work(sub)
-    xc = passage.position_m
-    beta = state.clock[2] - model.spin * passage.time_s
-    dofs, node_first, iq1, void_r, void_s = window_set(model, xc)
-    u_s, v_s = state.u[dofs].copy(), state.v[dofs].copy()
-    reach = rail_reach(u_s, iq1, iq1, model.element_length)
-    k_lo, k_hi = candidate_range(reach + SCREEN_MARGIN, beta, model.nominal_radius,
-                                 model.window_half, model.spacing, model.psi.shape[0],
-                                 model.ripple, model.flat_zone, model.psi[0], model.psi[-1])
-    geo = [np.zeros(model.psi.shape[0]) for _ in range(6)]
-    force, jac = np.zeros(dofs.size), np.zeros((dofs.size, dofs.size))
-    force_rhs = np.zeros(n)
-    force_rhs[dofs] = state.f_nl[dofs]
-    epb = model.n_elements // sub.n_bays
-    window_bays = [min(node_first // epb, sub.n_bays - 1),
-                   min((node_first + iq1 // 2 - 1) // epb, sub.n_bays - 1)]
-    rows = [
-        ('right-hand side b_n (M p + C q)', best_us(
-            newmark_rhs, model.rail_element_mass, model.n_nodes, model.point_mass,
-            model.damp_rows, model.damp_row_cols, model.damp_row_data, model.load, p, q, rhs)),
-        ('substructured solve A^-1 b_n', best_us(
-            solve, sub, rhs, u_lin, work, 0, model.n_sleepers - 2, 0, model.n_sleepers - 1)),
-        ('update solve A^-1 P_S F (from the window on)', best_us(
-            solve, sub, force_rhs, u_lin, work, *window_bays, model.n_sleepers, -1)),
-        (f'window geometry ({k_hi - k_lo + 1} candidate points)', best_us(
-            window_geometry, model.table, model.dips, reach + SCREEN_MARGIN,
-            model.nominal_radius, model.psi, model.sin_psi, model.cos_psi, beta, model.spin,
-            model.kappa, model.hertz_coef, *geo, k_lo, k_hi)),
-        ('contact forces + Jacobian (one Newton evaluation)', best_us(
-            nonlinear_forces, model, u_s, v_s, node_first, iq1, iq1, xc, geo[0], geo[1],
-            geo[2], geo[3], geo[5], model.damping_factor, integ.a4, model.pad_c, void_r,
-            void_s, force, jac, k_lo, k_hi)),
-        ('friction outputs (recorded steps only)', best_us(
-            friction_outputs, model.poly_n, u_s, v_s, node_first, iq1, iq1, xc, model.element_length,
-            model.n_elements, geo[0], geo[1], geo[2], geo[3], geo[5], model.exponent,
-            model.damping_factor, model.speed, model.spin, geo[4], model.cos_psi,
-            model.sin_psi, model.head_height, model.mu, model.slip_scale, k_lo, k_hi)),
-    ]
+    advance, names = instrumented_advance()
+    spent = np.zeros(len(names) + 1, dtype=np.int64)
+    entries = np.zeros(len(names) + 1, dtype=np.int64)
+    out = np.zeros((args.steps, newmark.record_width(sim.model)))
 
-    def whole(every):
-        fresh = sim.start_passage()
-        fresh.advance(int(round(0.0019 / integ.dt)))
+    def run():
+        passage = sim.start_passage()
+        spent[:] = 0
+        entries[:] = 0
         t0 = time.perf_counter()
-        fresh.advance(400, record_every=every)
-        return (time.perf_counter() - t0) / 400 * 1e6
+        done, _ = advance(sim.model, sim.integrator, passage.state, args.steps, passage.x_end,
+                          args.record_every, 0, out, spent, entries)
+        return (time.perf_counter() - t0) / max(done, 1) * 1e6, done
 
-    rows.append(('whole step, every step recorded', min(whole(1) for _ in range(7))))
-    rows.append(('whole step, every 10th recorded', min(whole(10) for _ in range(7))))
-    print(f'{args.phase}: dt = {integ.dt:g} s, {n} unknowns, NP = {model.psi.shape[0]}, '
-          f'|S| = {dofs.size}')
-    for name, us in rows:
-        print(f'{name:<52} {us:7.2f} us')
+    run()                                   # compile
+    best = min((run() + (spent.copy(), entries.copy()) for _ in range(5)),
+               key=lambda r: r[0])
+    us, done, cycles, counts = best
+    dt = sim.integrator.dt
+    print(f'{args.phase}: dt = {dt:g} s, {sim.model.n_dofs} unknowns, '
+          f'NP = {sim.model.psi.shape[0]}, {done} steps from {lead_ms:g} ms before the '
+          f'flat meets the rail, every {args.record_every} recorded: {us:.2f} us/step')
+    total = cycles.sum()
+    for k, name in enumerate(names):
+        print(f'  {name:<40} {us * cycles[k] / total:6.2f} us  '
+              f'{counts[k] / max(done, 1):5.2f} per step')
 
 
 if __name__ == '__main__':

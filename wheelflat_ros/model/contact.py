@@ -70,7 +70,7 @@ def window_directions(half_width, n_points, nominal_radius):
 @numba.njit(cache=True, nogil=True, fastmath={'contract'}, inline='always')
 def window_geometry(table, dips, screen, nominal_radius, psi, sin_psi, cos_psi, beta, spin,
                     kappa, hertz_coef, offset, offset_rate, gap, gap_rate, radius, stiffness,
-                    k_lo, k_hi):
+                    k_lo, k_hi, candidates):
     """Wheel surface over the window at flat angle ``beta``; contact stiffnesses.
 
     Fills, per window point, the horizontal offset and gap of the wheel
@@ -78,28 +78,28 @@ def window_geometry(table, dips, screen, nominal_radius, psi, sin_psi, cos_psi, 
     and the point stiffness: ``kappa h_k`` (distributed) or, for the
     single-point Hertz model (``hertz_coef`` = 4/3 E_ekv > 0),
     ``hertz_coef sqrt(R_W)`` with R_W the polar radius (Eqs. 37, 39).
-    Only points ``k_lo..k_hi`` are filled (their neighbours' offsets too, for
-    the weights); ``candidate_range`` says which points can touch.  A point
+    Only points ``k_lo..k_hi`` are looked at (and their neighbours, for the
+    weights); ``candidate_range`` says which points can touch.  A point
     whose gap, bounded from below with the coarse ``dips`` table
-    (wheel.dip_table), is at least ``screen`` gets an infinite gap and its
-    nominal offset instead: it cannot touch, and since neighbouring gaps
+    (wheel.dip_table), is at least ``screen`` cannot touch: it gets only its
+    nominal offset, for its neighbours' weights, and since neighbouring gaps
     differ by far less than the screen margin, no neighbour of a touching
-    point is ever treated so.
+    point is ever treated so.  The others of ``k_lo..k_hi`` are written, in
+    order, to ``candidates``; returns their number.  The contact kernels
+    visit those only.
     """
     n = psi.shape[0]
     g_lo = max(k_lo - 1, 0)
     g_hi = min(k_hi + 1, n - 1)
     cells = dips.shape[0] - 1
-    for k in range(g_lo, g_hi + 1):
+    count = 0
+    for kk in range(g_lo, g_hi + 1):
+        k = np.uint64(kk)                   # unsigned: no wrap-around checks
         turns = (psi[k] - beta) * (0.5 / math.pi)
-        md = dips[int((turns - math.floor(turns)) * cells)]
+        md = dips[np.uint64((turns - math.floor(turns)) * cells)]
         bound = nominal_radius * (1.0 - cos_psi[k]) + min(md, md * cos_psi[k])
         if bound >= screen:
             offset[k] = nominal_radius * sin_psi[k]
-            offset_rate[k] = 0.0
-            gap[k] = 1e30
-            gap_rate[k] = 0.0
-            radius[k] = nominal_radius
             continue
         s, g, s_rate, g_rate, r = surface_point(table, nominal_radius, sin_psi[k],
                                                 cos_psi[k], psi[k] - beta, spin)
@@ -108,13 +108,19 @@ def window_geometry(table, dips, screen, nominal_radius, psi, sin_psi, cos_psi, 
         offset_rate[k] = s_rate
         gap_rate[k] = g_rate
         radius[k] = r
+        if k_lo <= kk <= k_hi:
+            candidates[count] = kk
+            count += 1
     if hertz_coef > 0.0:
-        stiffness[0] = hertz_coef * math.sqrt(radius[0])
-        return
-    for k in range(k_lo, k_hi + 1):
+        if count:
+            stiffness[0] = hertz_coef * math.sqrt(radius[0])
+        return count
+    for c in range(count):
+        k = candidates[c]
         lo = offset[k - 1] if k > 0 else offset[k]
         hi = offset[k + 1] if k < n - 1 else offset[k]
         stiffness[k] = kappa * 0.5 * (hi - lo)
+    return count
 
 
 @numba.njit(cache=True, nogil=True, inline='always')
@@ -171,7 +177,7 @@ def candidate_range(reach, beta, nominal_radius, window_half, spacing, n_points,
 @numba.njit(cache=True, nogil=True, fastmath={'contract'}, inline='always')
 def nonlinear_forces(model, u, v, node_first, n_rail, iq1, x_centre, offset, offset_rate,
                      gap, gap_rate, stiffness, damping_factor, rate_coef, pad_c, void_rail,
-                     void_sleeper, force, jac, k_lo, k_hi, jacobian=True):
+                     void_sleeper, force, jac, candidates, n_candidates, jacobian=True):
     """Nonlinear forces on the local unknowns and their Jacobian.
 
     ``u``, ``v``: local displacements and velocities (the first ``n_rail``
@@ -180,8 +186,8 @@ def nonlinear_forces(model, u, v, node_first, n_rail, iq1, x_centre, offset, off
     Newmark, 0 for statics); ``damping_factor`` is 3/4 (1 - e^2) / delta_max
     (0 disables Eq. 40); ``pad_c`` the voided pads' damping (0 for statics).
     Fills ``force`` and, if ``jacobian``, ``jac`` = d force / d u (a
-    Newton iteration that only checks its residual skips it).  Only window
-    points ``k_lo..k_hi`` are visited.
+    Newton iteration that only checks its residual skips it).  Only the
+    window points ``candidates[:n_candidates]`` (window_geometry) are visited.
 
     On an element w, w_dot and w' are polynomials in xi, and the point
     contributions enter the element's forces and Jacobian only through the
@@ -217,9 +223,10 @@ def nonlinear_forces(model, u, v, node_first, n_rail, iq1, x_centre, offset, off
     mf0 = mf1 = mf2 = mf3 = 0.0
     md0 = md1 = md2 = md3 = md4 = md5 = md6 = 0.0
     mv0 = mv1 = mv2 = mv3 = mv4 = mv5 = 0.0
-    for k in range(k_lo, k_hi + 2):
-        last = k > k_hi
+    for c in range(n_candidates + 1):
+        last = c == n_candidates
         if not last:
+            k = candidates[c]
             if gap[k] >= reach:
                 if reach - gap[k] > max_pen:
                     max_pen = reach - gap[k]
@@ -367,7 +374,7 @@ def _add_element(model, base, iq1, force, jac, mf0, mf1, mf2, mf3, md0, md1, md2
 def friction_outputs(poly_n, u, v, node_first, n_rail, iq1, x_centre, element_length,
                      n_elements, offset, offset_rate, gap, gap_rate, stiffness, exponent,
                      damping_factor, speed, spin, radius, cos_psi, sin_psi, head_height,
-                     mu, slip_scale, k_lo, k_hi):
+                     mu, slip_scale, candidates, n_candidates):
     """Friction force and torque on the wheel (Eqs. 61-66); outputs only.
 
     Slip at each point in contact (Eqs. 61-63):
@@ -388,7 +395,8 @@ def friction_outputs(poly_n, u, v, node_first, n_rail, iq1, x_centre, element_le
     e_cur = -1
     c0 = c1 = c2 = c3 = 0.0         # w(xi)
     d0 = d1 = d2 = d3 = 0.0         # w_dot(xi)
-    for k in range(k_lo, k_hi + 1):
+    for c in range(n_candidates):
+        k = candidates[c]
         if gap[k] >= reach:
             continue
         xu = (x_centre + offset[k]) * inv_le

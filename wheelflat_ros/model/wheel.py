@@ -122,12 +122,11 @@ def table_radius(table, theta):
     per_rad = size * (0.5 / math.pi)
     turns = theta * (0.5 / math.pi)
     u = (turns - math.floor(turns)) * size
-    i = int(u)
-    if i >= size:
-        i = size - 1
+    i = min(int(u), size - 1)
     frac = u - i
-    r0 = table[i]
-    dr = table[i + 1] - r0
+    j = np.uint64(i)                        # unsigned: no wrap-around checks
+    r0 = table[j]
+    dr = table[j + np.uint64(1)] - r0
     return r0 + frac * dr, dr * per_rad
 
 

@@ -314,7 +314,8 @@ def advance(model, integ, state, n_steps, x_end, record_every, record_phase, out
     that only the record needs (friction, pad forces) are computed on those
     steps only.  Stops early when the wheel centre reaches ``x_end`` or a
     step fails (``state.status[0]`` then says why).  Returns (steps done,
-    rows written).
+    rows written).  ``# [profile]`` comments mark the sections that
+    tools/profile_step.py times.
     """
     n = model.n_dofs
     dt = integ.dt
@@ -325,6 +326,7 @@ def advance(model, integ, state, n_steps, x_end, record_every, record_phase, out
     gap_rate = np.zeros(n_pts)
     radius = np.zeros(n_pts)
     stiffness = np.zeros(n_pts)
+    cand = np.zeros(n_pts, dtype=np.int64)      # the window points that can touch
     n_void = model.void_rail.shape[0]
     max_m = window_capacity(model)
     dofs = np.empty(max_m, dtype=np.int64)
@@ -358,6 +360,9 @@ def advance(model, integ, state, n_steps, x_end, record_every, record_phase, out
     m_prev, _, _ = window_unknowns(model, state.clock[1] + model.speed * state.clock[0],
                                    dofs_prev, void_r, void_s)
     u, v, a = state.u, state.v, state.a
+    for i in range(n):              # the Newmark predictor terms (the update keeps them)
+        pvec[i] = integ.a1 * u[i] + integ.a2 * v[i] + integ.a3 * a[i]
+        qvec[i] = integ.a4 * u[i] + integ.a5 * v[i] + integ.a6 * a[i]
     ns = model.n_sleepers
     width = out.shape[1]
     done = 0
@@ -368,18 +373,20 @@ def advance(model, integ, state, n_steps, x_end, record_every, record_phase, out
         if xc > x_end + 1e-12:
             break
         beta = state.clock[2] - model.spin * t
+        # [profile] window
         m, node_first, iq1 = window_unknowns(model, xc, dofs, void_r, void_s)
 
-        # u_lin = A^-1 b_n, b_n = weights + Newmark predictor (Eq. 71)
-        for i in range(n):
-            pvec[i] = integ.a1 * u[i] + integ.a2 * v[i] + integ.a3 * a[i]
-            qvec[i] = integ.a4 * u[i] + integ.a5 * v[i] + integ.a6 * a[i]
+        # u_lin = A^-1 b_n, b_n = weights + Newmark predictor (Eq. 71, with p, q of
+        # the last step's update)
+        # [profile] right-hand side b_n
         newmark_rhs(model.rail_element_mass, model.n_nodes, model.point_mass,
                     model.damp_rows, model.damp_row_cols, model.damp_row_data, model.load,
                     pvec, qvec, rhs)
+        # [profile] solve A^-1 b_n
         solve(sub, rhs, u_lin, work, 0, n_bays - 1, 0, ns - 1)
 
         # condensed Newton-Raphson on S, warm-started from the last step's forces
+        # [profile] Newton: set-up and linear algebra
         window_inverse(integ.inv_band, integ.inv_void, integ.void_index, integ.inv_vehicle,
                        model.first_vehicle, dofs, m, g)
         for i in range(m):
@@ -400,32 +407,38 @@ def advance(model, integ, state, n_steps, x_end, record_every, record_phase, out
         touching = 0
         k_lo = 0
         k_hi = -1
+        n_cand = 0
         for attempt in range(8):
             k_lo, k_hi = candidate_range(screen, beta, model.nominal_radius,
                                          model.window_half, model.spacing, n_pts,
                                          model.ripple, model.flat_zone, model.psi[0],
                                          model.psi[n_pts - 1])
+            # [profile] window geometry and screening
+            n_cand = 0
             if k_lo <= k_hi:
-                window_geometry(model.table, model.dips, screen, model.nominal_radius, model.psi,
-                                model.sin_psi, model.cos_psi, beta, model.spin, model.kappa,
-                                model.hertz_coef, offset, offset_rate, gap, gap_rate,
-                                radius, stiffness, k_lo, k_hi)
+                n_cand = window_geometry(
+                    model.table, model.dips, screen, model.nominal_radius, model.psi,
+                    model.sin_psi, model.cos_psi, beta, model.spin, model.kappa,
+                    model.hertz_coef, offset, offset_rate, gap, gap_rate, radius, stiffness,
+                    k_lo, k_hi, cand)
             with_jacobian = True    # after a Newton update, first only check the residual
             while True:
                 for i in range(m):
                     v_s[i] = integ.a4 * (u_s[i] - un_s[i]) + vel_const[i]
+                # [profile] contact forces (and Jacobian)
                 total, max_pen, touching = nonlinear_forces(
                     model, u_s[:m], v_s[:m], node_first, iq1, iq1, xc, offset,
                     offset_rate, gap, gap_rate, stiffness, model.damping_factor, integ.a4,
-                    model.pad_c, void_r, void_s, force[:m], jac[:m, :m], k_lo, k_hi,
+                    model.pad_c, void_r, void_s, force[:m], jac[:m, :m], cand, n_cand,
                     with_jacobian)
+                # [profile] Newton: set-up and linear algebra
                 res_norm = 0.0
                 for i in range(m):
                     r = u_s[i] - lin_s[i]
                     for j in range(m):
                         r -= g[i, j] * force[j]
                     resid[i] = -r
-                    if abs(r) > res_norm:
+                    if not abs(r) <= res_norm:     # a NaN is kept
                         res_norm = abs(r)
                 if not (res_norm == res_norm):      # NaN
                     break
@@ -458,7 +471,8 @@ def advance(model, integ, state, n_steps, x_end, record_every, record_phase, out
             screen = reach + 2.0 * SCREEN_MARGIN
             converged = False
         if not converged:
-            state.status[0] = STATUS_NEWTON_FAILED
+            state.status[0] = (STATUS_NEWTON_FAILED if res_norm == res_norm
+                               else STATUS_NOT_FINITE)
             state.status[1] = t
             state.status[2] = res_norm
             state.status[3] = iterations
@@ -492,6 +506,7 @@ def advance(model, integ, state, n_steps, x_end, record_every, record_phase, out
                     sleeper_lo = min(sleeper_lo, sleeper)
                     sleeper_hi = max(sleeper_hi, sleeper)
         m_prev = m
+        # [profile] solve A^-1 P_S F
         if any_force:
             solve(sub, f_rhs, corr, work, bay_lo, bay_hi, sleeper_lo, sleeper_hi)
             for j in range(m):
@@ -499,26 +514,31 @@ def advance(model, integ, state, n_steps, x_end, record_every, record_phase, out
         else:
             for i in range(n):
                 corr[i] = 0.0
-        check = 0.0                 # NaN or inf anywhere makes the sum non-finite
-        for i in range(n):
+        # [profile] Newmark update
+        not_finite = 0              # x - x is 0 unless x is NaN or inf (an integer sum
+        for i in range(n):          # vectorises; a float sum must keep its order)
             u_new = u_lin[i] + corr[i]
             a_new = integ.a1 * (u_new - u[i]) - integ.a2 * v[i] - integ.a3 * a[i]
-            v[i] = v[i] + dt * ((1.0 - GAMMA) * a[i] + GAMMA * a_new)
+            v_new = v[i] + dt * ((1.0 - GAMMA) * a[i] + GAMMA * a_new)
             a[i] = a_new
             u[i] = u_new
-            check += a_new
-        state.clock[0] = t
-        state.clock[3] += 1.0
-        if not math.isfinite(check):
+            v[i] = v_new
+            pvec[i] = integ.a1 * u_new + integ.a2 * v_new + integ.a3 * a_new  # next step's
+            qvec[i] = integ.a4 * u_new + integ.a5 * v_new + integ.a6 * a_new  # predictor
+            not_finite += (a_new - a_new) != 0.0
+        if not_finite:              # the state is lost; the clock stays at the last good step
             state.status[0] = STATUS_NOT_FINITE
             state.status[1] = t
             break
+        state.clock[0] = t
+        state.clock[3] += 1.0
 
         done += 1
         if (int(state.clock[3]) + record_phase) % record_every != 0:
             continue
 
         # record: the virtual sensors of this step
+        # [profile] friction (recorded steps)
         for i in range(m):
             u_s[i] = u[dofs[i]]
             v_s[i] = v[dofs[i]]
@@ -526,7 +546,8 @@ def advance(model, integ, state, n_steps, x_end, record_every, record_phase, out
             model.poly_n, u_s[:m], v_s[:m], node_first, iq1, iq1, xc, model.element_length,
             model.n_elements, offset, offset_rate, gap, gap_rate, stiffness, model.exponent,
             model.damping_factor, model.speed, model.spin, radius, model.cos_psi,
-            model.sin_psi, model.head_height, model.mu, model.slip_scale, k_lo, k_hi)
+            model.sin_psi, model.head_height, model.mu, model.slip_scale, cand, n_cand)
+        # [profile] record row
         row = out[rows]
         for c in range(width):
             row[c] = 0.0

@@ -51,14 +51,15 @@ def reference_steps(sim, n_steps, flat_angle_rad=None, tolerance=1e-12,
     a4, a5, a6 = GAMMA / (BETA * dt), GAMMA / BETA - 1, dt * (GAMMA / (2 * BETA) - 1)
     n_pts = model.psi.shape[0]
     geo = [np.empty(n_pts) for _ in range(6)]
+    cand = np.empty(n_pts, dtype=np.int64)
     out = {'t': [], 'contact_force': [], 'pad_force': [], 'vehicle_acceleration': []}
     for step in range(1, n_steps + 1):
         t = step * dt
         xc = x0 + model.speed * t
-        window_geometry(model.table, model.dips, math.inf,
-                        model.nominal_radius, model.psi, model.sin_psi,
-                        model.cos_psi, beta0 - model.spin * t, model.spin, model.kappa,
-                        model.hertz_coef, *geo, 0, n_pts - 1)
+        n_cand = window_geometry(model.table, model.dips, math.inf,
+                                 model.nominal_radius, model.psi, model.sin_psi,
+                                 model.cos_psi, beta0 - model.spin * t, model.spin,
+                                 model.kappa, model.hertz_coef, *geo, 0, n_pts - 1, cand)
         s, node_first, iq1, void_r, void_s = window_set(model, xc)
         m = s.size
         b = model.load + mass @ (a1 * u + a2 * v + a3 * a) + damp @ (a4 * u + a5 * v + a6 * a)
@@ -70,7 +71,7 @@ def reference_steps(sim, n_steps, flat_angle_rad=None, tolerance=1e-12,
             total, _, _ = nonlinear_forces(
                 model, u_new[s], v_new[s], node_first, iq1, iq1, xc, geo[0], geo[1],
                 geo[2], geo[3], geo[5], model.damping_factor, a4, model.pad_c, void_r,
-                void_s, force, jac, 0, n_pts - 1)
+                void_s, force, jac, cand, n_cand)
             f_full = np.zeros(model.n_dofs)
             f_full[s] = force
             residual = a_mat @ u_new - b - f_full

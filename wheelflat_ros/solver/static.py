@@ -53,10 +53,11 @@ class StaticSolver:
         n_pts = mdl.psi.shape[0]
         offset, offset_rate, gap, rate, radius, stiffness = (np.empty(n_pts)
                                                              for _ in range(6))
-        window_geometry(mdl.table, mdl.dips, math.inf,
-                        mdl.nominal_radius, mdl.psi, mdl.sin_psi, mdl.cos_psi,
-                        beta, 0.0, mdl.kappa, mdl.hertz_coef, offset, offset_rate, gap,
-                        rate, radius, stiffness, 0, n_pts - 1)
+        cand = np.empty(n_pts, dtype=np.int64)
+        n_cand = window_geometry(mdl.table, mdl.dips, math.inf,
+                                 mdl.nominal_radius, mdl.psi, mdl.sin_psi, mdl.cos_psi,
+                                 beta, 0.0, mdl.kappa, mdl.hertz_coef, offset, offset_rate,
+                                 gap, rate, radius, stiffness, 0, n_pts - 1, cand)
         dofs, node_first, iq1, void_r, void_s = window_set(mdl, x_centre)
         m = dofs.size
         track = np.array([i for i in range(m) if i != iq1])
@@ -80,7 +81,7 @@ class StaticSolver:
         for _ in range(max_iterations):
             total, _, _ = nonlinear_forces(
                 mdl, u_s, zeros, node_first, iq1, iq1, x_centre, offset, offset_rate, gap,
-                rate, stiffness, 0.0, 0.0, 0.0, void_r, void_s, force, jac, 0, n_pts - 1)
+                rate, stiffness, 0.0, 0.0, 0.0, void_r, void_s, force, jac, cand, n_cand)
             res = np.empty(m)
             res[track] = u_s[track] - self._u_lin[dofs[track]] - g @ force[track]
             res[iq1] = (force[iq1] - weight) * scale
