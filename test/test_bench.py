@@ -26,6 +26,11 @@ def test_standard_cases_cover_the_issue():
     assert cases['paper_dt1e-6_0.56s'].steps == 560_000
     assert {f'sleepers_{n}' for n in (41, 81, 161, 321)} <= set(cases)
     assert all(c.repeats >= 5 for c in cases.values() if c.repeats > 1)
+    # every case records every step, as the offline run does, but the one that
+    # records the node's default 2 kHz samples (every 25th step at dt 2e-5 s)
+    node = cases.pop('full_dt2e-5_2kHz_samples')
+    assert node.record_every == 25 and node.overrides == cases['full_dt2e-5'].overrides
+    assert all(c.record_every == 1 for c in cases.values())
 
 
 def test_run_case_reports_the_json_keys(capsys):

@@ -288,11 +288,12 @@ def test_failing_newton_names_time_and_residual():
     assert 'residual' in message and 'newton_max_iterations = 1' in message
 
 
-
 @pytest.mark.parametrize('where', ['far sleeper', 'vehicle'])
 def test_a_non_finite_state_stops_the_step_and_names_the_time(where):
-    # A NaN away from the contact never enters Newton's small system: only the
-    # check over every unknown in the Newmark update can catch it.
+    # An inf on a far sleeper never enters Newton's small system: the Newmark
+    # update's check over every unknown catches it.  One on the vehicle reaches
+    # Newton first, as a NaN residual.  Both are a non-finite state, not a
+    # Newton failure.
     sim = Simulation(params())
     passage = sim.start_passage()
     passage.advance(10)
@@ -304,6 +305,7 @@ def test_a_non_finite_state_stops_the_step_and_names_the_time(where):
     assert '\n' not in message
     assert 'the state became non-finite at t = 0.00055' in message
     assert passage.steps == 10                  # the bad step is not counted
+
 
 def test_voided_sleeper_pad_carries_only_beyond_its_gap():
     # Eqs. 15-17: the pad under a hanging sleeper is unilateral with a gap.

@@ -18,6 +18,8 @@ Each case builds a Simulation, lets numba load or compile its kernels with a
 short warm-up, then times repeats of ``Passage.advance`` over a fixed span
 of steps.  The full-model case starts 2 ms before the flat meets the rail,
 so the timed steps include the drop, the loss of contact and the impact.
+Cases record every step, as ``wheelflat-sim run`` does, except the one
+named for the node's rate, which records the node's default 2 kHz samples.
 """
 
 import json
@@ -26,7 +28,7 @@ import statistics
 import time
 from typing import Dict, Iterator, List, NamedTuple
 
-from .schema import resolve
+from .schema import lookup, resolve
 
 
 class Case(NamedTuple):
@@ -36,6 +38,7 @@ class Case(NamedTuple):
     overrides: Dict
     steps: int
     repeats: int
+    record_every: int = 1
 
 
 def standard_cases(quick: bool = False) -> List[Case]:
@@ -47,7 +50,10 @@ def standard_cases(quick: bool = False) -> List[Case]:
     impact = {'flat_angle_deg': math.degrees(0.002 * (100 / 3.6) / 0.495)}
     standard = dict(impact, time_step_s=2e-5)
     repeats = 2 if quick else 5
+    rate = lookup('sample_rate_hz').default             # the node's samples
     cases = [Case('full_dt2e-5', standard, 4000, repeats),
+             Case(f'full_dt2e-5_{rate / 1000:g}kHz_samples', standard, 4000, repeats,
+                  round(1.0 / (rate * 2e-5))),
              Case('defaults', impact, 4000, repeats),
              Case('paper_dt1e-6_0.56s', {'time_step_s': 1e-6},
                   20_000 if quick else 560_000, 1)]
@@ -74,7 +80,7 @@ def run_case(case: Case) -> Dict:
         t0 = time.perf_counter()
         done = 0
         while done < case.steps:
-            passage.advance(min(20_000, case.steps - done))
+            passage.advance(min(20_000, case.steps - done), record_every=case.record_every)
             if passage.steps == done:
                 break
             done = passage.steps

@@ -149,7 +149,8 @@ def compile_model(p) -> Model:
         stiff_indptr=k.indptr.astype(np.int64), stiff_indices=k.indices.astype(np.int64),
         stiff_data=k.data,
         bay_first=sub.bay_first, n_interior=sub.n_interior, bay_ends=sub.bay_ends,
-        separator_blocks=np.array(sub.separator_blocks, dtype=np.int64), rail_element_mass=asm.rail_element_mass,
+        separator_blocks=np.array(sub.separator_blocks, dtype=np.int64),
+        rail_element_mass=asm.rail_element_mass,
         point_mass=asm.point_mass, load=asm.gravity_load,
         vehicle_weight=asm.vehicle_weight,
         pad_rail=pad_rail, pad_sleeper=pad_sleeper, pad_voided=voided,
@@ -186,7 +187,7 @@ def profile_zone(table, length, radius):
 
 
 def _by_rows(matrix, name):
-    """The nonempty rows of a CSR matrix, each padded to the longest (ELL format).
+    """Return the nonempty rows of a CSR matrix, each padded to the longest (ELL format).
 
     A fixed number of entries per row lets the right-hand side's loop run
     without the mispredicted branches of varying row lengths.
