@@ -83,8 +83,9 @@ def instrumented_advance():
         raise RuntimeError('the step kernel has a new signature: update tools/profile_step.py')
     code = code.replace(head, head[:-2] + ', _spent, _entries):\n'
                         f'    _start = _cycles()\n    _section = {len(names)}', 1)
-    code = code.replace('    return done, rows',
-                        '    _spent[_section] += _cycles() - _start\n    return done, rows')
+    code = code.replace('    restore_fp_control(saved_fp)\n    return done, rows',
+                        '    _spent[_section] += _cycles() - _start\n'
+                        '    restore_fp_control(saved_fp)\n    return done, rows')
     namespace = dict(vars(newmark), _cycles=_cycles)
     exec(compile(code, '<instrumented advance>', 'exec'), namespace)
     return numba.njit(fastmath={'contract'})(namespace['advance']), names

@@ -44,6 +44,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from .fpenv import flush_subnormals, restore_fp_control
 from .substructure import solve, solve_work, substructure, Substructure
 from .record import n_columns
 from ..model.compiled import Model
@@ -315,8 +316,10 @@ def advance(model, integ, state, n_steps, x_end, record_every, record_phase, out
     steps only.  Stops early when the wheel centre reaches ``x_end`` or a
     step fails (``state.status[0]`` then says why).  Returns (steps done,
     rows written).  ``# [profile]`` comments mark the sections that
-    tools/profile_step.py times.
+    tools/profile_step.py times.  Subnormal numbers are flushed to zero
+    while it runs (solver.fpenv).
     """
+    saved_fp = flush_subnormals()
     n = model.n_dofs
     dt = integ.dt
     n_pts = model.psi.shape[0]
@@ -586,6 +589,7 @@ def advance(model, integ, state, n_steps, x_end, record_every, record_phase, out
             row[col0 + ns + j] = u[q]
             row[col0 + 2 * ns + j] = v[q]
         rows += 1
+    restore_fp_control(saved_fp)
     return done, rows
 
 
