@@ -12,7 +12,10 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The substructured solve and the tabulated A^-1[S, S] against SuperLU and a dense inverse.
+"""The linear algebra of the step: solves, tabulated inverse, floating-point control.
+
+The substructured solve and the tabulated A^-1[S, S] are checked against
+SuperLU and a dense inverse.
 
 Both sides are backward-stable direct solves of the SPD Newmark matrix, whose
 condition number is 3.5e5 (dt 5e-5 s) to 8.4e7 (dt 1e-6 s) on the paper's
@@ -21,14 +24,17 @@ checks allow 1e-8 of the solution's largest entry at dt 1e-6 s and 1e-10
 elsewhere.  A wrong coupling or a missed bay is off by order one.
 """
 
+import numba
 import numpy as np
 import pytest
 import scipy.sparse.linalg as spla
 
 from wheelflat_ros import schema
 from wheelflat_ros.model.compiled import compile_model
+from wheelflat_ros.solver.fpenv import flush_subnormals, restore_fp_control, X86_64
 from wheelflat_ros.solver.newmark import (make_integrator, newmark_matrix, window_inverse,
                                           window_set)
+from wheelflat_ros.solver.simulation import Simulation
 from wheelflat_ros.solver.substructure import solve, solve_work, substructure
 
 CASES = [
@@ -133,3 +139,22 @@ def _substructure(model, matrix):
     return substructure(matrix.tocsr(), model.bay_first, model.n_interior, model.bay_ends,
                         list(model.separator_blocks),
                         np.arange(model.first_vehicle, model.n_dofs))
+
+
+@numba.njit
+def _halve_flushed(x):
+    saved = flush_subnormals()
+    y = x * 0.5
+    restore_fp_control(saved)
+    return y
+
+
+@pytest.mark.skipif(not X86_64, reason='the flush is an x86-64 register')
+def test_subnormals_are_flushed_inside_the_kernel_only():
+    tiny = 1e-310                            # subnormal: below 2.2e-308
+    assert _halve_flushed(tiny) == 0.0
+    assert _halve_flushed(3e-300) == 1.5e-300
+    assert np.float64(tiny) * 0.5 != 0.0     # the caller's arithmetic is untouched
+    sim = Simulation(schema.resolve({}))
+    sim.start_passage().advance(20)          # the step kernel restores the register
+    assert np.float64(tiny) * 0.5 != 0.0
