@@ -30,7 +30,8 @@ venv: $(STAMP)
 # Re-runs when the pins or the packaging change.  A .venv that is not
 # Python 3.12 is replaced.  The editable install keeps the sources (and
 # numba's on-disk cache in their __pycache__) in this tree, so the tests,
-# the commands and numba all see the same files.
+# the commands and numba all see the same files.  The last step compiles the
+# solver's kernels into that cache once, so that the node starts at once.
 $(STAMP): requirements.txt setup.py setup.cfg
 	@if ! { [ -x $(PY) ] && $(PY) -c 'import sys; sys.exit(sys.version_info[:2] != (3, 12))' 2>/dev/null; }; then \
 	    py="$$(bash tools/find_python.sh)" || exit 1; \
@@ -40,6 +41,7 @@ $(STAMP): requirements.txt setup.py setup.cfg
 	fi
 	$(PY) -m pip install -r requirements.txt
 	$(PY) -m pip install --no-deps --no-build-isolation -e .
+	$(PY) -m wheelflat_ros.solver.precompile
 	@touch $@
 
 run: venv
