@@ -39,6 +39,9 @@ PYTHON_DEPENDS = {
     'yaml': ('python3-yaml', 'PyYAML'),
     'matplotlib': ('python3-matplotlib', 'matplotlib'),
     'numba': ('python3-numba', 'numba'),
+    # numba's own compiler back end (solver/fpenv.py writes an intrinsic with
+    # it): apt's python3-numba depends on python3-llvmlite; pip pins it apart
+    'llvmlite': ('python3-numba', 'llvmlite'),
     'tqdm': ('python3-tqdm', 'tqdm'),
 }
 

@@ -244,20 +244,10 @@ def nonlinear_forces(model, u, v, node_first, n_rail, iq1, x_centre, offset, off
                 break
             e_cur = e
             base = 2 * (e - node_first)
-            c0 = c1 = c2 = c3 = 0.0
-            v0 = v1 = v2 = v3 = 0.0
+            c0, c1, c2, c3, v0, v1, v2, v3 = _element_cubics(pn, u, v, base)
             s0 = s1 = s2 = 0.0
             for a in range(4):
                 ua = u[base + a]
-                va = v[base + a]
-                c0 += pn[a, 0] * ua
-                c1 += pn[a, 1] * ua
-                c2 += pn[a, 2] * ua
-                c3 += pn[a, 3] * ua
-                v0 += pn[a, 0] * va
-                v1 += pn[a, 1] * va
-                v2 += pn[a, 2] * va
-                v3 += pn[a, 3] * va
                 s0 += pdn[a, 0] * ua
                 s1 += pdn[a, 1] * ua
                 s2 += pdn[a, 2] * ua
@@ -404,19 +394,7 @@ def friction_outputs(poly_n, u, v, node_first, n_rail, iq1, x_centre, element_le
         if e != e_cur:
             e_cur = e
             base = 2 * (e - node_first)
-            c0 = c1 = c2 = c3 = 0.0
-            d0 = d1 = d2 = d3 = 0.0
-            for a in range(4):
-                ua = u[base + a]
-                va = v[base + a]
-                c0 += poly_n[a, 0] * ua
-                c1 += poly_n[a, 1] * ua
-                c2 += poly_n[a, 2] * ua
-                c3 += poly_n[a, 3] * ua
-                d0 += poly_n[a, 0] * va
-                d1 += poly_n[a, 1] * va
-                d2 += poly_n[a, 2] * va
-                d3 += poly_n[a, 3] * va
+            c0, c1, c2, c3, d0, d1, d2, d3 = _element_cubics(poly_n, u, v, base)
         xi = xu - e
         pen = ((c3 * xi + c2) * xi + c1) * xi + c0 - q1 - gap[k]
         if pen <= 0.0:
@@ -437,6 +415,25 @@ def friction_outputs(poly_n, u, v, node_first, n_rail, iq1, x_centre, element_le
         fx -= f * mu_k * cos_psi[k]
         my += f * mu_k * radius[k] + f * radius[k] * sin_psi[k]
     return fx, my
+
+
+@numba.njit(cache=True, nogil=True, fastmath={'contract'}, inline='always')
+def _element_cubics(poly_n, u, v, base):
+    """Return the coefficients in xi of w and w_dot on the element starting at ``base``."""
+    c0 = c1 = c2 = c3 = 0.0
+    d0 = d1 = d2 = d3 = 0.0
+    for a in range(4):
+        ua = u[base + a]
+        va = v[base + a]
+        c0 += poly_n[a, 0] * ua
+        c1 += poly_n[a, 1] * ua
+        c2 += poly_n[a, 2] * ua
+        c3 += poly_n[a, 3] * ua
+        d0 += poly_n[a, 0] * va
+        d1 += poly_n[a, 1] * va
+        d2 += poly_n[a, 2] * va
+        d3 += poly_n[a, 3] * va
+    return c0, c1, c2, c3, d0, d1, d2, d3
 
 
 @numba.njit(cache=True, nogil=True, inline='always')
