@@ -23,9 +23,10 @@ the processor's cycle counter read at each mark (llvm.readcyclecounter,
 some 20 cycles a read), runs it on the paper's case, and shares the
 measured wall time out by the cycles counted in each section.  Timing the
 kernels one by one from outside would miss what inlining and the caches do
-to them inside the step.  The phase 'impact' starts 0.1 ms before the flat
-meets the rail, 'rolling' on the round part of the wheel; each is the best
-of 5 runs (this machine's speed varies between runs).
+to them inside the step.  The phase 'impact' times the 5 ms from 0.1 ms
+before the flat meets the rail (the drop, the loss of contact, the impact),
+'rolling' 40 ms on the round part of the wheel; each is the best of 5 runs
+(this machine's speed varies between runs).
 """
 
 import argparse
@@ -97,10 +98,13 @@ def main():
     parser.add_argument('--phase', choices=('impact', 'rolling'), default='impact')
     parser.add_argument('--record-every', type=int, default=1, metavar='N',
                         help='record every N-th step (1: as wheelflat-sim run does)')
-    parser.add_argument('--steps', type=int, default=2000)
+    parser.add_argument('--steps', type=int, default=None,
+                        help='steps to time (default: 250, the 5 ms of the impact; rolling 2000)')
     parser.add_argument('--set', action='append', default=[], metavar='NAME=VALUE')
     args = parser.parse_args()
     lead_ms = 0.1 if args.phase == 'impact' else 30.0     # before the flat arrives
+    if args.steps is None:
+        args.steps = 250 if args.phase == 'impact' else 2000
     overrides = {'time_step_s': 2e-5}
     overrides.update(dict(schema.parse_assignment(a) for a in args.set))
     speed = schema.resolve(overrides)['speed_kmh'] / 3.6
