@@ -62,7 +62,7 @@ def test_general_solve_equals_superlu(overrides, dt, tol):
     rhs = rng.standard_normal(model.n_dofs)
     out = np.full(model.n_dofs, np.nan)        # every entry must be written
     n_bays = integ.sub.n_bays
-    solve(integ.sub, rhs, out, solve_work(integ.sub), 0, n_bays - 1, 0, n_bays)
+    solve(integ.sub, rhs, out, solve_work(integ.sub), 0, n_bays - 1, 0, n_bays, 0, n_bays)
     ref = spla.spsolve(a, rhs)
     assert np.max(np.abs(out - ref)) <= tol * np.max(np.abs(ref))
 
@@ -89,10 +89,20 @@ def test_solve_from_the_wheel_on_equals_superlu(overrides, dt, tol):
                 rng.standard_normal(4)
         rhs[model.first_vehicle:] = rng.standard_normal(4)
         out = np.full(model.n_dofs, np.nan)
-        solve(sub, rhs, out, solve_work(sub), lo, hi, min(sleepers, default=n_bays + 1),
-              max(sleepers, default=-1))
+        s_lo, s_hi = min(sleepers, default=n_bays + 1), max(sleepers, default=-1)
+        solve(sub, rhs, out, solve_work(sub), lo, hi, s_lo, s_hi, 0, n_bays)
         ref = spla.spsolve(a, rhs)
         assert np.max(np.abs(out - ref)) <= tol * np.max(np.abs(ref)), (lo, hi, sleepers)
+        # asked only near the load, the solve writes the sleepers kept and the bays
+        # between them, with the same values
+        keep_lo, keep_hi = max(min(lo, s_lo) - 2, 0), min(max(hi + 1, s_hi) + 2, n_bays)
+        near = np.full(model.n_dofs, np.nan)
+        solve(sub, rhs, near, solve_work(sub), lo, hi, s_lo, s_hi, keep_lo, keep_hi)
+        kept = np.zeros(model.n_dofs, dtype=bool)
+        kept[2 * keep_lo * epb:2 * keep_hi * epb + 2] = True
+        kept[2 * model.n_nodes + 4 * keep_lo:2 * model.n_nodes + 4 * keep_hi + 4] = True
+        kept[model.first_vehicle:] = True
+        np.testing.assert_array_equal(near[kept], out[kept])
 
 
 @pytest.mark.parametrize('overrides, dt, tol', CASES)

@@ -207,16 +207,16 @@ def _store(d, j, a):
 
 
 @numba.njit(cache=True, nogil=True, fastmath={'contract'}, inline='always')
-def twisted_solve(fac, r_t, c_t, d, first, last, twist):
+def twisted_solve(fac, r_t, c_t, d, first, last, twist, keep_lo, keep_hi):
     """Solve A x = r, given by blocks, where r is zero outside blocks ``first..last``.
 
     ``r_t`` (WIDTH, N) holds r by unknown then block (only blocks
     first..last are read); ``twist`` is the block where the sweeps meet
     (first <= twist <= last; 0, N-1 and N // 2 is the general solve).
-    ``c_t`` (WIDTH, N) is scratch; x is written to ``d`` (N, WIDTH), every
-    block, in the blocks' own numbering (``fac.dofs``).
+    ``c_t`` (WIDTH, N) is scratch; x is written to ``d`` (N, WIDTH) for the
+    blocks first..last and as far beyond as ``keep_lo..keep_hi`` reaches
+    (0, N-1: all), in the blocks' own numbering (``fac.dofs``).
     """
-    n = fac.dofs.shape[0]
     _products(fac.left_inv, r_t, c_t, first, twist)
     _products(fac.twist_inv, r_t, c_t, twist, twist + 1)
     _products(fac.right_inv, r_t, c_t, twist + 1, last + 1)
@@ -237,9 +237,9 @@ def twisted_solve(fac, r_t, c_t, d, first, last, twist):
     zero = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     for j in range(twist - 1, first - 1, -1):       # backward, outwards from the twist
         _store(d, j, _couple(_row(d, j), fac.left_next, fac.next_cols, j, d, j + 1))
-    for j in range(first - 1, -1, -1):
+    for j in range(first - 1, min(keep_lo, first) - 1, -1):
         _store(d, j, _couple(zero, fac.left_next, fac.next_cols, j, d, j + 1))
     for j in range(twist + 1, last + 1):
         _store(d, j, _couple(_row(d, j), fac.right_prev, fac.prev_cols, j, d, j - 1))
-    for j in range(last + 1, n):
+    for j in range(last + 1, max(keep_hi, last) + 1):
         _store(d, j, _couple(zero, fac.right_prev, fac.prev_cols, j, d, j - 1))

@@ -42,7 +42,6 @@ from typing import NamedTuple
 import numba
 import numpy as np
 import scipy.sparse as sp
-import scipy.sparse.linalg as spla
 
 from .fpenv import flush_subnormals, restore_fp_control
 from .substructure import solve, solve_work, substructure, Substructure
@@ -117,36 +116,60 @@ def make_integrator(model: Model, dt: float, tolerance: float,
     sub = substructure(a, model.bay_first, model.n_interior, model.bay_ends,
                        list(model.separator_blocks),
                        np.arange(model.first_vehicle, model.n_dofs))
-    lu = spla.splu(a.tocsc())
     n = model.n_dofs
     n_rail = 2 * model.n_nodes
     half = min(2 * (int(2.0 * model.window_half / model.element_length) + 4), n_rail - 1)
     band = np.zeros((n_rail, 2 * half + 1))
-    chunk = 256
-    for lo in range(0, n_rail, chunk):
-        cols = np.arange(lo, min(lo + chunk, n_rail))
-        unit = np.zeros((n, cols.size))
-        unit[cols, np.arange(cols.size)] = 1.0
-        inv = lu.solve(unit)
-        for c, g in enumerate(cols):
-            rows = np.arange(max(g - half, 0), min(g + half + 1, n_rail))
-            band[rows, g - rows + half] = inv[rows, c]
+    _inverse_band(sub, n, half, model.n_elements // max(sub.n_bays, 1), band)
     voided = np.unique(np.concatenate([model.void_rail, model.void_sleeper]))
-    unit = np.zeros((n, voided.size))
-    unit[voided, np.arange(voided.size)] = 1.0
-    inv_void = np.ascontiguousarray(lu.solve(unit).T)
+    inv_void = np.zeros((voided.size, n))
+    work = solve_work(sub)
+    unit = np.zeros(n)
+    for k, g in enumerate(voided):                  # A is symmetric: rows = columns
+        unit[g] = 1.0
+        solve(sub, unit, inv_void[k], work, 0, sub.n_bays - 1, 0, sub.n_bays, 0, sub.n_bays)
+        unit[g] = 0.0
     void_index = np.full(n, -1, dtype=np.int64)
     void_index[voided] = np.arange(voided.size)
-    vehicle = np.arange(model.first_vehicle, model.first_vehicle + 4)
-    unit = np.zeros((n, 4))
-    unit[vehicle, np.arange(4)] = 1.0
-    inv_vehicle = lu.solve(unit)[vehicle]
+    inv_vehicle = sub.vehicle_inv
     return Integrator(
         dt=dt, a1=1.0 / (BETA * dt * dt), a2=1.0 / (BETA * dt),
         a3=1.0 / (2.0 * BETA) - 1.0, a4=GAMMA / (BETA * dt), a5=GAMMA / BETA - 1.0,
         a6=dt * (GAMMA / (2.0 * BETA) - 1.0), tolerance=tolerance,
         max_iterations=max_iterations, sub=sub, inv_band=band, inv_void=inv_void,
         void_index=void_index, inv_vehicle=np.ascontiguousarray(inv_vehicle))
+
+
+@numba.njit(cache=True, nogil=True)
+def _inverse_band(sub, n, half, epb, band):
+    """Fill ``band[g, k] = A^-1[g, g - half + k]`` for the rail unknowns g.
+
+    Column g is the response to a unit load at g; only ``half`` unknowns on
+    either side are kept, so each solve writes just the sleepers around g:
+    the whole band costs time linear in the track's length.
+    """
+    n_rail = band.shape[0]
+    work = solve_work(sub)
+    unit = np.zeros(n)
+    out = np.zeros(n)
+    reach = half // (2 * epb) + 2           # sleepers on either side that cover the band
+    for g in range(n_rail):
+        node = g // 2
+        bay = min(node // epb, sub.n_bays - 1)
+        if node % epb == 0:                 # above a sleeper: a separator
+            bays, sleeper = (1, 0), node // epb
+            sleepers = (sleeper, sleeper)
+            kept = (sleeper - reach, sleeper + reach)
+        else:
+            bays, sleepers, kept = (bay, bay), (1, 0), (bay - reach, bay + 1 + reach)
+        unit[g] = 1.0
+        solve(sub, unit, out, work, bays[0], bays[1], sleepers[0], sleepers[1], kept[0],
+              kept[1])
+        unit[g] = 0.0
+        for k in range(2 * half + 1):
+            h = g - half + k
+            if 0 <= h < n_rail:
+                band[g, k] = out[h]
 
 
 @numba.njit(cache=True, nogil=True, inline='always')
@@ -386,7 +409,7 @@ def advance(model, integ, state, n_steps, x_end, record_every, record_phase, out
                     model.damp_rows, model.damp_row_cols, model.damp_row_data, model.load,
                     pvec, qvec, rhs)
         # [profile] solve A^-1 b_n
-        solve(sub, rhs, u_lin, work, 0, n_bays - 1, 0, ns - 1)
+        solve(sub, rhs, u_lin, work, 0, n_bays - 1, 0, ns - 1, 0, ns - 1)
 
         # condensed Newton-Raphson on S, warm-started from the last step's forces
         # [profile] Newton: set-up and linear algebra
@@ -511,7 +534,7 @@ def advance(model, integ, state, n_steps, x_end, record_every, record_phase, out
         m_prev = m
         # [profile] solve A^-1 P_S F
         if any_force:
-            solve(sub, f_rhs, corr, work, bay_lo, bay_hi, sleeper_lo, sleeper_hi)
+            solve(sub, f_rhs, corr, work, bay_lo, bay_hi, sleeper_lo, sleeper_hi, 0, ns - 1)
             for j in range(m):
                 f_rhs[dofs[j]] = 0.0
         else:

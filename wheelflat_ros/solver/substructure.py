@@ -199,14 +199,16 @@ _U1 = np.uint64(1)
 
 
 @numba.njit(cache=True, nogil=True, fastmath={'contract'}, inline='always')
-def solve(sub, rhs, out, work, bay_lo, bay_hi, sleeper_lo, sleeper_hi):
+def solve(sub, rhs, out, work, bay_lo, bay_hi, sleeper_lo, sleeper_hi, keep_lo, keep_hi):
     """Solve A out = rhs for a right-hand side that lives between two places.
 
     ``rhs`` must be zero in the interiors of the bays outside
     ``bay_lo..bay_hi`` and on the sleepers' unknowns outside
     ``sleeper_lo..sleeper_hi`` (either range may be empty, lo > hi); the
-    vehicle's part may be anything.  ``0, n_bays - 1, 0, n_sleepers - 1`` is
-    the general solve.  Every entry of ``out`` is written.
+    vehicle's part may be anything.  ``out`` is written for the sleepers
+    ``keep_lo..keep_hi`` (at least those the right-hand side reaches), the
+    bays between them and the vehicle.  ``0, n_bays - 1, 0, n_sleepers - 1,
+    0, n_sleepers - 1`` is the general solve, which writes every entry.
     """
     n_bays = sub.n_bays
     n_int = sub.w.shape[0]
@@ -224,13 +226,15 @@ def solve(sub, rhs, out, work, bay_lo, bay_hi, sleeper_lo, sleeper_hi):
         first, last = 0, 0
     first = min(max(first, 0), n_blocks - 1)
     last = min(max(last, first), n_blocks - 1)
+    kept_lo = max(min(keep_lo, first), 0)   # the sleepers and bays written
+    kept_hi = min(max(keep_hi, last), n_blocks - 1)
     f0 = np.uint64(sub.bay_first)
     stride = np.uint64(sub.bay_stride)
     for k in range(n_int):                  # the bays without a right-hand side: y_I = 0
         row = BAND + k
-        for bb in range(lo):
+        for bb in range(kept_lo, lo):
             y[row, np.uint64(bb)] = 0.0
-        for bb in range(hi, n_bays):
+        for bb in range(hi, kept_hi):
             y[row, np.uint64(bb)] = 0.0
     for i in range(WIDTH):
         for jj in range(first, last + 1):
@@ -261,9 +265,10 @@ def solve(sub, rhs, out, work, bay_lo, bay_hi, sleeper_lo, sleeper_hi):
         for bb in range(lo, hi):
             b = np.uint64(bb)
             r[i, b + shift] -= v * y[row, b]
-    twisted_solve(sub.schur, r, work.sep_work, work.sep_x, first, last, (first + last) // 2)
+    twisted_solve(sub.schur, r, work.sep_work, work.sep_x, first, last, (first + last) // 2,
+                  kept_lo, kept_hi)
     x = work.sep_x
-    for j in range(n_blocks):
+    for j in range(kept_lo, kept_hi + 1):
         for i in range(WIDTH):
             out[sub.sep_dofs[j, i]] = x[j, i]
     nv = sub.vehicle.shape[0]
@@ -272,7 +277,7 @@ def solve(sub, rhs, out, work, bay_lo, bay_hi, sleeper_lo, sleeper_hi):
         for k in range(nv):
             s += sub.vehicle_inv[i, k] * rhs[sub.vehicle[k]]
         out[sub.vehicle[i]] = s
-    for bb in range(n_bays):                # x_I = y_I - W x_S
+    for bb in range(kept_lo, kept_hi):      # x_I = y_I - W x_S
         b = np.uint64(bb)
         ends[0, b] = x[b, 0]
         ends[1, b] = x[b, 1]
@@ -282,7 +287,7 @@ def solve(sub, rhs, out, work, bay_lo, bay_hi, sleeper_lo, sleeper_hi):
         row = BAND + k
         w0, w1, w2, w3 = sub.w[k, 0], sub.w[k, 1], sub.w[k, 2], sub.w[k, 3]
         base = f0 + np.uint64(k)
-        for bb in range(n_bays):
+        for bb in range(kept_lo, kept_hi):
             b = np.uint64(bb)
             out[base + b * stride] = (y[row, b] - w0 * ends[0, b] - w1 * ends[1, b]
                                       - w2 * ends[2, b] - w3 * ends[3, b])
