@@ -103,10 +103,15 @@ def newmark_matrix(model: Model, dt: float) -> sp.csr_matrix:
 
 
 @numba.njit(cache=True, nogil=True)
+def window_rail_unknowns(model):
+    """Bound the number of rail unknowns under the window (window_unknowns)."""
+    return 2 * (int(2.0 * model.window_half / model.element_length) + 4)
+
+
+@numba.njit(cache=True, nogil=True)
 def window_capacity(model):
     """Largest number of unknowns the nonlinear set S can have."""
-    window_elements = int(2.0 * model.window_half / model.element_length) + 2
-    return min(2 * (window_elements + 2) + 1 + 2 * model.void_rail.shape[0], model.n_dofs)
+    return min(window_rail_unknowns(model) + 1 + 2 * model.void_rail.shape[0], model.n_dofs)
 
 
 def make_integrator(model: Model, dt: float, tolerance: float,
@@ -118,7 +123,7 @@ def make_integrator(model: Model, dt: float, tolerance: float,
                        np.arange(model.first_vehicle, model.n_dofs))
     n = model.n_dofs
     n_rail = 2 * model.n_nodes
-    half = min(2 * (int(2.0 * model.window_half / model.element_length) + 4), n_rail - 1)
+    half = min(window_rail_unknowns(model), n_rail - 1)    # S's rail pairs lie within it
     band = np.zeros((n_rail, 2 * half + 1))
     _inverse_band(sub, n, half, model.n_elements // max(sub.n_bays, 1), band)
     voided = np.unique(np.concatenate([model.void_rail, model.void_sleeper]))
@@ -131,13 +136,12 @@ def make_integrator(model: Model, dt: float, tolerance: float,
         unit[g] = 0.0
     void_index = np.full(n, -1, dtype=np.int64)
     void_index[voided] = np.arange(voided.size)
-    inv_vehicle = sub.vehicle_inv
     return Integrator(
         dt=dt, a1=1.0 / (BETA * dt * dt), a2=1.0 / (BETA * dt),
         a3=1.0 / (2.0 * BETA) - 1.0, a4=GAMMA / (BETA * dt), a5=GAMMA / BETA - 1.0,
         a6=dt * (GAMMA / (2.0 * BETA) - 1.0), tolerance=tolerance,
         max_iterations=max_iterations, sub=sub, inv_band=band, inv_void=inv_void,
-        void_index=void_index, inv_vehicle=np.ascontiguousarray(inv_vehicle))
+        void_index=void_index, inv_vehicle=sub.vehicle_inv)
 
 
 @numba.njit(cache=True, nogil=True)
