@@ -17,6 +17,7 @@
 
 from wheelflat_ros import bench
 from wheelflat_ros.cli import main
+from wheelflat_ros.solver import precompile
 
 
 def test_standard_cases_cover_the_issue():
@@ -43,3 +44,11 @@ def test_run_case_reports_the_json_keys(capsys):
 
 def test_bench_is_a_subcommand():
     assert main(['bench', '--help']) == 0
+
+
+def test_precompile_loads_every_kernel_and_says_so(capsys):
+    # make's set-up runs it once; here the cache is warm, so it only loads
+    # the kernels, and must still take its steps and report on one line.
+    precompile.main()
+    out = capsys.readouterr().out
+    assert out.startswith('wheelflat_ros: solver kernels ready in ') and out.count('\n') == 1
