@@ -83,6 +83,17 @@ def test_beam_element_matches_closed_form():
     np.testing.assert_allclose(m, m_cons, rtol=1e-12, atol=1e-15)
 
 
+def whole_window(model, beta, spin):
+    """Return the geometry of every window point, unscreened, and its candidate list."""
+    n = model.psi.shape[0]
+    geo = [np.empty(n) for _ in range(6)]
+    cand = np.empty(n, dtype=np.int64)
+    n_cand = window_geometry(model.table, model.dips, math.inf, model.nominal_radius,
+                             model.psi, model.sin_psi, model.cos_psi, beta, spin, model.kappa,
+                             model.hertz_coef, *geo, 0, n - 1, cand)
+    return geo, cand, n_cand
+
+
 @pytest.mark.parametrize('radius', [0.3, 0.495, 1.2])
 @pytest.mark.parametrize('penetration', [30e-6, 95e-6, 250e-6])
 def test_distributed_contact_equals_hertz_for_a_round_wheel(radius, penetration):
@@ -91,13 +102,7 @@ def test_distributed_contact_equals_hertz_for_a_round_wheel(radius, penetration)
     # (trapezoid over 0.16 mm spacing) errs by (h/a)^2 ~ 1e-4, far below 0.5 %.
     p = params(wheel_radius_m=radius, flat_length_mm=0.0)
     model = compile_model(p)
-    n = model.psi.shape[0]
-    geo = [np.empty(n) for _ in range(6)]
-    cand = np.empty(n, dtype=np.int64)
-    n_cand = window_geometry(model.table, model.dips, math.inf,
-                             model.nominal_radius, model.psi, model.sin_psi,
-                             model.cos_psi, 1.0, 0.0, model.kappa, model.hertz_coef, *geo, 0,
-                             n - 1, cand)
+    geo, cand, n_cand = whole_window(model, beta=1.0, spin=0.0)
     x = 10.0
     dofs, node_first, iq1, vr, vs = window_set(model, x)
     m = dofs.size
@@ -118,13 +123,7 @@ def test_distributed_contact_equals_hertz_for_a_round_wheel(radius, penetration)
 def test_contact_jacobian_matches_finite_differences():
     p = params()
     model = compile_model(p)
-    n = model.psi.shape[0]
-    geo = [np.empty(n) for _ in range(6)]
-    cand = np.empty(n, dtype=np.int64)
-    n_cand = window_geometry(model.table, model.dips, math.inf,
-                             model.nominal_radius, model.psi, model.sin_psi,
-                             model.cos_psi, 0.01, model.spin, model.kappa, model.hertz_coef,
-                             *geo, 0, n - 1, cand)
+    geo, cand, n_cand = whole_window(model, beta=0.01, spin=model.spin)
     x = 8.0
     dofs, node_first, iq1, vr, vs = window_set(model, x)
     m = dofs.size
