@@ -341,8 +341,7 @@ def test_voided_sleeper_dynamics_match_the_reference():
     assert closed.any() and not closed.all()           # the gap closed
     np.testing.assert_allclose(fast.contact_force, ref['contact_force'],
                                atol=1e-6 * ref['contact_force'].max())
-    linear = np.delete(np.arange(sim.model.n_sleepers), 12)
-    np.testing.assert_allclose(fast.pad_force[:, linear], ref['pad_force'][:, linear],
+    np.testing.assert_allclose(fast.pad_force, ref['pad_force'],      # voided one too
                                atol=1e-6 * ref['pad_force'].max())
 
 

@@ -36,7 +36,8 @@ def reference_steps(sim, n_steps, flat_angle_rad=None, tolerance=1e-12,
     """Integrate ``n_steps`` from the static state; return per-step arrays.
 
     Returns a dict of t, contact_force, pad_force (n, n_sleepers, compression
-    positive), vehicle_acceleration (n, 4).
+    positive; a voided pad's only beyond its gap, as the node records it),
+    vehicle_acceleration (n, 4).
     """
     model = sim.model
     dt = sim.integrator.dt
@@ -90,8 +91,13 @@ def reference_steps(sim, n_steps, flat_angle_rad=None, tolerance=1e-12,
         u = u_new
         closing = u[model.pad_sleeper] - u[model.pad_rail]
         rate = v[model.pad_sleeper] - v[model.pad_rail]
+        pads = model.pad_k * closing + model.pad_c * rate
+        voided = model.pad_voided == 1          # unilateral beyond the gap (Eqs. 15-17)
+        shut = closing[voided] - model.void_gap
+        f_void = model.pad_k * shut + model.pad_c * rate[voided]
+        pads[voided] = np.where((shut > 0.0) & (f_void > 0.0), f_void, 0.0)
         out['t'].append(t)
         out['contact_force'].append(total)
-        out['pad_force'].append(model.pad_k * closing + model.pad_c * rate)
+        out['pad_force'].append(pads)
         out['vehicle_acceleration'].append(a[model.first_vehicle:model.first_vehicle + 4])
     return {k: np.array(val) for k, val in out.items()}
