@@ -20,4 +20,8 @@ rail-pad forces, the wheel-rail contact force and the axlebox acceleration,
 and wheelflat-sim runs the same model offline.
 """
 
+from . import kernel_cache
+
 __version__ = '0.1.0'
+
+kernel_cache.sync()

@@ -1,0 +1,64 @@
+# Copyright 2026 The wheelflat_ros Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""Keep numba's on-disk cache in step with the kernels' sources.
+
+numba recompiles a cached function when its own file changes, but not when
+a function it calls or inlines from another file does: the step kernel
+(solver/newmark.py) inlines the contact kernels and the solves, so editing
+those would leave it running stale machine code.  On import, the package
+hashes the sources of model/ and solver/ and, when the hash differs from
+the one kept beside the cache, deletes the cached kernels before any is
+loaded; numba then compiles them afresh.  An installed, unchanged package
+keeps its cache; a read-only one is left alone.
+"""
+
+import hashlib
+from pathlib import Path
+
+PACKAGE = Path(__file__).resolve().parent
+KERNEL_FOLDERS = ('model', 'solver')
+STAMP = '__pycache__/kernel-sources.sha256'
+
+
+def sources_digest(root: Path = PACKAGE) -> str:
+    """Return the SHA-256 of the kernel folders' Python sources, in name order."""
+    digest = hashlib.sha256()
+    for folder in KERNEL_FOLDERS:
+        for path in sorted((root / folder).glob('*.py')):
+            digest.update(path.name.encode())
+            digest.update(path.read_bytes())
+    return digest.hexdigest()
+
+
+def sync(root: Path = PACKAGE) -> bool:
+    """Delete the cached kernels if the sources changed since they were cached.
+
+    Returns True when it deleted them.  Errors of the file system (a
+    read-only install) leave the cache as it is.
+    """
+    stamp = root / STAMP
+    try:
+        now = sources_digest(root)
+        if stamp.is_file() and stamp.read_text().strip() == now:
+            return False
+        for folder in KERNEL_FOLDERS:
+            for pattern in ('*.nbi', '*.nbc'):
+                for cached in (root / folder / '__pycache__').glob(pattern):
+                    cached.unlink(missing_ok=True)
+        stamp.parent.mkdir(exist_ok=True)
+        stamp.write_text(now + '\n')
+        return True
+    except OSError:
+        return False
