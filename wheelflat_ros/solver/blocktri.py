@@ -61,7 +61,6 @@ class TwistedFactor(NamedTuple):
     block j-1 or ``next_cols[j, c]`` of block j+1 (index 0 and zero data pad).
     """
 
-    dofs: np.ndarray        # (n_blocks, WIDTH) unknowns of each block, -1 = padding
     prev_cols: np.ndarray   # (n_blocks, n_c) unknowns of block j-1 that B_j reaches
     next_cols: np.ndarray   # (n_blocks, n_c) unknowns of block j+1 that B_j+1^T reaches
     left_inv: np.ndarray    # S_j^-1
@@ -140,11 +139,8 @@ def twisted_factor(matrix: sp.spmatrix, blocks: Sequence[np.ndarray]) -> Twisted
             out[j, :keep[j].size] = mats[j][:, keep[j]].T
         return out
 
-    dofs = np.full((n, WIDTH), -1, dtype=np.int64)
-    for j, b in enumerate(blocks):
-        dofs[j, :len(b)] = b
     return TwistedFactor(
-        dofs=dofs, prev_cols=prev_cols, next_cols=next_cols,
+        prev_cols=prev_cols, next_cols=next_cols,
         left_inv=inverses(s_inv),
         left_prev=couplings([s_inv[j] @ low[j] for j in range(n)], prev_keep),
         left_next=couplings([s_inv[j] @ up[j] for j in range(n)], next_keep),
@@ -215,7 +211,8 @@ def twisted_solve(fac, r_t, c_t, d, first, last, twist, keep_lo, keep_hi):
     (first <= twist <= last; 0, N-1 and N // 2 is the general solve).
     ``c_t`` (WIDTH, N) is scratch; x is written to ``d`` (N, WIDTH) for the
     blocks first..last and as far beyond as ``keep_lo..keep_hi`` reaches
-    (0, N-1: all), in the blocks' own numbering (``fac.dofs``).
+    (0, N-1: all): row j holds block j's unknowns in the order they were
+    given to ``twisted_factor``.
     """
     _products(fac.left_inv, r_t, c_t, first, twist)
     _products(fac.twist_inv, r_t, c_t, twist, twist + 1)
