@@ -70,8 +70,7 @@ def fake_result(record, dt=DT):
                             nominal_radius=0.495)
     params = {'speed_kmh': 97.2, 'flat_length_mm': 100.0, 'contact_model': 'distributed',
               'time_step_s': dt, 'instrumented_sleepers': [2, 3, 4]}
-    return RunResult(params, model, record, STATIC_N, np.zeros(3), np.zeros(n_sleepers),
-                     0.25, record.n_samples, dt)
+    return RunResult(params, model, record, STATIC_N, 0.25, record.n_samples, dt)
 
 
 def impact_record():

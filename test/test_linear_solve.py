@@ -35,7 +35,7 @@ from wheelflat_ros.solver.fpenv import flush_subnormals, restore_fp_control, X86
 from wheelflat_ros.solver.newmark import (make_integrator, newmark_matrix, window_inverse,
                                           window_set)
 from wheelflat_ros.solver.simulation import Simulation
-from wheelflat_ros.solver.substructure import solve, solve_work, substructure
+from wheelflat_ros.solver.substructure import solve, solve_work, substructure, track_partition
 
 CASES = [
     ({}, 2e-5, 1e-10),
@@ -122,7 +122,7 @@ def test_tabulated_inverse_on_the_window_equals_the_dense_inverse(overrides, dt,
 def test_a_bay_that_differs_is_refused():
     model = compile_model(schema.resolve({}))
     a = newmark_matrix(model, 5e-5).tolil()
-    k = model.bay_first[7] + 3
+    k = track_partition(model).bay_first[7] + 3
     a[k, k] *= 1.001
     with pytest.raises(ValueError, match='bay 7 differs'):
         _substructure(model, a)
@@ -131,7 +131,7 @@ def test_a_bay_that_differs_is_refused():
 def test_an_interior_coupled_past_its_bay_is_refused():
     model = compile_model(schema.resolve({}))
     a = newmark_matrix(model, 5e-5).tolil()
-    i, j = model.bay_first[3], model.bay_first[5]
+    i, j = track_partition(model).bay_first[3], track_partition(model).bay_first[5]
     a[i, j] = a[j, i] = 1.0
     with pytest.raises(ValueError, match='bay 3 interior is coupled'):
         _substructure(model, a)
@@ -146,9 +146,7 @@ def test_a_vehicle_coupled_to_the_track_is_refused():
 
 
 def _substructure(model, matrix):
-    return substructure(matrix.tocsr(), model.bay_first, model.n_interior, model.bay_ends,
-                        list(model.separator_blocks),
-                        np.arange(model.first_vehicle, model.n_dofs))
+    return substructure(matrix.tocsr(), track_partition(model))
 
 
 @numba.njit

@@ -22,13 +22,13 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from wheelflat_ros import schema
-from wheelflat_ros.model.compiled import compile_model
-from wheelflat_ros.model.contact import (equivalent_modulus, hertz_force, nonlinear_forces,
-                                         window_geometry)
+from wheelflat_ros.model.compiled import compile_model, to_scipy
+from wheelflat_ros.model.contact import (equivalent_modulus, full_window, hertz_force,
+                                         nonlinear_forces)
 from wheelflat_ros.model.rail import element_matrices
 from wheelflat_ros.model.wheel import exact_radius, flat_depth, radius_table
-from wheelflat_ros.solver.newmark import advance, csr, new_state, window_set
-from wheelflat_ros.solver.record import Record
+from wheelflat_ros.solver.newmark import advance, new_state, window_set
+from wheelflat_ros.solver.record import n_columns, Record
 from wheelflat_ros.solver.simulation import Simulation, SolverError
 
 
@@ -83,17 +83,6 @@ def test_beam_element_matches_closed_form():
     np.testing.assert_allclose(m, m_cons, rtol=1e-12, atol=1e-15)
 
 
-def whole_window(model, beta, spin):
-    """Return the geometry of every window point, unscreened, and its candidate list."""
-    n = model.psi.shape[0]
-    geo = [np.empty(n) for _ in range(6)]
-    cand = np.empty(n, dtype=np.int64)
-    n_cand = window_geometry(model.table, model.dips, math.inf, model.nominal_radius,
-                             model.psi, model.sin_psi, model.cos_psi, beta, spin, model.kappa,
-                             model.hertz_coef, *geo, 0, n - 1, cand)
-    return geo, cand, n_cand
-
-
 @pytest.mark.parametrize('radius', [0.3, 0.495, 1.2])
 @pytest.mark.parametrize('penetration', [30e-6, 95e-6, 250e-6])
 def test_distributed_contact_equals_hertz_for_a_round_wheel(radius, penetration):
@@ -102,16 +91,15 @@ def test_distributed_contact_equals_hertz_for_a_round_wheel(radius, penetration)
     # (trapezoid over 0.16 mm spacing) errs by (h/a)^2 ~ 1e-4, far below 0.5 %.
     p = params(wheel_radius_m=radius, flat_length_mm=0.0)
     model = compile_model(p)
-    geo, cand, n_cand = whole_window(model, beta=1.0, spin=0.0)
+    geo, n_cand = full_window(model, beta=1.0)
     x = 10.0
     dofs, node_first, iq1, vr, vs = window_set(model, x)
     m = dofs.size
     u = np.zeros(m)
     u[iq1] = -penetration                   # rigid rail, wheel pressed down
     force, jac = np.zeros(m), np.zeros((m, m))
-    total, max_pen, _ = nonlinear_forces(
-        model, u, np.zeros(m), node_first, iq1, iq1, x, geo[0], geo[1], geo[2], geo[3],
-        geo[5], 0.0, 0.0, 0.0, vr, vs, force, jac, cand, n_cand)
+    total, max_pen, _ = nonlinear_forces(model, geo, n_cand, u, np.zeros(m), node_first, iq1,
+                                         iq1, x, vr, vs, (0.0, 0.0, 0.0), force, jac)
     e_ekv = equivalent_modulus(206e9, 0.3, 210e9, 0.3)
     assert total == pytest.approx(hertz_force(e_ekv, radius, penetration), rel=5e-3)
     assert max_pen == pytest.approx(penetration, rel=1e-9)
@@ -123,7 +111,7 @@ def test_distributed_contact_equals_hertz_for_a_round_wheel(radius, penetration)
 def test_contact_jacobian_matches_finite_differences():
     p = params()
     model = compile_model(p)
-    geo, cand, n_cand = whole_window(model, beta=0.01, spin=model.spin)
+    geo, n_cand = full_window(model, beta=0.01, spin=model.spin)
     x = 8.0
     dofs, node_first, iq1, vr, vs = window_set(model, x)
     m = dofs.size
@@ -135,9 +123,8 @@ def test_contact_jacobian_matches_finite_differences():
 
     def evaluate(uu):
         f, j = np.zeros(m), np.zeros((m, m))
-        nonlinear_forces(model, uu, rate_coef * (uu - u_prev), node_first, iq1, iq1, x,
-                         geo[0], geo[1], geo[2], geo[3], geo[5], model.damping_factor,
-                         rate_coef, 0.0, vr, vs, f, j, cand, n_cand)
+        nonlinear_forces(model, geo, n_cand, uu, rate_coef * (uu - u_prev), node_first, iq1,
+                         iq1, x, vr, vs, (rate_coef, model.damping_factor, 0.0), f, j)
         return f, j
 
     f0, j0 = evaluate(u)
@@ -203,7 +190,7 @@ def test_static_track_matches_an_independent_beam_calculation(paper):
     model = paper.model
     weight = model.vehicle_weight
     nt = model.first_vehicle
-    k = csr(model, 'stiff')[:nt, :nt].tocsc()
+    k = to_scipy(model.stiffness)[:nt, :nt].tocsc()
     f = np.zeros(nt)
     node = int(round(x / model.element_length))
     f[2 * node] = -weight
@@ -258,7 +245,7 @@ def test_undamped_linear_run_conserves_energy():
     u0[model.first_vehicle:] += 0.05          # wheel lifted: no contact, linear
     state = new_state(model, u0, 5.435, math.pi)
     state.v[:] = rng.normal(0.0, 1e-3, model.n_dofs)
-    mass, stiff = csr(model, 'mass'), csr(model, 'stiff')
+    mass, stiff = to_scipy(model.mass), to_scipy(model.stiffness)
     state.a[:] = spla.spsolve(mass.tocsc(), model.load - stiff @ state.u)
 
     def energy(st):
@@ -266,10 +253,10 @@ def test_undamped_linear_run_conserves_energy():
 
     e0 = energy(state)
     scale = 0.5 * state.v @ (mass @ state.v) + 0.5 * state.u @ (stiff @ state.u)
-    out = np.empty((500, 10 + 12 + 3 * model.n_sleepers))
+    out = np.empty((500, n_columns(model.n_sleepers)))
     drift = []
     for _ in range(4):
-        assert advance(model, integ, state, 500, 1e9, 1, 0, out) == (500, 500)
+        assert advance(model, integ, state, sim.work, 500, 1e9, 1, 0, out) == (500, 500)
         drift.append(abs(energy(state) - e0) / scale)
     rec = Record.from_rows(out, model.n_sleepers)
     assert np.all(rec.contact_force == 0.0)

@@ -17,36 +17,39 @@
 Usage: .venv/bin/python tools/profile_step.py [--phase impact|rolling]
            [--record-every N] [--steps N] [--set name=value ...]
 
-The step kernel (solver.newmark.advance) marks its sections with
-``# [profile] name`` comments.  This tool compiles a copy of the kernel with
-the processor's cycle counter read at each mark (llvm.readcyclecounter,
-some 20 cycles a read), runs it on the paper's case, and shares the
+The step kernel (solver.newmark.advance) and its helpers mark where each
+section of a step begins with ``section(profile, SEC_...)``, a no-op in the
+shipped kernel.  This tool compiles a copy of the solver module's kernels in
+which ``section`` reads the processor's cycle counter (llvm.readcyclecounter,
+some 20 cycles a read) and charges the cycles since the last mark to the
+section then running; it runs the copy on the paper's case and shares the
 measured wall time out by the cycles counted in each section.  Timing the
 kernels one by one from outside would miss what inlining and the caches do
-to them inside the step.  The phase 'impact' times the 5 ms from 0.1 ms
-before the flat meets the rail (the drop, the loss of contact, the impact),
-'rolling' 40 ms on the round part of the wheel; each is the best of 5 runs
-(this machine's speed varies between runs).
+to them inside the step.  Nothing reads the kernel's source text: the copy
+is the same functions compiled against another ``section``.  The phase
+'impact' times the 5 ms from 0.1 ms before the flat meets the rail (the
+drop, the loss of contact, the impact), 'rolling' 40 ms on the round part of
+the wheel; each is the best of 5 runs (this machine's speed varies between
+runs).
 """
 
 import argparse
-import inspect
 import math
-import re
 import time
+import types as pytypes
 
 from llvmlite import ir
 import numba
 from numba import types
 from numba.core import cgutils
+from numba.core.registry import CPUDispatcher
 from numba.extending import intrinsic
 import numpy as np
 
 from wheelflat_ros import schema
 from wheelflat_ros.solver import newmark
+from wheelflat_ros.solver.record import n_columns
 from wheelflat_ros.solver.simulation import Simulation
-
-MARK = re.compile(r'^(\s*)# \[profile\] (.+?)\s*$')
 
 
 @intrinsic
@@ -59,37 +62,39 @@ def _cycles(typingctx):
     return types.int64(), codegen
 
 
-def instrumented_advance():
-    """Return (advance with a cycle count per section, the section names).
+@numba.njit(inline='always')
+def _timed_section(profile, k):
+    """Charge the cycles since the last mark to the running section; start section k.
 
-    The copy takes two more arguments: an int64 array of cycles and one of
-    entries, one slot per section (the last slot: before the first mark).
+    ``profile`` (solver.newmark.StepWork.profile): [0, 0] the last reading,
+    [0, 1] the running section, row 1 the cycles of each section, row 2 the
+    times each was entered.
     """
-    source = inspect.getsource(newmark.advance.py_func)
-    source = source[source.index('def advance'):]
-    names, lines = [], []
-    for line in source.splitlines():
-        found = MARK.match(line)
-        if found:
-            indent, name = found.groups()
-            if name not in names:
-                names.append(name)
-            k = names.index(name)
-            lines.append(f'{indent}_now = _cycles(); _spent[_section] += _now - _start; '
-                         f'_start = _now; _section = {k}; _entries[{k}] += 1')
-        lines.append(line)
-    code = '\n'.join(lines)
-    head = 'def advance(model, integ, state, n_steps, x_end, record_every, record_phase, out):'
-    if head not in code:
-        raise RuntimeError('the step kernel has a new signature: update tools/profile_step.py')
-    code = code.replace(head, head[:-2] + ', _spent, _entries):\n'
-                        f'    _start = _cycles()\n    _section = {len(names)}', 1)
-    code = code.replace('    restore_fp_control(saved_fp)\n    return done, rows',
-                        '    _spent[_section] += _cycles() - _start\n'
-                        '    restore_fp_control(saved_fp)\n    return done, rows')
-    namespace = dict(vars(newmark), _cycles=_cycles)
-    exec(compile(code, '<instrumented advance>', 'exec'), namespace)
-    return numba.njit(fastmath={'contract'})(namespace['advance']), names
+    now = _cycles()
+    running = profile[0, 1]
+    profile[1, running] += now - profile[0, 0]
+    profile[0, 0] = now
+    profile[0, 1] = k
+    profile[2, k] += 1
+
+
+def instrumented_advance():
+    """Return a copy of ``newmark.advance`` whose section marks read the cycle counter.
+
+    Every numba kernel defined in the solver module is recompiled, with the
+    options it was declared with, against a namespace in which ``section``
+    is ``_timed_section``; the copies call one another.
+    """
+    namespace = dict(vars(newmark), section=_timed_section)
+    for name, obj in vars(newmark).items():
+        if isinstance(obj, CPUDispatcher) and obj.py_func.__module__ == newmark.__name__ \
+                and name != 'section':
+            fn = obj.py_func
+            copy = pytypes.FunctionType(fn.__code__, namespace, fn.__name__, fn.__defaults__,
+                                        fn.__closure__)
+            options = {k: v for k, v in obj.targetoptions.items() if k != 'cache'}
+            namespace[name] = numba.njit(**options)(copy)
+    return namespace['advance']
 
 
 def main():
@@ -111,29 +116,32 @@ def main():
     radius = schema.resolve(overrides)['wheel_radius_m']
     overrides['flat_angle_deg'] = math.degrees(lead_ms * 1e-3 * speed / radius)
     sim = Simulation(schema.resolve(overrides))
-    advance, names = instrumented_advance()
-    spent = np.zeros(len(names) + 1, dtype=np.int64)
-    entries = np.zeros(len(names) + 1, dtype=np.int64)
-    out = np.zeros((args.steps, newmark.record_width(sim.model)))
+    advance = instrumented_advance()
+    names = newmark.SECTIONS
+    profile = sim.work.profile
+    out = np.zeros((args.steps, n_columns(sim.model.n_sleepers)))
 
     def run():
         passage = sim.start_passage()
-        spent[:] = 0
-        entries[:] = 0
+        profile[:] = 0
+        profile[0, 1] = newmark.SEC_OUTSIDE
         t0 = time.perf_counter()
-        done, _ = advance(sim.model, sim.integrator, passage.state, args.steps, passage.x_end,
-                          args.record_every, 0, out, spent, entries)
+        done, _ = advance(sim.model, sim.integrator, passage.state, sim.work, args.steps,
+                          passage.x_end, args.record_every, 0, out)
         return (time.perf_counter() - t0) / max(done, 1) * 1e6, done
 
     run()                                   # compile
-    best = min((run() + (spent.copy(), entries.copy()) for _ in range(5)),
+    best = min((run() + (profile[1].copy(), profile[2].copy()) for _ in range(5)),
                key=lambda r: r[0])
     us, done, cycles, counts = best
+    if int(cycles[:len(names)].sum()) <= 0 or counts[newmark.SEC_WINDOW] != done:
+        raise SystemExit('profile_step: the kernel reported no section timings: are the '
+                         'section marks still in solver/newmark.py?')
     dt = sim.integrator.dt
     print(f'{args.phase}: dt = {dt:g} s, {sim.model.n_dofs} unknowns, '
           f'NP = {sim.model.psi.shape[0]}, {done} steps from {lead_ms:g} ms before the '
           f'flat meets the rail, every {args.record_every} recorded: {us:.2f} us/step')
-    total = cycles.sum()
+    total = cycles[:len(names)].sum()       # the outside slot holds the first reading
     for k, name in enumerate(names):
         print(f'  {name:<40} {us * cycles[k] / total:6.2f} us  '
               f'{counts[k] / max(done, 1):5.2f} per step')

@@ -15,24 +15,45 @@
 """The compiled model: every constant array the step kernel reads.
 
 ``compile_model(params)`` turns a validated parameter set into a
-:class:`Model`, an immutable bundle of plain arrays and numbers (assembled
-matrices in CSR form, the wheel-profile table, the contact window, the pad
-tables).  The mutable state lives in ``solver.newmark.State``.
+:class:`Model`, an immutable bundle of plain arrays and numbers: the
+assembled matrices M, C, K of Eq. 68 (CSR), the weights, the wheel-profile
+table, the contact window and the pad tables.  It holds physics only: how a
+solver partitions or packs these arrays is the solver's business
+(solver.substructure, solver.newmark).  The mutable state lives in
+``solver.newmark.State``.
 """
 
 import math
 from typing import NamedTuple
 
 import numpy as np
+import scipy.sparse as sp
 
 from ..schema import contact_window_half_width_m
 from .contact import equivalent_modulus, window_directions
 from .rail import shape_polynomials
-from .track import assemble, Layout, substructures
+from .track import assemble, Layout
 from .wheel import dip_table, flat_depth, radius_table
 
-CONTACT_DISTRIBUTED = 0
-CONTACT_HERTZ = 1
+
+class Csr(NamedTuple):
+    """A square sparse matrix in CSR form, as plain arrays numba can read."""
+
+    indptr: np.ndarray
+    indices: np.ndarray
+    data: np.ndarray
+
+
+def to_csr(matrix) -> Csr:
+    """Return the Csr of a scipy sparse matrix."""
+    m = sp.csr_matrix(matrix)
+    return Csr(m.indptr.astype(np.int64), m.indices.astype(np.int64), m.data.copy())
+
+
+def to_scipy(matrix: Csr) -> sp.csr_matrix:
+    """Return a Csr as a scipy CSR matrix."""
+    n = matrix.indptr.shape[0] - 1
+    return sp.csr_matrix((matrix.data, matrix.indices, matrix.indptr), shape=(n, n))
 
 
 class Model(NamedTuple):
@@ -43,6 +64,8 @@ class Model(NamedTuple):
     n_nodes: int
     n_elements: int
     n_sleepers: int
+    elements_per_bay: int        # rail elements between two sleepers
+    first_sleeper: int           # global index of sleeper 1 (ballast masses follow it)
     element_length: float
     poly_n: np.ndarray           # shape functions as polynomials in xi (rail.py)
     poly_dn: np.ndarray
@@ -50,23 +73,10 @@ class Model(NamedTuple):
     poly_ndn: np.ndarray
     iq1: int                     # global index of m_bg1
     first_vehicle: int
-    # linear system, CSR
-    mass_indptr: np.ndarray
-    mass_indices: np.ndarray
-    mass_data: np.ndarray
-    damp_indptr: np.ndarray
-    damp_indices: np.ndarray
-    damp_data: np.ndarray
-    damp_rows: np.ndarray        # C again, by its nonempty rows (ELL: padded to one width)
-    damp_row_cols: np.ndarray    # (rows, width) columns, 0 for padding
-    damp_row_data: np.ndarray    # (rows, width) values, 0 for padding
-    stiff_indptr: np.ndarray
-    stiff_indices: np.ndarray
-    stiff_data: np.ndarray
-    bay_first: np.ndarray        # (n_bays,) first unknown of each bay's interior
-    n_interior: int              # unknowns of one bay's interior
-    bay_ends: np.ndarray         # (n_bays, 4) rail unknowns at the bay's two sleepers
-    separator_blocks: np.ndarray  # (n_sleepers, 6) rail node, sleeper, ballast 1-3
+    # the linear part of Eq. 68
+    mass: Csr
+    damping: Csr
+    stiffness: Csr
     rail_element_mass: np.ndarray   # M_e (4, 4) of every rail element
     point_mass: np.ndarray       # lumped masses by unknown (0 on the rail), kg
     load: np.ndarray             # weights (Eq. 68 F(t)), N
@@ -81,7 +91,6 @@ class Model(NamedTuple):
     void_rail: np.ndarray        # global unknowns of the voided pads
     void_sleeper: np.ndarray
     # wheel and contact
-    contact_model: int
     table: np.ndarray            # polar radius r(theta), uniform grid
     dips: np.ndarray             # smallest R0 - r per coarse arc (wheel.dip_table)
     flat_zone: float             # |theta| beyond which r departs from R0 by <= ripple
@@ -135,21 +144,13 @@ def compile_model(p) -> Model:
     table = radius_table(length, radius, p['fourier_harmonics'])
     poly = shape_polynomials(lay.element_length)
     zone, ripple = profile_zone(table, length, radius)
-    m, c, k = asm.mass, asm.damping, asm.stiffness
-    sub = substructures(lay)
     return Model(
         n_dofs=lay.n_dofs, n_nodes=lay.n_nodes, n_elements=lay.n_elements,
-        n_sleepers=lay.n_sleepers, element_length=lay.element_length,
+        n_sleepers=lay.n_sleepers, elements_per_bay=lay.elements_per_bay,
+        first_sleeper=lay.first_sleeper_dof, element_length=lay.element_length,
         poly_n=poly[0], poly_dn=poly[1], poly_nn=poly[2], poly_ndn=poly[3],
         iq1=lay.vehicle(0), first_vehicle=lay.first_vehicle_dof,
-        mass_indptr=m.indptr.astype(np.int64), mass_indices=m.indices.astype(np.int64),
-        mass_data=m.data,
-        damp_indptr=c.indptr.astype(np.int64), damp_indices=c.indices.astype(np.int64),
-        damp_data=c.data, **_by_rows(c, 'damp'),
-        stiff_indptr=k.indptr.astype(np.int64), stiff_indices=k.indices.astype(np.int64),
-        stiff_data=k.data,
-        bay_first=sub.bay_first, n_interior=sub.n_interior, bay_ends=sub.bay_ends,
-        separator_blocks=np.array(sub.separator_blocks, dtype=np.int64),
+        mass=to_csr(asm.mass), damping=to_csr(asm.damping), stiffness=to_csr(asm.stiffness),
         rail_element_mass=asm.rail_element_mass,
         point_mass=asm.point_mass, load=asm.gravity_load,
         vehicle_weight=asm.vehicle_weight,
@@ -157,7 +158,6 @@ def compile_model(p) -> Model:
         pad_k=p['pad_stiffness_mn_m'] * 1e6, pad_c=p['pad_damping_kns_m'] * 1e3,
         void_gap=p['void_gap_mm'] * 1e-3,
         void_rail=pad_rail[voided == 1].copy(), void_sleeper=pad_sleeper[voided == 1].copy(),
-        contact_model=CONTACT_HERTZ if hertz else CONTACT_DISTRIBUTED,
         table=table, dips=dip_table(table, radius), flat_zone=zone, ripple=ripple,
         nominal_radius=radius, psi=psi, sin_psi=np.sin(psi), cos_psi=np.cos(psi),
         window_half=half, spacing=spacing, kappa=e_ekv / math.sqrt(2.0),
@@ -184,22 +184,3 @@ def profile_zone(table, length, radius):
     theta = np.where(theta > np.pi, theta - 2.0 * np.pi, theta)
     outside = np.abs(theta) > zone
     return zone, float(np.max(np.abs(table[outside] - radius)))
-
-
-def _by_rows(matrix, name):
-    """Return the nonempty rows of a CSR matrix, each padded to the longest (ELL format).
-
-    A fixed number of entries per row lets the right-hand side's loop run
-    without the mispredicted branches of varying row lengths.
-    """
-    counts = np.diff(matrix.indptr)
-    rows = np.flatnonzero(counts)
-    width = max(int(counts.max()), 1)
-    cols = np.zeros((rows.size, width), dtype=np.int64)
-    data = np.zeros((rows.size, width))
-    for r, g in enumerate(rows):
-        lo, hi = matrix.indptr[g], matrix.indptr[g + 1]
-        cols[r, :hi - lo] = matrix.indices[lo:hi]
-        data[r, :hi - lo] = matrix.data[lo:hi]
-    return {name + '_rows': rows.astype(np.int64), name + '_row_cols': cols,
-            name + '_row_data': data}

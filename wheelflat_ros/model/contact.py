@@ -45,10 +45,12 @@ the two unknowns (rail, sleeper) of each voided pad.
 """
 
 import math
+from typing import NamedTuple
 
 import numba
 import numpy as np
 
+from .rail import element_cubics
 from .wheel import surface_point
 
 
@@ -67,27 +69,47 @@ def window_directions(half_width, n_points, nominal_radius):
     return np.arcsin(np.linspace(-half_width, half_width, n_points) / nominal_radius)
 
 
+class WindowGeometry(NamedTuple):
+    """The wheel surface over the contact window, one entry per window point k."""
+
+    offset: np.ndarray          # s_k, horizontal offset from the wheel centre, m
+    offset_rate: np.ndarray     # ds_k/dt, m/s
+    gap: np.ndarray             # gap_k above the nominal circle's lowest point, m
+    gap_rate: np.ndarray        # d gap_k / dt, m/s
+    radius: np.ndarray          # polar radius r_k of the profile, m
+    stiffness: np.ndarray       # k_k of Eq. 36
+    candidates: np.ndarray      # int64: the points that can touch, in order
+
+
+def new_window_geometry(n_points):
+    """Allocate the arrays of a WindowGeometry of ``n_points`` points."""
+    return WindowGeometry(*[np.zeros(n_points) for _ in range(6)],
+                          candidates=np.zeros(n_points, dtype=np.int64))
+
+
 @numba.njit(cache=True, nogil=True, fastmath={'contract'}, inline='always')
-def window_geometry(table, dips, screen, nominal_radius, psi, sin_psi, cos_psi, beta, spin,
-                    kappa, hertz_coef, offset, offset_rate, gap, gap_rate, radius, stiffness,
-                    k_lo, k_hi, candidates):
+def window_geometry(model, geo, screen, beta, spin, k_lo, k_hi):
     """Wheel surface over the window at flat angle ``beta``; contact stiffnesses.
 
-    Fills, per window point, the horizontal offset and gap of the wheel
-    surface (and their rates; beta decreases at ``spin``), the polar radius,
-    and the point stiffness: ``kappa h_k`` (distributed) or, for the
-    single-point Hertz model (``hertz_coef`` = 4/3 E_ekv > 0),
-    ``hertz_coef sqrt(R_W)`` with R_W the polar radius (Eqs. 37, 39).
-    Only points ``k_lo..k_hi`` are looked at (and their neighbours, for the
-    weights); ``candidate_range`` says which points can touch.  A point
-    whose gap, bounded from below with the coarse ``dips`` table
-    (wheel.dip_table), is at least ``screen`` cannot touch: it gets only its
-    nominal offset, for its neighbours' weights, and since neighbouring gaps
-    differ by far less than the screen margin, no neighbour of a touching
-    point is ever treated so.  The others of ``k_lo..k_hi`` are written, in
-    order, to ``candidates``; returns their number.  The contact kernels
-    visit those only.
+    Fills ``geo`` (a WindowGeometry) per window point: the horizontal offset
+    and gap of the wheel surface (Eq. 32) and their rates (beta decreases
+    at ``spin``), the polar radius, and the point stiffness: ``kappa h_k``
+    (distributed) or, for the single-point Hertz model (``hertz_coef`` =
+    4/3 E_ekv > 0), ``hertz_coef sqrt(R_W)`` with R_W the polar radius
+    (Eqs. 37, 39).  Only points ``k_lo..k_hi`` are looked at (and their
+    neighbours, for the weights); ``candidate_range`` says which points can
+    touch.  A point whose gap, bounded from below with the coarse ``dips``
+    table (wheel.dip_table), is at least ``screen`` cannot touch: it gets only
+    its nominal offset, for its neighbours' weights, and since neighbouring
+    gaps differ by far less than the screen margin, no neighbour of a
+    touching point is ever treated so.  The others of ``k_lo..k_hi`` are
+    written, in order, to ``geo.candidates``; returns their number.  The
+    contact kernels visit those only.
     """
+    psi, sin_psi, cos_psi = model.psi, model.sin_psi, model.cos_psi
+    nominal_radius = model.nominal_radius
+    dips = model.dips
+    offset = geo.offset
     n = psi.shape[0]
     g_lo = max(k_lo - 1, 0)
     g_hi = min(k_hi + 1, n - 1)
@@ -101,26 +123,37 @@ def window_geometry(table, dips, screen, nominal_radius, psi, sin_psi, cos_psi, 
         if bound >= screen:
             offset[k] = nominal_radius * sin_psi[k]
             continue
-        s, g, s_rate, g_rate, r = surface_point(table, nominal_radius, sin_psi[k],
+        s, g, s_rate, g_rate, r = surface_point(model.table, nominal_radius, sin_psi[k],
                                                 cos_psi[k], psi[k] - beta, spin)
         offset[k] = s
-        gap[k] = g
-        offset_rate[k] = s_rate
-        gap_rate[k] = g_rate
-        radius[k] = r
+        geo.gap[k] = g
+        geo.offset_rate[k] = s_rate
+        geo.gap_rate[k] = g_rate
+        geo.radius[k] = r
         if k_lo <= kk <= k_hi:
-            candidates[count] = kk
+            geo.candidates[count] = kk
             count += 1
-    if hertz_coef > 0.0:
+    if model.hertz_coef > 0.0:
         if count:
-            stiffness[0] = hertz_coef * math.sqrt(radius[0])
+            geo.stiffness[0] = model.hertz_coef * math.sqrt(geo.radius[0])
         return count
     for c in range(count):
-        k = candidates[c]
+        k = geo.candidates[c]
         lo = offset[k - 1] if k > 0 else offset[k]
         hi = offset[k + 1] if k < n - 1 else offset[k]
-        stiffness[k] = kappa * 0.5 * (hi - lo)
+        geo.stiffness[k] = model.kappa * 0.5 * (hi - lo)
     return count
+
+
+def full_window(model, beta, spin=0.0):
+    """Return (geometry, number of candidates) of every window point, unscreened.
+
+    The slow paths (statics, the reference integrator, the checks) look at
+    the whole window; the step kernel screens it (``candidate_range``).
+    """
+    n = model.psi.shape[0]
+    geo = new_window_geometry(n)
+    return geo, window_geometry(model, geo, math.inf, beta, spin, 0, n - 1)
 
 
 @numba.njit(cache=True, nogil=True, inline='always')
@@ -174,47 +207,88 @@ def candidate_range(reach, beta, nominal_radius, window_half, spacing, n_points,
     return k_lo, k_hi
 
 
-@numba.njit(cache=True, nogil=True, fastmath={'contract'}, inline='always')
-def nonlinear_forces(model, u, v, node_first, n_rail, iq1, x_centre, offset, offset_rate,
-                     gap, gap_rate, stiffness, damping_factor, rate_coef, pad_c, void_rail,
-                     void_sleeper, force, jac, candidates, n_candidates, jacobian=True):
-    """Nonlinear forces on the local unknowns and their Jacobian.
+@numba.njit(cache=True, nogil=True, inline='always')
+def unilateral_pad_force(closing, rate, pad_k, pad_c):
+    """Force of a pad that pushes only (Eqs. 15-17), compression positive.
 
-    ``u``, ``v``: local displacements and velocities (the first ``n_rail``
-    are the rail unknowns from node ``node_first`` on); ``rate_coef`` is
-    d(velocity)/d(displacement) of the integrator (gamma / (beta dt) for
-    Newmark, 0 for statics); ``damping_factor`` is 3/4 (1 - e^2) / delta_max
-    (0 disables Eq. 40); ``pad_c`` the voided pads' damping (0 for statics).
-    Fills ``force`` and, if ``jacobian``, ``jac`` = d force / d u (a
-    Newton iteration that only checks its residual skips it).  Only the
-    window points ``candidates[:n_candidates]`` (window_geometry) are visited.
-
-    On an element w, w_dot and w' are polynomials in xi, and the point
-    contributions enter the element's forces and Jacobian only through the
-    moments sum f xi^p, sum ds xi^p, sum dv xi^p, combined at the end of the
-    element with the shape-function product tables (rail.shape_polynomials).
-
-    Returns (normal contact force, largest penetration, points in contact).
+    ``closing`` is delta_pad = q_sl - w - Delta_sl of Eq. 17 and ``rate``
+    its time derivative; the pad acts while it is closed and the force it
+    would give is compressive.
     """
-    m = u.shape[0]
-    for i in range(m):
-        force[i] = 0.0
-    if jacobian:
-        for i in range(m):
-            for j in range(m):
-                jac[i, j] = 0.0
-    le = model.element_length
-    inv_le = 1.0 / le
-    speed = model.speed
-    exponent = model.exponent
-    pn = model.poly_n
+    if closing <= 0.0:
+        return 0.0
+    f = pad_k * closing + pad_c * rate
+    return f if f > 0.0 else 0.0
+
+
+@numba.njit(cache=True, nogil=True, inline='always')
+def pad_force(model, j, u, v):
+    """Rail-pad force at sleeper j (0-based) from the global state, compression positive.
+
+    A pad of the linear track is bilateral (Eq. 15 with H = 1); a voided
+    sleeper's pad is unilateral beyond its gap.
+    """
+    r = model.pad_rail[j]
+    q = model.pad_sleeper[j]
+    closing = u[q] - u[r]
+    rate = v[q] - v[r]
+    if model.pad_voided[j] == 1:
+        return unilateral_pad_force(closing - model.void_gap, rate, model.pad_k, model.pad_c)
+    return model.pad_k * closing + model.pad_c * rate
+
+
+@numba.njit(cache=True, nogil=True)
+def pad_forces(model, u, v):
+    """Every sleeper's rail-pad force (``pad_force``) as an array, for the slow paths."""
+    out = np.empty(model.n_sleepers)
+    for j in range(model.n_sleepers):
+        out[j] = pad_force(model, j, u, v)
+    return out
+
+
+@numba.njit(cache=True, nogil=True, fastmath={'contract'}, inline='always')
+def point_force(pen, w_rate, stiffness, exponent, damping_factor, rate_coef, advect):
+    """Force of one window point (Eq. 36 with D of Eq. 40) and its derivatives.
+
+    Returns (f, ds, dv) with df/du = ds B + dv B' for the point's
+    penetration B (Eqs. 55-57); f = 0 once D <= 0 (the point separates).
+    """
+    d = 1.0 + damping_factor * w_rate
+    if d <= 0.0:
+        return 0.0, 0.0, 0.0
+    if exponent == 1.0:
+        elastic = stiffness * pen
+        slope = stiffness
+    else:
+        elastic = stiffness * pen ** exponent
+        slope = exponent * stiffness * pen ** (exponent - 1.0)
+    return (elastic * d, slope * d + elastic * damping_factor * rate_coef,
+            elastic * damping_factor * advect)
+
+
+@numba.njit(cache=True, nogil=True, fastmath={'contract'}, inline='always')
+def contact_forces(model, geo, n_candidates, u, v, node_first, n_rail, iq1, x_centre,
+                   rates, force, jac, jacobian):
+    """Add the distributed contact's forces (Eqs. 49-50) and Jacobian to ``force``, ``jac``.
+
+    Visits the window points ``geo.candidates[:n_candidates]`` in order, so
+    that the points of one rail element come together.  On an element w,
+    w_dot and w' are polynomials in xi, and the point contributions enter
+    the element's forces and Jacobian only through the moments sum f xi^p,
+    sum ds xi^p, sum dv xi^p, added at the end of the element
+    (``_add_element``).  Returns (normal contact force, largest
+    penetration, points in contact).
+    """
+    rate_coef, damping_factor = rates[0], rates[1]
+    inv_le = 1.0 / model.element_length
     pdn = model.poly_dn
+    gap, stiffness = geo.gap, geo.stiffness
     total = 0.0
     max_pen = -1e30
     touching = 0
     q1 = u[iq1]
     vq1 = v[iq1]
-    reach = rail_reach(u, n_rail, iq1, le)
+    reach = rail_reach(u, n_rail, iq1, model.element_length)
     e_cur = -1
     base = 0
     c0 = c1 = c2 = c3 = 0.0         # w(xi)
@@ -223,28 +297,22 @@ def nonlinear_forces(model, u, v, node_first, n_rail, iq1, x_centre, offset, off
     mf0 = mf1 = mf2 = mf3 = 0.0
     md0 = md1 = md2 = md3 = md4 = md5 = md6 = 0.0
     mv0 = mv1 = mv2 = mv3 = mv4 = mv5 = 0.0
-    for c in range(n_candidates + 1):
-        last = c == n_candidates
-        if not last:
-            k = candidates[c]
-            if gap[k] >= reach:
-                if reach - gap[k] > max_pen:
-                    max_pen = reach - gap[k]
-                continue
-            xu = (x_centre + offset[k]) * inv_le
-            e = min(max(int(xu), 0), model.n_elements - 1)
-        else:
-            e = -2
+    for c in range(n_candidates):
+        k = geo.candidates[c]
+        if gap[k] >= reach:
+            if reach - gap[k] > max_pen:
+                max_pen = reach - gap[k]
+            continue
+        xu = (x_centre + geo.offset[k]) * inv_le
+        e = min(max(int(xu), 0), model.n_elements - 1)
         if e != e_cur:
             if e_cur >= 0 and (md0 != 0.0 or mf0 != 0.0):
                 _add_element(model, base, iq1, force, jac, mf0, mf1, mf2, mf3,
                              md0, md1, md2, md3, md4, md5, md6,
                              mv0, mv1, mv2, mv3, mv4, mv5, jacobian)
-            if last:
-                break
             e_cur = e
             base = 2 * (e - node_first)
-            c0, c1, c2, c3, v0, v1, v2, v3 = _element_cubics(pn, u, v, base)
+            c0, c1, c2, c3, v0, v1, v2, v3 = element_cubics(model.poly_n, u, v, base)
             s0 = s1 = s2 = 0.0
             for a in range(4):
                 ua = u[base + a]
@@ -255,25 +323,18 @@ def nonlinear_forces(model, u, v, node_first, n_rail, iq1, x_centre, offset, off
             md0 = md1 = md2 = md3 = md4 = md5 = md6 = 0.0
             mv0 = mv1 = mv2 = mv3 = mv4 = mv5 = 0.0
         xi = xu - e
-        pen = ((c3 * xi + c2) * xi + c1) * xi + c0 - q1 - gap[k]
+        pen = ((c3 * xi + c2) * xi + c1) * xi + c0 - q1 - gap[k]       # Eq. 32
         if pen > max_pen:
             max_pen = pen
         if pen <= 0.0:
             continue
         touching += 1
-        advect = speed + offset_rate[k]
+        advect = model.speed + geo.offset_rate[k]
         w_rate = ((v3 * xi + v2) * xi + v1) * xi + v0 + advect * ((s2 * xi + s1) * xi + s0)
-        d = 1.0 + damping_factor * (w_rate - vq1 - gap_rate[k])
-        if d <= 0.0:
+        f, ds, dv = point_force(pen, w_rate - vq1 - geo.gap_rate[k], stiffness[k],  # Eq. 34
+                                model.exponent, damping_factor, rate_coef, advect)
+        if f == 0.0:
             continue
-        kp = stiffness[k]
-        if exponent == 1.0:
-            elastic = kp * pen
-            slope = kp
-        else:
-            elastic = kp * pen ** exponent
-            slope = exponent * kp * pen ** (exponent - 1.0)
-        f = elastic * d
         total += f
         x2 = xi * xi
         x3 = x2 * xi
@@ -283,9 +344,6 @@ def nonlinear_forces(model, u, v, node_first, n_rail, iq1, x_centre, offset, off
         mf3 += f * x3
         if not jacobian:
             continue
-        # df/du = (slope D + elastic c_e rate_coef) B + elastic c_e advect B'
-        ds = slope * d + elastic * damping_factor * rate_coef
-        dv = elastic * damping_factor * advect
         x4 = x2 * x2
         x5 = x4 * xi
         x6 = x3 * x3
@@ -302,14 +360,28 @@ def nonlinear_forces(model, u, v, node_first, n_rail, iq1, x_centre, offset, off
         mv3 += dv * x3
         mv4 += dv * x4
         mv5 += dv * x5
+    if e_cur >= 0 and (md0 != 0.0 or mf0 != 0.0):
+        _add_element(model, base, iq1, force, jac, mf0, mf1, mf2, mf3,
+                     md0, md1, md2, md3, md4, md5, md6, mv0, mv1, mv2, mv3, mv4, mv5,
+                     jacobian)
+    return total, max_pen, touching
+
+
+@numba.njit(cache=True, nogil=True, inline='always')
+def voided_pad_forces(model, u, v, void_rail, void_sleeper, rates, force, jac, jacobian):
+    """Add the unilateral pads' forces and Jacobian (Eqs. 15-17) on the local unknowns.
+
+    ``void_rail[p]``, ``void_sleeper[p]`` are the local indices of voided
+    pad p's rail and sleeper unknowns; ``rates[2]`` is their damping (0 for
+    statics).
+    """
+    rate_coef, pad_c = rates[0], rates[2]
     for p in range(void_rail.shape[0]):
         r = void_rail[p]
         s = void_sleeper[p]
-        pen = u[s] - u[r] - model.void_gap
-        if pen <= 0.0:
-            continue
-        f = model.pad_k * pen + pad_c * (v[s] - v[r])
-        if f <= 0.0:
+        f = unilateral_pad_force(u[s] - u[r] - model.void_gap, v[s] - v[r], model.pad_k,
+                                 pad_c)
+        if f == 0.0:
             continue
         force[r] += f
         force[s] -= f
@@ -320,6 +392,33 @@ def nonlinear_forces(model, u, v, node_first, n_rail, iq1, x_centre, offset, off
         jac[r, r] -= kk
         jac[s, s] -= kk
         jac[s, r] += kk
+
+
+@numba.njit(cache=True, nogil=True, fastmath={'contract'}, inline='always')
+def nonlinear_forces(model, geo, n_candidates, u, v, node_first, n_rail, iq1, x_centre,
+                     void_rail, void_sleeper, rates, force, jac, jacobian=True):
+    """Nonlinear forces F_nl on the local unknowns of the set S, and their Jacobian.
+
+    ``u``, ``v``: local displacements and velocities (the first ``n_rail``
+    are the rail unknowns from node ``node_first`` on, ``iq1`` is m_bg1);
+    ``rates`` = (rate_coef, damping_factor, pad_c): d(velocity)/d(displacement)
+    of the integrator (gamma / (beta dt) for Newmark), 3/4 (1 - e^2) /
+    delta_max of Eq. 40, and the voided pads' damping, all 0 for statics.
+    Fills ``force`` and, if ``jacobian``, ``jac`` = d force / d u (a Newton
+    iteration that only checks its residual skips it).  Returns (normal
+    contact force, largest penetration, points in contact).
+    """
+    m = u.shape[0]
+    for i in range(m):
+        force[i] = 0.0
+    if jacobian:
+        for i in range(m):
+            for j in range(m):
+                jac[i, j] = 0.0
+    total, max_pen, touching = contact_forces(model, geo, n_candidates, u, v, node_first,
+                                              n_rail, iq1, x_centre, rates, force, jac,
+                                              jacobian)
+    voided_pad_forces(model, u, v, void_rail, void_sleeper, rates, force, jac, jacobian)
     return total, max_pen, touching
 
 
@@ -361,40 +460,38 @@ def _add_element(model, base, iq1, force, jac, mf0, mf1, mf2, mf3, md0, md1, md2
 
 
 @numba.njit(cache=True, nogil=True, fastmath={'contract'}, inline='always')
-def friction_outputs(poly_n, u, v, node_first, n_rail, iq1, x_centre, element_length,
-                     n_elements, offset, offset_rate, gap, gap_rate, stiffness, exponent,
-                     damping_factor, speed, spin, radius, cos_psi, sin_psi, head_height,
-                     mu, slip_scale, candidates, n_candidates):
+def friction_outputs(model, geo, n_candidates, u, v, node_first, n_rail, iq1, x_centre):
     """Friction force and torque on the wheel (Eqs. 61-66); outputs only.
 
     Slip at each point in contact (Eqs. 61-63):
     eps = (V - Omega r cos(psi) - u_dot) / V with the rail surface's
     longitudinal velocity u_dot = h (w_dot' + V w''), and mu(eps) =
     mu tanh(eps / eps0) regularises pure rolling.  The angle alpha of
-    Eqs. 65-66 between the vertical and the radius is psi.  As in
-    ``nonlinear_forces``, w and w_dot are cubics in xi on each element
-    (``poly_n``: rail.shape_polynomials), evaluated point by point.
+    Eqs. 65-66 between the vertical and the radius is psi.  The normal force
+    of each point is ``point_force``'s, as in ``contact_forces``.
     """
-    inv_le = 1.0 / element_length
+    inv_le = 1.0 / model.element_length
     inv_le2 = inv_le * inv_le
+    speed = model.speed
+    gap = geo.gap
     fx = 0.0
     my = 0.0
     q1 = u[iq1]
     vq1 = v[iq1]
-    reach = rail_reach(u, n_rail, iq1, element_length)
+    reach = rail_reach(u, n_rail, iq1, model.element_length)
     e_cur = -1
     c0 = c1 = c2 = c3 = 0.0         # w(xi)
     d0 = d1 = d2 = d3 = 0.0         # w_dot(xi)
     for c in range(n_candidates):
-        k = candidates[c]
+        k = geo.candidates[c]
         if gap[k] >= reach:
             continue
-        xu = (x_centre + offset[k]) * inv_le
-        e = min(max(int(xu), 0), n_elements - 1)
+        xu = (x_centre + geo.offset[k]) * inv_le
+        e = min(max(int(xu), 0), model.n_elements - 1)
         if e != e_cur:
             e_cur = e
-            base = 2 * (e - node_first)
-            c0, c1, c2, c3, d0, d1, d2, d3 = _element_cubics(poly_n, u, v, base)
+            c0, c1, c2, c3, d0, d1, d2, d3 = element_cubics(model.poly_n, u, v,
+                                                            2 * (e - node_first))
         xi = xu - e
         pen = ((c3 * xi + c2) * xi + c1) * xi + c0 - q1 - gap[k]
         if pen <= 0.0:
@@ -403,37 +500,19 @@ def friction_outputs(poly_n, u, v, node_first, n_rail, iq1, x_centre, element_le
         curvature = (6.0 * c3 * xi + 2.0 * c2) * inv_le2                     # w''
         w_dot = ((d3 * xi + d2) * xi + d1) * xi + d0
         slope_dot = ((3.0 * d3 * xi + 2.0 * d2) * xi + d1) * inv_le          # w_dot'
-        w_rate = w_dot + (speed + offset_rate[k]) * slope
-        d = 1.0 + damping_factor * (w_rate - vq1 - gap_rate[k])
-        if d <= 0.0:
+        advect = speed + geo.offset_rate[k]
+        f, _, _ = point_force(pen, w_dot + advect * slope - vq1 - geo.gap_rate[k],
+                              geo.stiffness[k], model.exponent, model.damping_factor, 0.0,
+                              advect)
+        if f == 0.0:
             continue
-        elastic = stiffness[k] * pen if exponent == 1.0 else stiffness[k] * pen ** exponent
-        f = elastic * d
-        slip = (speed - spin * radius[k] * cos_psi[k]
-                - head_height * (slope_dot + speed * curvature)) / speed
-        mu_k = mu * _tanh(slip / slip_scale)
-        fx -= f * mu_k * cos_psi[k]
-        my += f * mu_k * radius[k] + f * radius[k] * sin_psi[k]
+        r = geo.radius[k]
+        slip = (speed - model.spin * r * model.cos_psi[k]
+                - model.head_height * (slope_dot + speed * curvature)) / speed
+        mu_k = model.mu * _tanh(slip / model.slip_scale)
+        fx -= f * mu_k * model.cos_psi[k]
+        my += f * mu_k * r + f * r * model.sin_psi[k]
     return fx, my
-
-
-@numba.njit(cache=True, nogil=True, fastmath={'contract'}, inline='always')
-def _element_cubics(poly_n, u, v, base):
-    """Return the coefficients in xi of w and w_dot on the element starting at ``base``."""
-    c0 = c1 = c2 = c3 = 0.0
-    d0 = d1 = d2 = d3 = 0.0
-    for a in range(4):
-        ua = u[base + a]
-        va = v[base + a]
-        c0 += poly_n[a, 0] * ua
-        c1 += poly_n[a, 1] * ua
-        c2 += poly_n[a, 2] * ua
-        c3 += poly_n[a, 3] * ua
-        d0 += poly_n[a, 0] * va
-        d1 += poly_n[a, 1] * va
-        d2 += poly_n[a, 2] * va
-        d3 += poly_n[a, 3] * va
-    return c0, c1, c2, c3, d0, d1, d2, d3
 
 
 @numba.njit(cache=True, nogil=True, inline='always')

@@ -34,22 +34,32 @@ import numpy as np
 _GAUSS_X, _GAUSS_W = np.polynomial.legendre.leggauss(4)   # exact to degree 7
 
 
+def hermite_coefficients(length):
+    """Coefficients of the Hermite shape functions in powers of xi = x / L (Eq. 2).
+
+    ``coef[a, p]`` is the coefficient of xi^p in N_a; every other form of the
+    shape functions here (values, derivatives, products) is derived from it.
+    """
+    le = length
+    return np.array([[1.0, 0.0, -3.0, 2.0],
+                     [0.0, le, -2.0 * le, le],
+                     [0.0, 0.0, 3.0, -2.0],
+                     [0.0, 0.0, -le, le]])
+
+
+def x_derivative(coef, length):
+    """Coefficients of d/dx of the polynomials ``coef`` in xi (d/dx = (1/L) d/dxi)."""
+    out = np.zeros_like(coef)
+    out[:, :-1] = coef[:, 1:] * np.arange(1, coef.shape[1]) / length
+    return out
+
+
 def shape(xi, length):
     """Hermite shape functions N(xi) and their x-derivatives N', N''."""
-    xi = np.asarray(xi, dtype=float)
-    n = np.stack([1 - 3 * xi**2 + 2 * xi**3,
-                  length * (xi - 2 * xi**2 + xi**3),
-                  3 * xi**2 - 2 * xi**3,
-                  length * (-xi**2 + xi**3)], axis=-1)
-    dn = np.stack([(-6 * xi + 6 * xi**2) / length,
-                   1 - 4 * xi + 3 * xi**2,
-                   (6 * xi - 6 * xi**2) / length,
-                   -2 * xi + 3 * xi**2], axis=-1)
-    ddn = np.stack([(-6 + 12 * xi) / length**2,
-                    (-4 + 6 * xi) / length,
-                    (6 - 12 * xi) / length**2,
-                    (-2 + 6 * xi) / length], axis=-1)
-    return n, dn, ddn
+    n = hermite_coefficients(length)
+    dn = x_derivative(n, length)
+    powers = np.asarray(xi, dtype=float)[..., None] ** np.arange(4)
+    return powers @ n.T, powers @ dn.T, powers @ x_derivative(dn, length).T
 
 
 def element_matrices(length, bending_stiffness, mass_per_length, axial_force):
@@ -63,32 +73,36 @@ def element_matrices(length, bending_stiffness, mass_per_length, axial_force):
     return mass, k_bend + k_axial
 
 
-@numba.njit(cache=True, nogil=True, inline='always')
-def shape_at(x, length, inv_length, n_elements, n, dn, ddn):
-    """Locate x on the rail; fill N, N', N'' (x-derivatives) there.
+@numba.njit(cache=True, nogil=True, fastmath={'contract'}, inline='always')
+def element_cubics(poly_n, u, v, base):
+    """Coefficients in xi of w and w_dot on the element whose unknowns start at ``base``.
 
-    Returns the element holding x (clamped to the rail).  ``inv_length`` is
-    1 / length, so the step kernel multiplies instead of dividing.
+    ``poly_n`` is the first table of ``shape_polynomials``; w = sum_a N_a u_a.
     """
-    u = x * inv_length
-    e = min(max(int(u), 0), n_elements - 1)
-    xi = u - e
-    xi2 = xi * xi
-    xi3 = xi2 * xi
-    inv2 = inv_length * inv_length
-    n[0] = 1.0 - 3.0 * xi2 + 2.0 * xi3
-    n[1] = length * (xi - 2.0 * xi2 + xi3)
-    n[2] = 3.0 * xi2 - 2.0 * xi3
-    n[3] = length * (xi3 - xi2)
-    dn[0] = (6.0 * xi2 - 6.0 * xi) * inv_length
-    dn[1] = 1.0 - 4.0 * xi + 3.0 * xi2
-    dn[2] = (6.0 * xi - 6.0 * xi2) * inv_length
-    dn[3] = 3.0 * xi2 - 2.0 * xi
-    ddn[0] = (12.0 * xi - 6.0) * inv2
-    ddn[1] = (6.0 * xi - 4.0) * inv_length
-    ddn[2] = (6.0 - 12.0 * xi) * inv2
-    ddn[3] = (6.0 * xi - 2.0) * inv_length
-    return e
+    c0 = c1 = c2 = c3 = 0.0
+    d0 = d1 = d2 = d3 = 0.0
+    for a in range(4):
+        ua = u[base + a]
+        va = v[base + a]
+        c0 += poly_n[a, 0] * ua
+        c1 += poly_n[a, 1] * ua
+        c2 += poly_n[a, 2] * ua
+        c3 += poly_n[a, 3] * ua
+        d0 += poly_n[a, 0] * va
+        d1 += poly_n[a, 1] * va
+        d2 += poly_n[a, 2] * va
+        d3 += poly_n[a, 3] * va
+    return c0, c1, c2, c3, d0, d1, d2, d3
+
+
+@numba.njit(cache=True, nogil=True, fastmath={'contract'}, inline='always')
+def rail_displacement_at(poly_n, u, x, element_length, n_elements):
+    """Rail displacement w(x) from the global unknowns ``u`` (x clamped to the rail)."""
+    xu = x / element_length
+    e = min(max(int(xu), 0), n_elements - 1)
+    c0, c1, c2, c3, _, _, _, _ = element_cubics(poly_n, u, u, 2 * e)
+    xi = xu - e
+    return ((c3 * xi + c2) * xi + c1) * xi + c0
 
 
 def shape_polynomials(length):
@@ -100,15 +114,8 @@ def shape_polynomials(length):
     With them the contact sums moments of xi over an element's points instead
     of evaluating and scattering shape functions point by point.
     """
-    le = length
-    n = np.array([[1.0, 0.0, -3.0, 2.0],
-                  [0.0, le, -2.0 * le, le],
-                  [0.0, 0.0, 3.0, -2.0],
-                  [0.0, 0.0, -le, le]])
-    dn = np.array([[0.0, -6.0 / le, 6.0 / le, 0.0],
-                   [1.0, -4.0, 3.0, 0.0],
-                   [0.0, 6.0 / le, -6.0 / le, 0.0],
-                   [0.0, -2.0, 3.0, 0.0]])
+    n = hermite_coefficients(length)
+    dn = x_derivative(n, length)
     n_n = np.zeros((4, 4, 7))
     n_dn = np.zeros((4, 4, 7))
     for b in range(4):

@@ -69,40 +69,6 @@ class Layout(NamedTuple):
         return j * self.elements_per_bay
 
 
-class Substructures(NamedTuple):
-    """The unknowns split for the substructured solve (solver.substructure)."""
-
-    bay_first: np.ndarray         # (n_bays,) first unknown of each bay's interior
-    n_interior: int               # unknowns in one bay's interior
-    bay_ends: np.ndarray          # (n_bays, 4) w, theta of the rail nodes at its ends
-    separator_blocks: list        # per sleeper, arrays of unknowns
-
-
-def substructures(lay: Layout) -> Substructures:
-    """Split the unknowns into bay interiors and separators.
-
-    A bay's interior is its rail nodes strictly between two sleepers: they
-    are consecutive unknowns, coupled only to the rail nodes above the
-    sleepers at the bay's ends.  The separators are, per sleeper, the rail
-    node above it, the sleeper and its ballast column (six unknowns).  Once
-    the interiors are condensed, each sleeper's block is coupled only to its
-    neighbours' (through the condensed rail and the ballast shear elements).
-    The vehicle is coupled to the track only through the contact.
-    """
-    n_bays = lay.n_sleepers - 1
-    bay_first = np.array([2 * (lay.sleeper_node(b) + 1) for b in range(n_bays)],
-                         dtype=np.int64)
-    ends = np.array([[2 * lay.sleeper_node(b), 2 * lay.sleeper_node(b) + 1,
-                      2 * lay.sleeper_node(b + 1), 2 * lay.sleeper_node(b + 1) + 1]
-                     for b in range(n_bays)], dtype=np.int64).reshape(n_bays, 4)
-    blocks = []
-    for j in range(lay.n_sleepers):
-        node = lay.sleeper_node(j)
-        blocks.append(np.array([2 * node, 2 * node + 1, lay.sleeper(j), lay.ballast(j, 1),
-                                lay.ballast(j, 2), lay.ballast(j, 3)], dtype=np.int64))
-    return Substructures(bay_first, 2 * (lay.elements_per_bay - 1), ends, blocks)
-
-
 def make_layout(p):
     """Unknown numbering for the parameter set ``p``."""
     n_el = (p['n_sleepers'] - 1) * p['elements_per_bay']

@@ -34,6 +34,15 @@ track's length), and the full update is a second solve whose right-hand
 side, the converged forces, is zero behind the wheel.  Every step ends
 with a residual check; a step that does not converge stops the kernel
 with a status the caller turns into an error.
+
+The pieces, as MuJoCo splits them: the compiled model (model.compiled) and
+the :class:`Integrator` (the factor of A and its tables) are constant; the
+:class:`State` is what a passage advances; the :class:`StepWork` holds the
+scratch arrays, allocated once, with one :class:`Window` (the contact
+window's geometry and its Newton block).  ``advance`` is a sequence of
+named steps, each an inlined helper; ``section`` marks where each begins
+(a no-op here: tools/profile_step.py compiles a copy that reads the cycle
+counter there).
 """
 
 import math
@@ -41,15 +50,21 @@ from typing import NamedTuple
 
 import numba
 import numpy as np
-import scipy.sparse as sp
 
 from .fpenv import flush_subnormals, restore_fp_control
-from .substructure import solve, solve_work, substructure, Substructure
-from .record import n_columns
-from ..model.compiled import Model
-from ..model.contact import (candidate_range, friction_outputs, nonlinear_forces, rail_reach,
-                             window_geometry)
-from ..model.rail import shape_at
+from .record import (COL_CONTACT_FORCE, COL_CONTACT_LENGTH, COL_FLAT_ANGLE,
+                     COL_FRICTION_FORCE, COL_FRICTION_TORQUE, COL_MAX_PENETRATION,
+                     COL_NEWTON_ITERATIONS, COL_RAIL_DISPLACEMENT, COL_T,
+                     COL_VEHICLE_ACCELERATION, COL_VEHICLE_DISPLACEMENT, COL_VEHICLE_VELOCITY,
+                     COL_WHEEL_POSITION, FIXED_COLUMNS, N_VEHICLE, SLEEPER_DISPLACEMENT,
+                     SLEEPER_PAD_FORCE, SLEEPER_VELOCITY)
+from .substructure import solve, solve_work, SolveWork, substructure, Substructure, \
+    track_partition
+from ..model.compiled import Csr, Model, to_scipy
+from ..model.contact import (candidate_range, friction_outputs, new_window_geometry,
+                             nonlinear_forces, pad_force, rail_reach, window_geometry,
+                             WindowGeometry)
+from ..model.rail import rail_displacement_at
 
 BETA = 0.25
 GAMMA = 0.5
@@ -57,6 +72,30 @@ GAMMA = 0.5
 STATUS_OK = 0
 STATUS_NEWTON_FAILED = 1
 STATUS_NOT_FINITE = 2
+
+#: reach margin (m) of the first try of a step's contact screening; a step
+#: whose converged rail reach exceeds it is redone with a wider screen.
+SCREEN_MARGIN = 3e-5
+#: tries of a step's screening (each widens it) before the step fails
+SCREEN_TRIES = 8
+
+#: The step's sections, in the order ``advance`` enters them (the profile's rows).
+SECTIONS = ('window (the set S)', 'right-hand side b_n', 'solve A^-1 b_n',
+            'Newton: set-up and linear algebra', 'window geometry and screening',
+            'contact forces (and Jacobian)', 'solve A^-1 P_S F', 'Newmark update',
+            'friction (recorded steps)', 'record row')
+(SEC_WINDOW, SEC_RHS, SEC_SOLVE, SEC_NEWTON, SEC_GEOMETRY, SEC_FORCES, SEC_CORRECTION,
+ SEC_UPDATE, SEC_FRICTION, SEC_RECORD) = range(len(SECTIONS))
+#: the profile's slot for time outside the sections
+SEC_OUTSIDE = len(SECTIONS)
+
+
+class Ell(NamedTuple):
+    """A sparse matrix by its nonempty rows, each padded to one width (ELL format)."""
+
+    rows: np.ndarray        # the nonempty rows
+    cols: np.ndarray        # (rows, width) columns, 0 for padding
+    data: np.ndarray        # (rows, width) values, 0 for padding
 
 
 class Integrator(NamedTuple):
@@ -76,6 +115,7 @@ class Integrator(NamedTuple):
     inv_void: np.ndarray     # (voided pads' unknowns, n): their columns of A^-1
     void_index: np.ndarray   # global unknown -> row of inv_void, or -1
     inv_vehicle: np.ndarray  # (4, 4): the vehicle's block of A^-1
+    damping: Ell             # C by rows, for the right-hand side
 
 
 class State(NamedTuple):
@@ -89,17 +129,67 @@ class State(NamedTuple):
     status: np.ndarray       # [code, t, residual, iterations]
 
 
-def csr(model: Model, name: str) -> sp.csr_matrix:
-    """One of the model's matrices ('mass', 'damp', 'stiff') as scipy CSR."""
-    n = model.n_dofs
-    return sp.csr_matrix((getattr(model, name + '_data'), getattr(model, name + '_indices'),
-                          getattr(model, name + '_indptr')), shape=(n, n))
+class Window(NamedTuple):
+    """One contact window: its set S, the wheel geometry over it and its Newton block.
+
+    The arrays are sized for the largest S (``window_capacity``); a step
+    uses the first m entries.  A second wheel would be a second Window.
+    """
+
+    geo: WindowGeometry
+    dofs: np.ndarray         # S as global unknowns
+    dofs_prev: np.ndarray    # S of the last step: where f_nl is nonzero
+    void_r: np.ndarray       # local index of each voided pad's rail unknown
+    void_s: np.ndarray       # and of its sleeper
+    g: np.ndarray            # (m, m) A^-1[S, S]
+    jac: np.ndarray          # (m, m) dF_nl/du_S
+    newton: np.ndarray       # (m, m) I - A^-1[S, S] dF_nl/du_S
+    u_s: np.ndarray          # the Newton iterate u_S
+    v_s: np.ndarray          # its Newmark velocity
+    lin_s: np.ndarray        # (A^-1 b_n)_S
+    un_s: np.ndarray         # u_S of the last step
+    vel_const: np.ndarray    # the part of v_S that u_S does not change
+    force: np.ndarray        # F_nl(u_S)
+    resid: np.ndarray        # minus the residual of Eq. 71 on S
+    delta: np.ndarray        # the Newton correction
 
 
-def newmark_matrix(model: Model, dt: float) -> sp.csr_matrix:
-    """Assemble A of Eq. 71 without the nonlinear tangent terms."""
-    return (csr(model, 'stiff') + GAMMA / (BETA * dt) * csr(model, 'damp')
-            + 1.0 / (BETA * dt * dt) * csr(model, 'mass')).tocsr()
+class StepWork(NamedTuple):
+    """Scratch of ``advance``, allocated once per simulation (``make_work``)."""
+
+    window: Window
+    u_lin: np.ndarray        # A^-1 b_n
+    rhs: np.ndarray          # b_n
+    pvec: np.ndarray         # a1 u + a2 v + a3 a: the mass's predictor terms
+    qvec: np.ndarray         # a4 u + a5 v + a6 a: the damping's
+    corr: np.ndarray         # A^-1 P_S F_nl
+    f_rhs: np.ndarray        # the converged forces, zero off S between steps
+    solve: SolveWork
+    profile: np.ndarray      # (3, sections + 1) int64: see ``section``
+
+
+def newmark_matrix(model: Model, dt: float):
+    """Assemble A of Eq. 71 (scipy CSR) without the nonlinear tangent terms."""
+    return (to_scipy(model.stiffness) + GAMMA / (BETA * dt) * to_scipy(model.damping)
+            + 1.0 / (BETA * dt * dt) * to_scipy(model.mass)).tocsr()
+
+
+def by_rows(matrix: Csr) -> Ell:
+    """Return the nonempty rows of a CSR matrix, each padded to the longest.
+
+    A fixed number of entries per row lets the right-hand side's loop run
+    without the mispredicted branches of varying row lengths.
+    """
+    counts = np.diff(matrix.indptr)
+    rows = np.flatnonzero(counts)
+    width = max(int(counts.max()), 1)
+    cols = np.zeros((rows.size, width), dtype=np.int64)
+    data = np.zeros((rows.size, width))
+    for r, g in enumerate(rows):
+        lo, hi = matrix.indptr[g], matrix.indptr[g + 1]
+        cols[r, :hi - lo] = matrix.indices[lo:hi]
+        data[r, :hi - lo] = matrix.data[lo:hi]
+    return Ell(rows.astype(np.int64), cols, data)
 
 
 @numba.njit(cache=True, nogil=True)
@@ -117,15 +207,12 @@ def window_capacity(model):
 def make_integrator(model: Model, dt: float, tolerance: float,
                     max_iterations: int) -> Integrator:
     """Factor A once and tabulate the entries of A^-1 that S can need."""
-    a = newmark_matrix(model, dt)
-    sub = substructure(a, model.bay_first, model.n_interior, model.bay_ends,
-                       list(model.separator_blocks),
-                       np.arange(model.first_vehicle, model.n_dofs))
+    sub = substructure(newmark_matrix(model, dt), track_partition(model))
     n = model.n_dofs
     n_rail = 2 * model.n_nodes
     half = min(window_rail_unknowns(model), n_rail - 1)    # S's rail pairs lie within it
     band = np.zeros((n_rail, 2 * half + 1))
-    _inverse_band(sub, n, half, model.n_elements // max(sub.n_bays, 1), band)
+    _inverse_band(sub, n, half, model.elements_per_bay, band)
     voided = np.unique(np.concatenate([model.void_rail, model.void_sleeper]))
     inv_void = np.zeros((voided.size, n))
     work = solve_work(sub)
@@ -141,7 +228,23 @@ def make_integrator(model: Model, dt: float, tolerance: float,
         a3=1.0 / (2.0 * BETA) - 1.0, a4=GAMMA / (BETA * dt), a5=GAMMA / BETA - 1.0,
         a6=dt * (GAMMA / (2.0 * BETA) - 1.0), tolerance=tolerance,
         max_iterations=max_iterations, sub=sub, inv_band=band, inv_void=inv_void,
-        void_index=void_index, inv_vehicle=sub.vehicle_inv)
+        void_index=void_index, inv_vehicle=sub.vehicle_inv, damping=by_rows(model.damping))
+
+
+def make_work(model: Model, integ: Integrator) -> StepWork:
+    """Allocate the scratch arrays of ``advance`` once."""
+    n = model.n_dofs
+    max_m = window_capacity(model)
+    n_void = model.void_rail.shape[0]
+
+    def vectors(count, size, dtype=float):
+        return [np.zeros(size, dtype=dtype) for _ in range(count)]
+
+    window = Window(new_window_geometry(model.psi.shape[0]),
+                    *vectors(2, max_m, np.int64), *vectors(2, n_void, np.int64),
+                    *[np.zeros((max_m, max_m)) for _ in range(3)], *vectors(8, max_m))
+    return StepWork(window, *vectors(6, n), solve=solve_work(integ.sub),
+                    profile=np.zeros((3, SEC_OUTSIDE + 1), dtype=np.int64))
 
 
 @numba.njit(cache=True, nogil=True)
@@ -213,15 +316,13 @@ def new_state(model: Model, u, x_start: float, beta_start: float) -> State:
 
 
 @numba.njit(cache=True, nogil=True, fastmath={'contract'}, inline='always')
-def newmark_rhs(rail_element_mass, n_nodes, point_mass, c_rows, c_cols, c_data, load, p, q,
-                out):
+def newmark_rhs(rail_element_mass, n_nodes, point_mass, damping, load, p, q, out):
     """Form the right-hand side b_n = load + M p + C q of Eq. 71 in ``out``.
 
     M is the rail's consistent mass (every element has the same 4x4 M_e of
     Eq. 8, so a rail node's two rows are one stencil over its neighbours)
     plus the lumped masses; C is sparse (pads, ballast, vehicle and any
-    Rayleigh damping of the rail), given by its nonempty rows ``c_rows``
-    with their ``c_cols`` and ``c_data`` padded to one width.
+    Rayleigh damping of the rail), given by rows (``Ell``).
     """
     for g in range(out.shape[0]):
         out[g] = load[g] + point_mass[g] * p[g]
@@ -241,6 +342,7 @@ def newmark_rhs(rail_element_mass, n_nodes, point_mass, c_rows, c_cols, c_data, 
                    + w4 * p[g + 2] + w5 * p[g + 3])
         out[g + 1] += (t0 * p[g - 2] + t1 * p[g - 1] + t2 * p[g] + t3 * p[g + 1]
                        + t4 * p[g + 2] + t5 * p[g + 3])
+    c_rows, c_cols, c_data = damping
     width = c_cols.shape[1]
     for r in range(c_rows.shape[0]):
         s = 0.0
@@ -327,13 +429,267 @@ def window_set(model: Model, x_centre: float):
     return dofs[:m].copy(), node_first, iq1, void_r, void_s
 
 
-#: reach margin (m) of the first try of a step's contact screening; a step
-#: whose converged rail reach exceeds it is redone with a wider screen.
-SCREEN_MARGIN = 3e-5
+@numba.njit(cache=True, nogil=True, inline='always')
+def section(profile, k):
+    """Mark the start of the step's section k (``SECTIONS``); a no-op here.
+
+    tools/profile_step.py compiles the kernel with a version of this that
+    charges the cycles since the last mark to the section then running.
+    """
+
+
+@numba.njit(cache=True, nogil=True, fastmath={'contract'}, inline='always')
+def condense_window(model, integ, win, m, u_lin, u, v, a, f_nl):
+    """Restrict Eq. 71 to S: A^-1[S, S], (A^-1 b_n)_S, the velocity terms, a warm start.
+
+    The first iterate is u_S = (A^-1 b_n)_S + A^-1[S, S] F_nl of the last step.
+    """
+    dofs = win.dofs
+    window_inverse(integ.inv_band, integ.inv_void, integ.void_index, integ.inv_vehicle,
+                   model.first_vehicle, dofs, m, win.g)
+    for i in range(m):
+        win.lin_s[i] = u_lin[dofs[i]]
+        win.un_s[i] = u[dofs[i]]
+        win.vel_const[i] = -integ.a5 * v[dofs[i]] - integ.a6 * a[dofs[i]]
+    for i in range(m):
+        s = win.lin_s[i]
+        for j in range(m):
+            s += win.g[i, j] * f_nl[dofs[j]]
+        win.u_s[i] = s
+
+
+@numba.njit(cache=True, nogil=True, fastmath={'contract'}, inline='always')
+def screen_window(model, win, screen, beta):
+    """The window points that can touch at this screen (Eq. 32's geometry on them only).
+
+    Returns (k_lo, k_hi, number of candidates).
+    """
+    n_pts = model.psi.shape[0]
+    k_lo, k_hi = candidate_range(screen, beta, model.nominal_radius, model.window_half,
+                                 model.spacing, n_pts, model.ripple, model.flat_zone,
+                                 model.psi[0], model.psi[n_pts - 1])
+    n_cand = 0
+    if k_lo <= k_hi:
+        n_cand = window_geometry(model, win.geo, screen, beta, model.spin, k_lo, k_hi)
+    return k_lo, k_hi, n_cand
+
+
+@numba.njit(cache=True, nogil=True, fastmath={'contract'}, inline='always')
+def window_residual(win, m):
+    """Residual r = u_S - (A^-1 b_n)_S - A^-1[S, S] F_nl of Eq. 71 on S; return max |r|.
+
+    Stores -r for the Newton solve; a NaN is kept in the result.
+    """
+    res_norm = 0.0
+    for i in range(m):
+        r = win.u_s[i] - win.lin_s[i]
+        for j in range(m):
+            r -= win.g[i, j] * win.force[j]
+        win.resid[i] = -r
+        if not abs(r) <= res_norm:
+            res_norm = abs(r)
+    return res_norm
+
+
+@numba.njit(cache=True, nogil=True, fastmath={'contract'}, inline='always')
+def newton_correction(win, m):
+    """Solve (I - A^-1[S, S] J) delta = -r and apply it to u_S; False if singular."""
+    g, jac, newton = win.g, win.jac, win.newton
+    for i in range(m):
+        for j in range(m):
+            r = 0.0
+            for k in range(m):
+                r -= g[i, k] * jac[k, j]
+            newton[i, j] = r
+        newton[i, i] += 1.0
+    if not _solve_dense(newton[:m, :m], win.resid[:m], win.delta[:m]):
+        return False
+    for i in range(m):
+        win.u_s[i] += win.delta[i]
+    return True
+
+
+@numba.njit(cache=True, nogil=True, fastmath={'contract'}, inline='always')
+def newton_on_window(model, integ, win, m, node_first, iq1, xc, n_cand, profile):
+    """Newton-Raphson on u_S for one screening of the window (Eqs. 69-71).
+
+    After a correction the next pass first only checks the residual, and
+    forms the Jacobian only if another correction is needed.  Returns
+    (converged, iterations, max |residual|, contact force, largest
+    penetration, points in contact).
+    """
+    rates = (integ.a4, model.damping_factor, model.pad_c)
+    converged = False
+    iterations = 0
+    res_norm = 0.0
+    total = 0.0
+    max_pen = 0.0
+    touching = 0
+    with_jacobian = True
+    while True:
+        for i in range(m):
+            win.v_s[i] = integ.a4 * (win.u_s[i] - win.un_s[i]) + win.vel_const[i]
+        section(profile, SEC_FORCES)
+        total, max_pen, touching = nonlinear_forces(
+            model, win.geo, n_cand, win.u_s[:m], win.v_s[:m], node_first, iq1, iq1, xc,
+            win.void_r, win.void_s, rates, win.force[:m], win.jac[:m, :m], with_jacobian)
+        section(profile, SEC_NEWTON)
+        res_norm = window_residual(win, m)
+        if not (res_norm == res_norm):      # NaN
+            break
+        if res_norm <= integ.tolerance:
+            converged = True
+            break
+        if iterations >= integ.max_iterations:
+            break
+        if not with_jacobian:       # not converged yet: the same u with J
+            with_jacobian = True
+            continue
+        if not newton_correction(win, m):
+            break
+        iterations += 1
+        with_jacobian = False
+    return converged, iterations, res_norm, total, max_pen, touching
+
+
+@numba.njit(cache=True, nogil=True, fastmath={'contract'}, inline='always')
+def solve_window(model, integ, win, m, node_first, iq1, xc, beta, profile):
+    """Converge the contact on S, widening the screening until it holds.
+
+    A screen is a bound of how far the rail reaches into the wheel's
+    circle: points beyond it are not looked at.  If the converged state
+    reaches further, the step is redone with a wider screen.  Returns
+    (converged, iterations, max |residual|, contact force, largest
+    penetration, points in contact, candidates found); with no candidate the
+    largest penetration is minus the screen, a bound that says "no contact".
+    """
+    screen = rail_reach(win.u_s, iq1, iq1, model.element_length) + SCREEN_MARGIN
+    result = (False, 0, 0.0, 0.0, 0.0, 0, 0)
+    for attempt in range(SCREEN_TRIES):
+        section(profile, SEC_GEOMETRY)
+        k_lo, k_hi, n_cand = screen_window(model, win, screen, beta)
+        section(profile, SEC_NEWTON)
+        converged, its, res, total, max_pen, touching = newton_on_window(
+            model, integ, win, m, node_first, iq1, xc, n_cand, profile)
+        result = (converged, its, res, total, max_pen if n_cand > 0 else -screen,
+                  touching, n_cand)
+        if not converged:
+            break
+        reach = rail_reach(win.u_s, iq1, iq1, model.element_length)
+        if reach <= screen:            # no point outside the screen can touch
+            break
+        screen = reach + 2.0 * SCREEN_MARGIN
+        result = (False, its, res, total, max_pen, touching, n_cand)
+    return result
+
+
+@numba.njit(cache=True, nogil=True, inline='always')
+def scatter_forces(model, win, m, m_prev, f_nl, f_rhs):
+    """Move the converged F_nl from S into the global vectors; where do they act?
+
+    Clears the last step's forces, writes this step's into ``f_nl`` (the
+    next warm start) and ``f_rhs`` (the correction's right-hand side), and
+    returns (any force, first and last bay, first and last sleeper under a
+    force): the correction solve's forward work is needed only there.
+    """
+    epb = model.elements_per_bay
+    for i in range(m_prev):
+        f_nl[win.dofs_prev[i]] = 0.0
+    bay_lo = model.n_sleepers - 1
+    bay_hi = -1
+    sleeper_lo = model.n_sleepers
+    sleeper_hi = -1
+    any_force = False
+    for j in range(m):
+        g_j = win.dofs[j]
+        f_nl[g_j] = win.force[j]
+        win.dofs_prev[j] = g_j
+        if win.force[j] != 0.0:
+            any_force = True
+            f_rhs[g_j] = win.force[j]
+            if g_j < 2 * model.n_nodes:             # rail
+                node = g_j // 2
+                if node % epb == 0:                 # above a sleeper
+                    sleeper_lo = min(sleeper_lo, node // epb)
+                    sleeper_hi = max(sleeper_hi, node // epb)
+                else:
+                    bay_lo = min(bay_lo, node // epb)
+                    bay_hi = max(bay_hi, node // epb)
+            elif g_j < model.first_vehicle:         # a voided pad's sleeper
+                sleeper = (g_j - model.first_sleeper) // 4
+                sleeper_lo = min(sleeper_lo, sleeper)
+                sleeper_hi = max(sleeper_hi, sleeper)
+    return any_force, bay_lo, bay_hi, sleeper_lo, sleeper_hi
+
+
+@numba.njit(cache=True, nogil=True, fastmath={'contract'}, inline='always')
+def newmark_update(integ, u_lin, corr, u, v, a, pvec, qvec):
+    """u = u_lin + A^-1 P_S F, then the Newmark accelerations and velocities (Eq. 68).
+
+    Also forms the next step's predictor terms.  Returns the number of
+    non-finite values (x - x is 0 unless x is NaN or inf; an integer sum
+    vectorises, a float sum must keep its order).
+    """
+    dt = integ.dt
+    not_finite = 0
+    for i in range(u.shape[0]):
+        u_new = u_lin[i] + corr[i]
+        a_new = integ.a1 * (u_new - u[i]) - integ.a2 * v[i] - integ.a3 * a[i]
+        v_new = v[i] + dt * ((1.0 - GAMMA) * a[i] + GAMMA * a_new)
+        a[i] = a_new
+        u[i] = u_new
+        v[i] = v_new
+        pvec[i] = integ.a1 * u_new + integ.a2 * v_new + integ.a3 * a_new
+        qvec[i] = integ.a4 * u_new + integ.a5 * v_new + integ.a6 * a_new
+        not_finite += (a_new - a_new) != 0.0
+    return not_finite
+
+
+@numba.njit(cache=True, nogil=True, fastmath={'contract'}, inline='always')
+def write_record(row, model, t, xc, beta, contact, friction, iterations, u, v, a):
+    """Write one record row (solver.record's layout): the virtual sensors of a step.
+
+    ``contact`` = (contact force, largest penetration, points in contact),
+    ``friction`` = (force, torque).
+    """
+    ns = model.n_sleepers
+    fv = model.first_vehicle
+    row[COL_T] = t
+    row[COL_CONTACT_FORCE] = contact[0]
+    row[COL_FRICTION_FORCE] = friction[0]
+    row[COL_FRICTION_TORQUE] = friction[1]
+    row[COL_MAX_PENETRATION] = contact[1]
+    row[COL_CONTACT_LENGTH] = contact[2] * model.spacing
+    row[COL_WHEEL_POSITION] = xc
+    row[COL_FLAT_ANGLE] = beta - 2.0 * math.pi * math.floor(beta / (2.0 * math.pi))
+    row[COL_RAIL_DISPLACEMENT] = rail_displacement_at(model.poly_n, u, xc,
+                                                      model.element_length,
+                                                      model.n_elements)
+    row[COL_NEWTON_ITERATIONS] = iterations
+    for k in range(N_VEHICLE):
+        row[COL_VEHICLE_DISPLACEMENT + k] = u[fv + k]
+        row[COL_VEHICLE_VELOCITY + k] = v[fv + k]
+        row[COL_VEHICLE_ACCELERATION + k] = a[fv + k]
+    pads = FIXED_COLUMNS + SLEEPER_PAD_FORCE * ns
+    sleepers_u = FIXED_COLUMNS + SLEEPER_DISPLACEMENT * ns
+    sleepers_v = FIXED_COLUMNS + SLEEPER_VELOCITY * ns
+    for j in range(ns):
+        row[pads + j] = pad_force(model, j, u, v)
+        row[sleepers_u + j] = u[model.pad_sleeper[j]]
+        row[sleepers_v + j] = v[model.pad_sleeper[j]]
+
+
+@numba.njit(cache=True, nogil=True, inline='always')
+def _fail(state, code, t, residual, iterations):
+    """Stop with a status the caller turns into an error (simulation.Passage)."""
+    state.status[0] = code
+    state.status[1] = t
+    state.status[2] = residual
+    state.status[3] = iterations
 
 
 @numba.njit(cache=True, nogil=True, fastmath={'contract'})
-def advance(model, integ, state, n_steps, x_end, record_every, record_phase, out):
+def advance(model, integ, state, work, n_steps, x_end, record_every, record_phase, out):
     """Advance ``state`` by up to ``n_steps`` Newmark steps.
 
     Writes one record row for every step whose count since the start of the
@@ -342,284 +698,75 @@ def advance(model, integ, state, n_steps, x_end, record_every, record_phase, out
     that only the record needs (friction, pad forces) are computed on those
     steps only.  Stops early when the wheel centre reaches ``x_end`` or a
     step fails (``state.status[0]`` then says why).  Returns (steps done,
-    rows written).  ``# [profile]`` comments mark the sections that
-    tools/profile_step.py times.  Subnormal numbers are flushed to zero
-    while it runs (solver.fpenv).
+    rows written).  ``work`` is the scratch (``make_work``).  Subnormal
+    numbers are flushed to zero while it runs (solver.fpenv).
     """
     saved_fp = flush_subnormals()
-    n = model.n_dofs
-    dt = integ.dt
-    n_pts = model.psi.shape[0]
-    offset = np.zeros(n_pts)
-    offset_rate = np.zeros(n_pts)
-    gap = np.zeros(n_pts)
-    gap_rate = np.zeros(n_pts)
-    radius = np.zeros(n_pts)
-    stiffness = np.zeros(n_pts)
-    cand = np.zeros(n_pts, dtype=np.int64)      # the window points that can touch
-    n_void = model.void_rail.shape[0]
-    max_m = window_capacity(model)
-    dofs = np.empty(max_m, dtype=np.int64)
-    void_r = np.empty(n_void, dtype=np.int64)
-    void_s = np.empty(n_void, dtype=np.int64)
-    u_lin = np.empty(n)
-    rhs = np.empty(n)
-    pvec = np.empty(n)
-    qvec = np.empty(n)
-    corr = np.empty(n)
-    f_rhs = np.zeros(n)             # the converged forces, zero off S
-    sub = integ.sub
-    work = solve_work(sub)
-    n_bays = sub.n_bays
-    epb = model.n_elements // max(n_bays, 1)
-    g = np.empty((max_m, max_m))
-    jac = np.empty((max_m, max_m))
-    newton = np.empty((max_m, max_m))
-    u_s = np.empty(max_m)
-    v_s = np.empty(max_m)
-    lin_s = np.empty(max_m)
-    un_s = np.empty(max_m)
-    vel_const = np.empty(max_m)
-    force = np.empty(max_m)
-    resid = np.empty(max_m)
-    delta = np.empty(max_m)
-    sh = np.empty(4)
-    dsh = np.empty(4)
-    ddsh = np.empty(4)
-    dofs_prev = np.empty(max_m, dtype=np.int64)    # S of the last step: f_nl lives there
-    m_prev, _, _ = window_unknowns(model, state.clock[1] + model.speed * state.clock[0],
-                                   dofs_prev, void_r, void_s)
-    u, v, a = state.u, state.v, state.a
-    for i in range(n):              # the Newmark predictor terms (the update keeps them)
-        pvec[i] = integ.a1 * u[i] + integ.a2 * v[i] + integ.a3 * a[i]
-        qvec[i] = integ.a4 * u[i] + integ.a5 * v[i] + integ.a6 * a[i]
+    profile = work.profile
+    section(profile, SEC_OUTSIDE)
+    win = work.window
+    u, v, a, f_nl = state.u, state.v, state.a, state.f_nl
     ns = model.n_sleepers
-    width = out.shape[1]
+    n_bays = integ.sub.n_bays
+    m_prev, _, _ = window_unknowns(model, state.clock[1] + model.speed * state.clock[0],
+                                   win.dofs_prev, win.void_r, win.void_s)
+    for i in range(model.n_dofs):   # the Newmark predictor terms (the update keeps them)
+        work.pvec[i] = integ.a1 * u[i] + integ.a2 * v[i] + integ.a3 * a[i]
+        work.qvec[i] = integ.a4 * u[i] + integ.a5 * v[i] + integ.a6 * a[i]
     done = 0
     rows = 0
     for step in range(n_steps):
-        t = state.clock[0] + dt
+        t = state.clock[0] + integ.dt
         xc = state.clock[1] + model.speed * t
         if xc > x_end + 1e-12:
             break
         beta = state.clock[2] - model.spin * t
-        # [profile] window
-        m, node_first, iq1 = window_unknowns(model, xc, dofs, void_r, void_s)
-
-        # u_lin = A^-1 b_n, b_n = weights + Newmark predictor (Eq. 71, with p, q of
-        # the last step's update)
-        # [profile] right-hand side b_n
-        newmark_rhs(model.rail_element_mass, model.n_nodes, model.point_mass,
-                    model.damp_rows, model.damp_row_cols, model.damp_row_data, model.load,
-                    pvec, qvec, rhs)
-        # [profile] solve A^-1 b_n
-        solve(sub, rhs, u_lin, work, 0, n_bays - 1, 0, ns - 1, 0, ns - 1)
-
-        # condensed Newton-Raphson on S, warm-started from the last step's forces
-        # [profile] Newton: set-up and linear algebra
-        window_inverse(integ.inv_band, integ.inv_void, integ.void_index, integ.inv_vehicle,
-                       model.first_vehicle, dofs, m, g)
-        for i in range(m):
-            lin_s[i] = u_lin[dofs[i]]
-            un_s[i] = u[dofs[i]]
-            vel_const[i] = -integ.a5 * v[dofs[i]] - integ.a6 * a[dofs[i]]
-        for i in range(m):
-            s = lin_s[i]
-            for j in range(m):
-                s += g[i, j] * state.f_nl[dofs[j]]
-            u_s[i] = s
-        screen = rail_reach(u_s, iq1, iq1, model.element_length) + SCREEN_MARGIN
-        converged = False
-        iterations = 0
-        res_norm = 0.0
-        total = 0.0
-        max_pen = 0.0
-        touching = 0
-        k_lo = 0
-        k_hi = -1
-        n_cand = 0
-        for attempt in range(8):
-            k_lo, k_hi = candidate_range(screen, beta, model.nominal_radius,
-                                         model.window_half, model.spacing, n_pts,
-                                         model.ripple, model.flat_zone, model.psi[0],
-                                         model.psi[n_pts - 1])
-            # [profile] window geometry and screening
-            n_cand = 0
-            if k_lo <= k_hi:
-                n_cand = window_geometry(
-                    model.table, model.dips, screen, model.nominal_radius, model.psi,
-                    model.sin_psi, model.cos_psi, beta, model.spin, model.kappa,
-                    model.hertz_coef, offset, offset_rate, gap, gap_rate, radius, stiffness,
-                    k_lo, k_hi, cand)
-            with_jacobian = True    # after a Newton update, first only check the residual
-            while True:
-                for i in range(m):
-                    v_s[i] = integ.a4 * (u_s[i] - un_s[i]) + vel_const[i]
-                # [profile] contact forces (and Jacobian)
-                total, max_pen, touching = nonlinear_forces(
-                    model, u_s[:m], v_s[:m], node_first, iq1, iq1, xc, offset,
-                    offset_rate, gap, gap_rate, stiffness, model.damping_factor, integ.a4,
-                    model.pad_c, void_r, void_s, force[:m], jac[:m, :m], cand, n_cand,
-                    with_jacobian)
-                # [profile] Newton: set-up and linear algebra
-                res_norm = 0.0
-                for i in range(m):
-                    r = u_s[i] - lin_s[i]
-                    for j in range(m):
-                        r -= g[i, j] * force[j]
-                    resid[i] = -r
-                    if not abs(r) <= res_norm:     # a NaN is kept
-                        res_norm = abs(r)
-                if not (res_norm == res_norm):      # NaN
-                    break
-                if res_norm <= integ.tolerance:
-                    converged = True
-                    break
-                if iterations >= integ.max_iterations:
-                    break
-                if not with_jacobian:       # not converged yet: the same u with J
-                    with_jacobian = True
-                    continue
-                for i in range(m):
-                    for j in range(m):
-                        r = 0.0
-                        for k in range(m):
-                            r -= g[i, k] * jac[k, j]
-                        newton[i, j] = r
-                    newton[i, i] += 1.0
-                if not _solve_dense(newton[:m, :m], resid[:m], delta[:m]):
-                    break
-                for i in range(m):
-                    u_s[i] += delta[i]
-                iterations += 1
-                with_jacobian = False
-            if not converged:
-                break
-            reach = rail_reach(u_s, iq1, iq1, model.element_length)
-            if reach <= screen:            # no point outside the screen can touch
-                break
-            screen = reach + 2.0 * SCREEN_MARGIN
-            converged = False
+        section(profile, SEC_WINDOW)
+        m, node_first, iq1 = window_unknowns(model, xc, win.dofs, win.void_r, win.void_s)
+        section(profile, SEC_RHS)
+        newmark_rhs(model.rail_element_mass, model.n_nodes, model.point_mass, integ.damping,
+                    model.load, work.pvec, work.qvec, work.rhs)
+        section(profile, SEC_SOLVE)
+        solve(integ.sub, work.rhs, work.u_lin, work.solve, 0, n_bays - 1, 0, ns - 1, 0,
+              ns - 1)
+        section(profile, SEC_NEWTON)
+        condense_window(model, integ, win, m, work.u_lin, u, v, a, f_nl)
+        converged, iterations, res_norm, total, max_pen, touching, n_cand = solve_window(
+            model, integ, win, m, node_first, iq1, xc, beta, profile)
         if not converged:
-            state.status[0] = (STATUS_NEWTON_FAILED if res_norm == res_norm
-                               else STATUS_NOT_FINITE)
-            state.status[1] = t
-            state.status[2] = res_norm
-            state.status[3] = iterations
+            _fail(state, STATUS_NEWTON_FAILED if res_norm == res_norm else STATUS_NOT_FINITE,
+                  t, res_norm, iterations)
             break
-
-        # full update u = u_lin + A^-1 P_S F and Newmark velocities/accelerations
-        for i in range(m_prev):
-            state.f_nl[dofs_prev[i]] = 0.0
-        bay_lo = n_bays             # where the forces are: the update's solve
-        bay_hi = -1
-        sleeper_lo = ns
-        sleeper_hi = -1
-        any_force = False
-        for j in range(m):
-            g_j = dofs[j]
-            state.f_nl[g_j] = force[j]
-            dofs_prev[j] = g_j
-            if force[j] != 0.0:
-                any_force = True
-                f_rhs[g_j] = force[j]
-                if g_j < 2 * model.n_nodes:             # rail
-                    node = g_j // 2
-                    if node % epb == 0:                 # above a sleeper
-                        sleeper_lo = min(sleeper_lo, node // epb)
-                        sleeper_hi = max(sleeper_hi, node // epb)
-                    else:
-                        bay_lo = min(bay_lo, node // epb)
-                        bay_hi = max(bay_hi, node // epb)
-                elif g_j < model.first_vehicle:         # a voided pad's sleeper
-                    sleeper = (g_j - 2 * model.n_nodes) // 4
-                    sleeper_lo = min(sleeper_lo, sleeper)
-                    sleeper_hi = max(sleeper_hi, sleeper)
+        section(profile, SEC_CORRECTION)
+        any_force, bay_lo, bay_hi, sl_lo, sl_hi = scatter_forces(model, win, m, m_prev, f_nl,
+                                                                 work.f_rhs)
         m_prev = m
-        # [profile] solve A^-1 P_S F
         if any_force:
-            solve(sub, f_rhs, corr, work, bay_lo, bay_hi, sleeper_lo, sleeper_hi, 0, ns - 1)
+            solve(integ.sub, work.f_rhs, work.corr, work.solve, bay_lo, bay_hi, sl_lo, sl_hi,
+                  0, ns - 1)
             for j in range(m):
-                f_rhs[dofs[j]] = 0.0
+                work.f_rhs[win.dofs[j]] = 0.0
         else:
-            for i in range(n):
-                corr[i] = 0.0
-        # [profile] Newmark update
-        not_finite = 0              # x - x is 0 unless x is NaN or inf (an integer sum
-        for i in range(n):          # vectorises; a float sum must keep its order)
-            u_new = u_lin[i] + corr[i]
-            a_new = integ.a1 * (u_new - u[i]) - integ.a2 * v[i] - integ.a3 * a[i]
-            v_new = v[i] + dt * ((1.0 - GAMMA) * a[i] + GAMMA * a_new)
-            a[i] = a_new
-            u[i] = u_new
-            v[i] = v_new
-            pvec[i] = integ.a1 * u_new + integ.a2 * v_new + integ.a3 * a_new  # next step's
-            qvec[i] = integ.a4 * u_new + integ.a5 * v_new + integ.a6 * a_new  # predictor
-            not_finite += (a_new - a_new) != 0.0
-        if not_finite:              # the state is lost; the clock stays at the last good step
-            state.status[0] = STATUS_NOT_FINITE
-            state.status[1] = t
+            work.corr[:] = 0.0
+        section(profile, SEC_UPDATE)
+        if newmark_update(integ, work.u_lin, work.corr, u, v, a, work.pvec, work.qvec):
+            _fail(state, STATUS_NOT_FINITE, t, 0.0, 0)   # the clock stays at the last good step
             break
         state.clock[0] = t
         state.clock[3] += 1.0
-
         done += 1
         if (int(state.clock[3]) + record_phase) % record_every != 0:
             continue
-
-        # record: the virtual sensors of this step
-        # [profile] friction (recorded steps)
+        section(profile, SEC_FRICTION)
         for i in range(m):
-            u_s[i] = u[dofs[i]]
-            v_s[i] = v[dofs[i]]
-        fx, my = friction_outputs(
-            model.poly_n, u_s[:m], v_s[:m], node_first, iq1, iq1, xc, model.element_length,
-            model.n_elements, offset, offset_rate, gap, gap_rate, stiffness, model.exponent,
-            model.damping_factor, model.speed, model.spin, radius, model.cos_psi,
-            model.sin_psi, model.head_height, model.mu, model.slip_scale, cand, n_cand)
-        # [profile] record row
-        row = out[rows]
-        for c in range(width):
-            row[c] = 0.0
-        row[0] = t
-        row[1] = total
-        row[2] = fx
-        row[3] = my
-        row[4] = max_pen if k_lo <= k_hi else -screen
-        row[5] = touching * model.spacing
-        row[6] = xc
-        row[7] = beta - 2.0 * math.pi * math.floor(beta / (2.0 * math.pi))
-        e = shape_at(xc, model.element_length, 1.0 / model.element_length,
-                     model.n_elements, sh, dsh, ddsh)
-        w = 0.0
-        for k in range(4):
-            w += sh[k] * u[2 * e + k]
-        row[8] = w
-        row[9] = iterations
-        col0 = 10
-        for k in range(4):
-            row[col0 + k] = u[model.first_vehicle + k]
-            row[col0 + 4 + k] = v[model.first_vehicle + k]
-            row[col0 + 8 + k] = a[model.first_vehicle + k]
-        col0 += 12
-        for j in range(ns):
-            r = model.pad_rail[j]
-            q = model.pad_sleeper[j]
-            if model.pad_voided[j] == 1:
-                closing = u[q] - u[r] - model.void_gap
-                f = model.pad_k * closing + model.pad_c * (v[q] - v[r])
-                if closing <= 0.0 or f < 0.0:
-                    f = 0.0
-            else:
-                f = -(model.pad_k * (u[r] - u[q]) + model.pad_c * (v[r] - v[q]))
-            row[col0 + j] = f
-            row[col0 + ns + j] = u[q]
-            row[col0 + 2 * ns + j] = v[q]
+            win.u_s[i] = u[win.dofs[i]]
+            win.v_s[i] = v[win.dofs[i]]
+        friction = friction_outputs(model, win.geo, n_cand, win.u_s[:m], win.v_s[:m],
+                                    node_first, iq1, iq1, xc)
+        section(profile, SEC_RECORD)
+        write_record(out[rows], model, t, xc, beta, (total, max_pen, touching), friction,
+                     iterations, u, v, a)
         rows += 1
+    section(profile, SEC_OUTSIDE)
     restore_fp_control(saved_fp)
     return done, rows
-
-
-def record_width(model: Model) -> int:
-    """Columns of one record row for this model."""
-    return n_columns(model.n_sleepers)

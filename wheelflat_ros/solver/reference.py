@@ -21,14 +21,13 @@ screening of the contact points: only the contact law itself
 (model.contact) is shared with the fast path.
 """
 
-import math
-
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from .newmark import BETA, csr, GAMMA, newmark_matrix, window_set
-from ..model.contact import nonlinear_forces, window_geometry
+from .newmark import BETA, GAMMA, newmark_matrix, window_set
+from ..model.compiled import to_scipy
+from ..model.contact import full_window, nonlinear_forces, pad_forces
 
 
 def reference_steps(sim, n_steps, flat_angle_rad=None, tolerance=1e-12,
@@ -46,21 +45,16 @@ def reference_steps(sim, n_steps, flat_angle_rad=None, tolerance=1e-12,
     v = np.zeros_like(u)
     a = np.zeros_like(u)
     x0, beta0 = float(passage.state.clock[1]), float(passage.state.clock[2])
-    mass, damp = csr(model, 'mass'), csr(model, 'damp')
+    mass, damp = to_scipy(model.mass), to_scipy(model.damping)
     a_mat = newmark_matrix(model, dt).tocsc()
     a1, a2, a3 = 1 / (BETA * dt * dt), 1 / (BETA * dt), 1 / (2 * BETA) - 1
     a4, a5, a6 = GAMMA / (BETA * dt), GAMMA / BETA - 1, dt * (GAMMA / (2 * BETA) - 1)
-    n_pts = model.psi.shape[0]
-    geo = [np.empty(n_pts) for _ in range(6)]
-    cand = np.empty(n_pts, dtype=np.int64)
+    rates = (a4, model.damping_factor, model.pad_c)
     out = {'t': [], 'contact_force': [], 'pad_force': [], 'vehicle_acceleration': []}
     for step in range(1, n_steps + 1):
         t = step * dt
         xc = x0 + model.speed * t
-        n_cand = window_geometry(model.table, model.dips, math.inf,
-                                 model.nominal_radius, model.psi, model.sin_psi,
-                                 model.cos_psi, beta0 - model.spin * t, model.spin,
-                                 model.kappa, model.hertz_coef, *geo, 0, n_pts - 1, cand)
+        geo, n_cand = full_window(model, beta0 - model.spin * t, model.spin)
         s, node_first, iq1, void_r, void_s = window_set(model, xc)
         m = s.size
         b = model.load + mass @ (a1 * u + a2 * v + a3 * a) + damp @ (a4 * u + a5 * v + a6 * a)
@@ -69,10 +63,9 @@ def reference_steps(sim, n_steps, flat_angle_rad=None, tolerance=1e-12,
         jac = np.zeros((m, m))
         for _ in range(max_iterations):
             v_new = a4 * (u_new - u) - a5 * v - a6 * a
-            total, _, _ = nonlinear_forces(
-                model, u_new[s], v_new[s], node_first, iq1, iq1, xc, geo[0], geo[1],
-                geo[2], geo[3], geo[5], model.damping_factor, a4, model.pad_c, void_r,
-                void_s, force, jac, cand, n_cand)
+            total, _, _ = nonlinear_forces(model, geo, n_cand, u_new[s], v_new[s],
+                                           node_first, iq1, iq1, xc, void_r, void_s, rates,
+                                           force, jac)
             f_full = np.zeros(model.n_dofs)
             f_full[s] = force
             residual = a_mat @ u_new - b - f_full
@@ -89,15 +82,8 @@ def reference_steps(sim, n_steps, flat_angle_rad=None, tolerance=1e-12,
         v = v + dt * ((1 - GAMMA) * a + GAMMA * a_new)
         a = a_new
         u = u_new
-        closing = u[model.pad_sleeper] - u[model.pad_rail]
-        rate = v[model.pad_sleeper] - v[model.pad_rail]
-        pads = model.pad_k * closing + model.pad_c * rate
-        voided = model.pad_voided == 1          # unilateral beyond the gap (Eqs. 15-17)
-        shut = closing[voided] - model.void_gap
-        f_void = model.pad_k * shut + model.pad_c * rate[voided]
-        pads[voided] = np.where((shut > 0.0) & (f_void > 0.0), f_void, 0.0)
         out['t'].append(t)
         out['contact_force'].append(total)
-        out['pad_force'].append(pads)
+        out['pad_force'].append(pad_forces(model, u, v))
         out['vehicle_acceleration'].append(a[model.first_vehicle:model.first_vehicle + 4])
     return {k: np.array(val) for k, val in out.items()}

@@ -28,11 +28,12 @@ from typing import Any, Callable, Dict, NamedTuple, Optional
 
 import numpy as np
 
-from .newmark import (advance, make_integrator, new_state, record_width, State,
+from .newmark import (advance, make_integrator, make_work, new_state, State,
                       STATUS_NEWTON_FAILED, STATUS_OK)
-from .record import Record
+from .record import n_columns, Record
 from .static import StaticSolver
 from ..model.compiled import compile_model, Model
+from ..model.contact import pad_forces
 from ..model.track import vehicle_static_offsets
 from ..schema import resolve
 
@@ -48,8 +49,6 @@ class RunResult(NamedTuple):
     model: Model
     record: Record
     static_contact_force: float      # N
-    static_rail_displacement: np.ndarray   # rail w at every node at t = 0, m
-    static_pad_force: np.ndarray     # N, compression positive, per sleeper
     wall_time_s: float
     steps: int
     dt_s: float
@@ -102,9 +101,9 @@ class Passage:
         if record_every < 1:
             raise ValueError('record_every must be at least 1')
         if self._chunk is None or self._chunk.shape[0] < n_steps:
-            self._chunk = np.empty((n_steps, record_width(model)))
-        _, rows = advance(model, self.sim.integrator, self.state, n_steps, self.x_end,
-                          record_every, record_phase % record_every, self._chunk)
+            self._chunk = np.empty((n_steps, n_columns(model.n_sleepers)))
+        _, rows = advance(model, self.sim.integrator, self.state, self.sim.work, n_steps,
+                          self.x_end, record_every, record_phase % record_every, self._chunk)
         status = int(self.state.status[0])
         if status != STATUS_OK:
             raise SolverError(self._failure(status))
@@ -133,6 +132,7 @@ class Simulation:
         self.integrator = make_integrator(self.model, p['time_step_s'],
                                           p['newton_tolerance_m'],
                                           p['newton_max_iterations'])
+        self.work = make_work(self.model, self.integrator)     # the step's scratch
         self.static = StaticSolver(self.model, vehicle_static_offsets(p))
         self._rng = np.random.default_rng(p['random_seed'])
         self._passages = 0
@@ -166,7 +166,6 @@ class Simulation:
         total = self.passage_steps()
         if duration_s is not None:
             total = min(total, int(round(duration_s / self.integrator.dt)))
-        rail_w, pads = self.static_outputs(passage.static_u)
         pieces = []
         done = 0
         while done < total:
@@ -179,15 +178,11 @@ class Simulation:
             if progress is not None:
                 progress(done, total)
         record = Record.concatenate(pieces) if pieces else Record.from_rows(
-            np.empty((0, record_width(self.model))), self.model.n_sleepers)
+            np.empty((0, n_columns(self.model.n_sleepers))), self.model.n_sleepers)
         return RunResult(self.params, self.model, record, passage.static_contact_force,
-                         rail_w, pads, time.perf_counter() - t0, done, self.integrator.dt)
+                         time.perf_counter() - t0, done, self.integrator.dt)
 
     def static_outputs(self, u):
         """Rail displacement at every node and pad forces (compression +) of ``u``."""
         m = self.model
-        rail_w = u[0:2 * m.n_nodes:2].copy()
-        closing = u[m.pad_sleeper] - u[m.pad_rail]
-        pad = np.where(m.pad_voided == 1, m.pad_k * np.maximum(closing - m.void_gap, 0.0),
-                       m.pad_k * closing)
-        return rail_w, pad
+        return u[0:2 * m.n_nodes:2].copy(), pad_forces(m, u, np.zeros_like(u))

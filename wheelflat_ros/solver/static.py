@@ -29,10 +29,14 @@ import math
 import numpy as np
 import scipy.sparse.linalg as spla
 
-from .newmark import csr, window_set
-from ..model.compiled import Model
-from ..model.contact import nonlinear_forces, window_geometry
+from .newmark import window_set
+from ..model.compiled import Model, to_scipy
+from ..model.contact import full_window, nonlinear_forces
 from ..model.rail import shape
+
+
+#: (rate_coef, damping_factor, pad_c) of model.contact.nonlinear_forces: no rates at rest
+STATIC_RATES = (0.0, 0.0, 0.0)
 
 
 class StaticSolver:
@@ -41,7 +45,7 @@ class StaticSolver:
     def __init__(self, model: Model, vehicle_offsets):
         self.model = model
         nt = model.first_vehicle
-        self._lu = spla.splu(csr(model, 'stiff')[:nt, :nt].tocsc())
+        self._lu = spla.splu(to_scipy(model.stiffness)[:nt, :nt].tocsc())
         self._u_lin = self._lu.solve(model.load[:nt])
         self._offsets = np.asarray(vehicle_offsets, dtype=float)
 
@@ -50,14 +54,7 @@ class StaticSolver:
         """Return (displacements, contact force by the contact law) at ``x_centre``."""
         mdl = self.model
         nt = mdl.first_vehicle
-        n_pts = mdl.psi.shape[0]
-        offset, offset_rate, gap, rate, radius, stiffness = (np.empty(n_pts)
-                                                             for _ in range(6))
-        cand = np.empty(n_pts, dtype=np.int64)
-        n_cand = window_geometry(mdl.table, mdl.dips, math.inf,
-                                 mdl.nominal_radius, mdl.psi, mdl.sin_psi, mdl.cos_psi,
-                                 beta, 0.0, mdl.kappa, mdl.hertz_coef, offset, offset_rate,
-                                 gap, rate, radius, stiffness, 0, n_pts - 1, cand)
+        geo, n_cand = full_window(mdl, beta)             # at rest: no rates
         dofs, node_first, iq1, void_r, void_s = window_set(mdl, x_centre)
         m = dofs.size
         track = np.array([i for i in range(m) if i != iq1])
@@ -73,15 +70,15 @@ class StaticSolver:
         u_s[track] = self._u_lin[dofs[track]] + g @ point[track]
         w_centre = self._rail_height(x_centre, node_first, u_s)
         hertz = (weight / (4.0 / 3.0 * mdl.e_ekv * math.sqrt(mdl.nominal_radius))) ** (2 / 3)
-        u_s[iq1] = w_centre - hertz - gap[n_pts // 2]
+        u_s[iq1] = w_centre - hertz - geo.gap[geo.gap.shape[0] // 2]
         force = np.zeros(m)
         jac = np.zeros((m, m))
         zeros = np.zeros(m)
         scale = 1.0 / (4.0 / 3.0 * mdl.e_ekv * math.sqrt(mdl.nominal_radius) * hertz ** 0.5)
         for _ in range(max_iterations):
-            total, _, _ = nonlinear_forces(
-                mdl, u_s, zeros, node_first, iq1, iq1, x_centre, offset, offset_rate, gap,
-                rate, stiffness, 0.0, 0.0, 0.0, void_r, void_s, force, jac, cand, n_cand)
+            total, _, _ = nonlinear_forces(mdl, geo, n_cand, u_s, zeros, node_first, iq1,
+                                           iq1, x_centre, void_r, void_s, STATIC_RATES,
+                                           force, jac)
             res = np.empty(m)
             res[track] = u_s[track] - self._u_lin[dofs[track]] - g @ force[track]
             res[iq1] = (force[iq1] - weight) * scale

@@ -50,6 +50,37 @@ import scipy.sparse as sp
 from .blocktri import twisted_factor, twisted_solve, TwistedFactor, WIDTH
 
 
+class Partition(NamedTuple):
+    """The unknowns of the track split for the substructured solve."""
+
+    bay_first: np.ndarray         # (n_bays,) first unknown of each bay's interior
+    n_interior: int               # unknowns in one bay's interior
+    bay_ends: np.ndarray          # (n_bays, 4) w, theta of the rail nodes at its ends
+    separator_blocks: np.ndarray  # (n_sleepers, 6) rail w, theta, sleeper, ballast 1-3
+    vehicle: np.ndarray           # the vehicle's unknowns
+
+
+def track_partition(model) -> Partition:
+    """Split a compiled model's unknowns into bay interiors, separators and the vehicle.
+
+    A bay's interior is its rail nodes strictly between two sleepers: they
+    are consecutive unknowns, coupled only to the rail nodes above the
+    sleepers at the bay's ends.  The separators are, per sleeper, the rail
+    node above it, the sleeper and its ballast column (six unknowns, in the
+    numbering of model.track).  Once the interiors are condensed, each
+    sleeper's block is coupled only to its neighbours' (through the
+    condensed rail and the ballast shear elements).  The vehicle is coupled
+    to the track only through the contact.
+    """
+    rail = 2 * model.elements_per_bay * np.arange(model.n_sleepers, dtype=np.int64)
+    sleeper = model.first_sleeper + 4 * np.arange(model.n_sleepers, dtype=np.int64)
+    blocks = np.stack([rail, rail + 1, sleeper, sleeper + 1, sleeper + 2, sleeper + 3], axis=1)
+    ends = np.hstack([blocks[:-1, :2], blocks[1:, :2]])
+    return Partition(bay_first=rail[:-1] + 2, n_interior=2 * (model.elements_per_bay - 1),
+                     bay_ends=ends, separator_blocks=blocks,
+                     vehicle=np.arange(model.first_vehicle, model.n_dofs, dtype=np.int64))
+
+
 class Substructure(NamedTuple):
     """The factor of A by bays: interiors condensed on the separators."""
 
@@ -69,9 +100,8 @@ class Substructure(NamedTuple):
     vehicle_inv: np.ndarray  # (n_v, n_v) the inverse of its block of A
 
 
-def substructure(matrix: sp.spmatrix, bay_first, n_interior: int, bay_ends,
-                 separator_blocks, vehicle) -> Substructure:
-    """Factor ``matrix`` over the given bay interiors, separator blocks and vehicle.
+def substructure(matrix: sp.spmatrix, part: Partition) -> Substructure:
+    """Factor ``matrix`` over the bay interiors, separator blocks and vehicle of ``part``.
 
     ``bay_first[b]`` is the first of the ``n_interior`` consecutive unknowns
     of bay b's interior (equally spaced), ``bay_ends[b]`` the four unknowns
@@ -83,6 +113,7 @@ def substructure(matrix: sp.spmatrix, bay_first, n_interior: int, bay_ends,
     coupled to nothing else.  Raises ValueError when the matrix does not
     have that structure or its bays differ.
     """
+    bay_first, n_interior, bay_ends, separator_blocks, vehicle = part
     a = sp.csr_matrix(matrix)
     n = a.shape[0]
     bay_first = np.asarray(bay_first, dtype=np.int64)

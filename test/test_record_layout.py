@@ -1,0 +1,125 @@
+# Copyright 2026 The wheelflat_ros Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""The record layout: every column the step kernel writes is where solver.record says.
+
+Each channel of a recorded step is recomputed here from the passage's
+state after that step, with numpy and the model's own definitions (the
+shape functions, the window geometry, the pad and contact laws written out
+again), and looked up by name through ``Record``.  A kernel that writes a
+quantity into another channel's column, or leaves a column unwritten,
+fails.
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+from wheelflat_ros import schema
+from wheelflat_ros.model.contact import full_window
+from wheelflat_ros.model.rail import shape
+from wheelflat_ros.solver import record
+from wheelflat_ros.solver.newmark import advance
+from wheelflat_ros.solver.simulation import Simulation
+
+
+def test_layout_is_contiguous_and_covers_the_row():
+    n_sleepers = 7
+    layout = record.channel_layout(n_sleepers)
+    columns = sorted(c for s in layout.values() for c in range(s.start, s.stop))
+    assert columns == list(range(record.n_columns(n_sleepers)))
+    assert record.Record._fields == tuple(ch.name for ch in record.CHANNELS)
+    with pytest.raises(ValueError, match='columns'):
+        record.Record.from_rows(np.zeros((2, record.n_columns(n_sleepers) + 1)), n_sleepers)
+
+
+def _expected(sim, passage):
+    """Every channel of the step just done, from the state (numpy, no kernel)."""
+    m = sim.model
+    u, v, a = passage.state.u, passage.state.v, passage.state.a
+    t, x0, beta0 = passage.state.clock[:3]
+    xc = x0 + m.speed * t
+    beta = beta0 - m.spin * t
+    le = m.element_length
+    geo, _ = full_window(m, beta, m.spin)
+    x = xc + geo.offset
+    e = np.clip((x / le).astype(int), 0, m.n_elements - 1)
+    n, dn, ddn = shape(x / le - e, le)
+    idx = 2 * e[:, None] + np.arange(4)
+    w, w_dot = (n * u[idx]).sum(1), (n * v[idx]).sum(1)
+    slope, slope_dot = (dn * u[idx]).sum(1), (dn * v[idx]).sum(1)
+    curvature = (ddn * u[idx]).sum(1)
+    pen = w - u[m.iq1] - geo.gap                                      # Eq. 32
+    rate = w_dot + (m.speed + geo.offset_rate) * slope - v[m.iq1] - geo.gap_rate
+    d = 1.0 + m.damping_factor * rate                                  # Eq. 40
+    f = np.where((pen > 0) & (d > 0), geo.stiffness * pen * d, 0.0)    # Eq. 36, n = 1
+    slip = (m.speed - m.spin * geo.radius * m.cos_psi
+            - m.head_height * (slope_dot + m.speed * curvature)) / m.speed
+    mu = m.mu * np.tanh(slip / m.slip_scale)
+    fv = m.first_vehicle
+    q, r = m.pad_sleeper, m.pad_rail
+    e0 = min(int(xc / le), m.n_elements - 1)
+    n0, _, _ = shape(xc / le - e0, le)
+    return {
+        't': t, 'contact_force': f.sum(),
+        'friction_force': -(f * mu * m.cos_psi).sum(),
+        'friction_torque': (f * mu * geo.radius + f * geo.radius * m.sin_psi).sum(),
+        'max_penetration': pen.max(), 'contact_length': np.count_nonzero(pen > 0) * m.spacing,
+        'wheel_position': xc, 'flat_angle': beta % (2 * math.pi),
+        'rail_displacement_at_contact': n0 @ u[2 * e0:2 * e0 + 4],
+        'vehicle_displacement': u[fv:fv + 4], 'vehicle_velocity': v[fv:fv + 4],
+        'vehicle_acceleration': a[fv:fv + 4],
+        'pad_force': m.pad_k * (u[q] - u[r]) + m.pad_c * (v[q] - v[r]),
+        'sleeper_displacement': u[q], 'sleeper_velocity': v[q],
+    }
+
+
+def test_every_channel_is_written_where_the_layout_says():
+    # 0.4 ms before the flat meets the rail, then through the drop: the
+    # friction, penetration and contact length all change from step to step.
+    sim = Simulation(schema.resolve({'flat_angle_deg': math.degrees(0.0004 * 27.78 / 0.495)}))
+    passage = sim.start_passage()
+    seen = {ch.name: [] for ch in record.CHANNELS}
+    n_sleepers = sim.model.n_sleepers
+    for _ in range(12):
+        rows = np.full((1, record.n_columns(n_sleepers)), np.nan)    # unwritten stays NaN
+        assert advance(sim.model, sim.integrator, passage.state, sim.work, 1, passage.x_end,
+                       1, 0, rows) == (1, 1)
+        assert passage.state.status[0] == 0
+        sim_record = record.Record.from_rows(rows, n_sleepers)
+        expected = _expected(sim, passage)
+        for ch in record.CHANNELS:
+            got = getattr(sim_record, ch.name)[0]
+            if ch.name == 'newton_iterations':
+                assert got == int(got) and 0 <= got <= sim.params['newton_max_iterations']
+                continue
+            if ch.name == 'max_penetration' and expected[ch.name] <= 0.0:
+                # out of contact the kernel screens the window: it records
+                # a bound, not the clearance, but never a positive value
+                assert -0.1 < got <= 0.0
+                seen[ch.name].append(got)
+                continue
+            # the kernel's forces are those of its converged Newton iterate
+            # (1e-11 m from the final state) and its pads' and cubics' sums
+            # run in another order: 1e-6 of each channel's scale
+            scale = max(np.max(np.abs(expected[ch.name])), 1e-30)
+            np.testing.assert_allclose(got, expected[ch.name], rtol=1e-6, atol=1e-6 * scale,
+                                       err_msg=ch.name)
+            seen[ch.name].append(np.copy(got))
+    # the steps did exercise the channels: none of them stayed constant
+    for name in ('contact_force', 'friction_force', 'friction_torque', 'max_penetration',
+                 'pad_force', 'vehicle_acceleration'):
+        values = np.array(seen[name])
+        assert np.ptp(values, axis=0).max() > 0.0, name
