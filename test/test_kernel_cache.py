@@ -14,6 +14,12 @@
 
 """numba's cached kernels are dropped when any kernel source changes."""
 
+import json
+import shutil
+import subprocess
+import sys
+import time
+
 from wheelflat_ros import kernel_cache
 
 
@@ -48,3 +54,91 @@ def test_the_package_stamp_matches_its_sources():
     # importing the package ran sync(): the stamp describes these sources
     stamp = kernel_cache.PACKAGE / kernel_cache.STAMP
     assert stamp.read_text().strip() == kernel_cache.sources_digest()
+
+
+# -- several processes importing at once ---------------------------------------
+
+#: A process that imports the copied package as soon as the go file appears,
+#: then does what numba does next: writes its freshly compiled kernels.  It
+#: prints the package it imported and the stale kernels it still saw.  Each
+#: read of the stamp stalls it for STALL seconds after the read, as a
+#: process descheduled between its check and what follows would be.
+CHILD = r"""
+import builtins, io, json, os, sys, time
+top, go, name, stall = sys.argv[1:5]
+real_open = io.open
+def open_then_stall(file, mode='r', *args, **kwargs):
+    stream = real_open(file, mode, *args, **kwargs)
+    if (isinstance(file, (str, os.PathLike)) and 'r' in mode and '+' not in mode
+            and os.fspath(file).endswith('kernel-sources.sha256')):
+        with stream:
+            data = stream.read()
+        time.sleep(float(stall))
+        return (io.BytesIO if 'b' in mode else io.StringIO)(data)
+    return stream
+io.open = builtins.open = open_then_stall
+sys.path.insert(0, top)
+while not os.path.exists(go):
+    time.sleep(0.0005)
+import wheelflat_ros
+from wheelflat_ros import kernel_cache
+root = kernel_cache.PACKAGE
+stale = sorted(p.name for f in kernel_cache.KERNEL_FOLDERS
+               for p in (root / f / '__pycache__').glob('old.*'))
+cache = root / 'solver' / '__pycache__'
+(cache / f'newmark.{name}-1.py312.nbi').write_bytes(b'index')
+(cache / f'newmark.{name}-1.py312.1.nbc').write_bytes(b'code')
+print(json.dumps({'package': str(root), 'stale': stale}))
+"""
+
+STALLS_S = (0.0, 0.2, 0.4, 0.6)     # one process each, all started together
+ROUNDS = 2
+STALE_KERNELS = 200                 # per folder
+
+
+def _stale_cache(root):
+    for folder in kernel_cache.KERNEL_FOLDERS:
+        cache = root / folder / '__pycache__'
+        cache.mkdir(exist_ok=True)
+        for i in range(STALE_KERNELS):
+            (cache / f'old.f{i}-1.py312.nbi').write_bytes(b'index')
+            (cache / f'old.f{i}-1.py312.1.nbc').write_bytes(b'code')
+
+
+def test_processes_importing_at_once_after_a_source_change(tmp_path):
+    # On a copy of the package: the real cache is not touched.  Against the
+    # unlocked check, a stalled process deletes what the first one compiled.
+    top = tmp_path / 'site'
+    root = top / 'wheelflat_ros'
+    shutil.copytree(kernel_cache.PACKAGE, root,
+                    ignore=shutil.ignore_patterns('__pycache__', '*.pyc'))
+    kernel_cache.sync(root)                              # the copy starts in step
+    for round_ in range(ROUNDS):
+        _stale_cache(root)
+        with open(root / 'model' / 'contact.py', 'a') as stream:    # the edit
+            stream.write(f'# edit {round_}\n')
+        go = tmp_path / f'go-{round_}'
+        names = [f'r{round_}p{i}' for i in range(len(STALLS_S))]
+        children = [subprocess.Popen(
+            [sys.executable, '-S', '-c', CHILD, str(top), str(go), name, str(stall)],
+            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+            for name, stall in zip(names, STALLS_S)]
+        time.sleep(0.3)                                  # all of them waiting
+        go.touch()
+        reports = []
+        for child in children:
+            out, err = child.communicate(timeout=120)
+            assert child.returncode == 0, err
+            reports.append(json.loads(out))
+        assert {r['package'] for r in reports} == {str(root)}   # the copy, not the tree
+        assert [r['stale'] for r in reports] == [[]] * len(names)
+        assert (root / kernel_cache.STAMP).read_text() == kernel_cache.sources_digest(root) + '\n'
+        kept = sorted(p.name for p in (root / 'solver' / '__pycache__').iterdir()
+                      if p.name.startswith('newmark.'))
+        written = sorted(f'newmark.{n}-1.py312{ext}' for n in names
+                         for ext in ('.nbi', '.1.nbc'))
+        assert kept == written, f'round {round_}: kernels written after the check were deleted'
+        assert not [p for f in kernel_cache.KERNEL_FOLDERS
+                    for p in (root / f / '__pycache__').glob('old.*')]
+        for path in (root / 'solver' / '__pycache__').glob('newmark.*'):
+            path.unlink()                                # next round: only old kernels

@@ -22,14 +22,30 @@ hashes the sources of model/ and solver/ and, when the hash differs from
 the one kept beside the cache, deletes the cached kernels before any is
 loaded; numba then compiles them afresh.  An installed, unchanged package
 keeps its cache; a read-only one is left alone.
+
+Several processes may import at once (a parallel sweep, two nodes started
+together).  The stamp is replaced atomically, and written only once the
+stale kernels are gone, so a stamp that matches means the cache is clean;
+the delete-and-stamp runs under an exclusive lock on a file beside the
+stamp and checks the stamp again inside it.  A process that finds the
+stamp current after waiting for the lock deletes nothing, so kernels
+compiled by another process after its check are never lost.  An unchanged
+package costs one hash of the sources and one read of the stamp.
 """
 
 import hashlib
+import os
 from pathlib import Path
+
+try:
+    import fcntl
+except ImportError:         # not POSIX: the atomic stamp alone
+    fcntl = None
 
 PACKAGE = Path(__file__).resolve().parent
 KERNEL_FOLDERS = ('model', 'solver')
 STAMP = '__pycache__/kernel-sources.sha256'
+LOCK = '__pycache__/kernel-sources.lock'
 
 
 def sources_digest(root: Path = PACKAGE) -> str:
@@ -42,6 +58,24 @@ def sources_digest(root: Path = PACKAGE) -> str:
     return digest.hexdigest()
 
 
+def _stamp_is(stamp: Path, digest: str) -> bool:
+    try:
+        return stamp.read_text().strip() == digest
+    except OSError:         # no stamp yet
+        return False
+
+
+def _write_stamp(stamp: Path, digest: str) -> None:
+    """Replace the stamp in one step: a reader sees the old text or the new."""
+    tmp = stamp.with_name(f'.{stamp.name}.{os.getpid()}.tmp')    # ours: under the lock
+    try:
+        tmp.write_text(digest + '\n')
+        os.replace(tmp, stamp)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+
+
 def sync(root: Path = PACKAGE) -> bool:
     """Delete the cached kernels if the sources changed since they were cached.
 
@@ -51,14 +85,19 @@ def sync(root: Path = PACKAGE) -> bool:
     stamp = root / STAMP
     try:
         now = sources_digest(root)
-        if stamp.is_file() and stamp.read_text().strip() == now:
+        if _stamp_is(stamp, now):
             return False
-        for folder in KERNEL_FOLDERS:
-            for pattern in ('*.nbi', '*.nbc'):
-                for cached in (root / folder / '__pycache__').glob(pattern):
-                    cached.unlink(missing_ok=True)
         stamp.parent.mkdir(exist_ok=True)
-        stamp.write_text(now + '\n')
+        with open(root / LOCK, 'a') as lock:
+            if fcntl is not None:
+                fcntl.flock(lock, fcntl.LOCK_EX)    # released when the file closes
+            if _stamp_is(stamp, now):               # another process did it meanwhile
+                return False
+            for folder in KERNEL_FOLDERS:
+                for pattern in ('*.nbi', '*.nbc'):
+                    for cached in (root / folder / '__pycache__').glob(pattern):
+                        cached.unlink(missing_ok=True)
+            _write_stamp(stamp, now)
         return True
     except OSError:
         return False
