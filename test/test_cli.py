@@ -164,10 +164,14 @@ def check_one_error_line(err, named):
 
 
 def snapshot(folder):
-    """Every file under ``folder`` (relative path -> bytes) and every folder (-> None)."""
+    """Every file under ``folder`` (relative path -> bytes), folder (-> None) and link."""
     found = {}
     for path in sorted(folder.rglob('*')):
-        found[str(path.relative_to(folder))] = None if path.is_dir() else path.read_bytes()
+        name = str(path.relative_to(folder))
+        if path.is_symlink():
+            found[name] = ('link', os.readlink(path))
+        else:
+            found[name] = None if path.is_dir() else path.read_bytes()
     return found
 
 
@@ -198,6 +202,66 @@ def test_out_is_a_file(capsys, tmp_path):
     assert status == 2
     check_one_error_line(err, 'taken')
     assert out.read_text() == 'keep'
+
+
+def _out_place(tmp_path, case):
+    """Make the place of one unusable --out; return (the --out path, words of the error)."""
+    if case == 'link_to_nothing':
+        (tmp_path / 'out').symlink_to(tmp_path / 'nowhere')
+        return tmp_path / 'out', 'symbolic link'
+    if case == 'parent_link_to_nothing':
+        (tmp_path / 'results').symlink_to(tmp_path / 'nowhere')
+        return tmp_path / 'results' / 'out', 'not a directory'
+    if case == 'parent_is_a_file':
+        (tmp_path / 'results').write_text('keep')
+        return tmp_path / 'results' / 'new' / 'out', 'not a directory'
+    if case == 'name_too_long':
+        return tmp_path / ('o' * 250), 'cannot write'
+    if case == 'output_is_a_directory_in_it':
+        (tmp_path / 'out' / 'summary.json').mkdir(parents=True)
+        (tmp_path / 'out' / 'keep.txt').write_text('keep')
+        return tmp_path / 'out', "'summary.json'"
+    if case == 'parent_not_writable':
+        (tmp_path / 'ro').mkdir()
+        (tmp_path / 'ro').chmod(0o555)
+        return tmp_path / 'ro' / 'new' / 'out', 'cannot write'
+    raise AssertionError(case)
+
+
+OUT_PLACES = ['link_to_nothing', 'parent_link_to_nothing', 'parent_is_a_file',
+              'name_too_long', 'output_is_a_directory_in_it', 'parent_not_writable']
+
+
+@pytest.mark.parametrize('case', OUT_PLACES)
+def test_out_that_cannot_be_written_is_refused_before_the_run(capsys, tmp_path, case):
+    # Each of these used to fail only after the run (exit 1), the last one
+    # with half of the results moved into DIR already.
+    out, words = _out_place(tmp_path, case)
+    if case == 'parent_not_writable' and os.access(out.parent.parent, os.W_OK):
+        pytest.skip('the permission does not stop this user (root)')
+    before = snapshot(tmp_path)
+    try:
+        status, stdout, err = run_main(capsys, [
+            'run', '--duration', '0.002', '--quiet', '--out', str(out)])
+    finally:
+        if case == 'parent_not_writable':
+            (tmp_path / 'ro').chmod(0o755)
+    assert status == 2
+    check_one_error_line(err, '--out')
+    assert words in err[0] and 'allowed' in err[0]
+    assert stdout == ''
+    assert snapshot(tmp_path) == before
+
+
+@pytest.mark.skipif(not os.path.isdir('/proc/self'), reason='needs Linux /proc')
+def test_out_in_a_folder_nobody_can_write_is_refused_before_the_run(capsys):
+    # /proc takes no new entries, not even from root, whom os.access lets through.
+    status, stdout, err = run_main(capsys, [
+        'run', '--duration', '0.002', '--quiet', '--out', '/proc/wheelflat-sim-out'])
+    assert status == 2
+    check_one_error_line(err, "--out '/proc/wheelflat-sim-out': cannot write into '/proc'")
+    assert stdout == ''
+    assert not os.path.lexists('/proc/wheelflat-sim-out')
 
 
 def test_usage_errors_are_one_line(capsys, tmp_path):

@@ -99,22 +99,67 @@ def parse_duration(text: Optional[str]) -> Optional[float]:
     return value
 
 
+OUT_ALLOWED = 'allowed a directory that can be written, or a new path where one can be made'
+
+
 def check_out_dir(path: str) -> str:
-    """Return the absolute output directory if it can be written, or raise UsageError."""
+    """Return the absolute output directory if the run can write it, or raise UsageError.
+
+    Rehearses :func:`write_outputs` without leaving anything behind: it makes
+    the missing parents, a temporary directory beside DIR (and one in DIR if
+    DIR exists), and removes them again.  So a place that cannot take the
+    results is reported before the run, not after it.
+    """
     if not path:
-        raise UsageError('--out: got an empty path, allowed a directory')
+        raise UsageError(f'--out: got an empty path, {OUT_ALLOWED}')
     out = os.path.abspath(path)
+    where = f'--out {path!r}'
+    if os.path.islink(out) and not os.path.exists(out):
+        raise UsageError(f'{where}: is a symbolic link to nothing, {OUT_ALLOWED}')
     if os.path.exists(out) and not os.path.isdir(out):
-        raise UsageError(f'--out {path!r}: exists and is not a directory')
-    existing = os.path.dirname(out)
-    while not os.path.exists(existing):
+        raise UsageError(f'{where}: exists and is not a directory, {OUT_ALLOWED}')
+    parent = os.path.dirname(out)
+    missing = []
+    existing = parent
+    while not os.path.lexists(existing):      # a link to nothing is no way through
+        missing.append(existing)
         existing = os.path.dirname(existing)
-    for folder in ((out, existing) if os.path.isdir(out) else (existing,)):
-        if not os.path.isdir(folder):
-            raise UsageError(f'--out {path!r}: {folder!r} is not a directory')
-        if not os.access(folder, os.W_OK | os.X_OK):
-            raise UsageError(f'--out {path!r}: {folder!r} is not writable')
+    if not os.path.isdir(existing):
+        raise UsageError(f'{where}: {existing!r} is not a directory, {OUT_ALLOWED}')
+    made = []
+    folder = existing
+    try:
+        for folder in reversed(missing):
+            os.mkdir(folder)
+            made.append(folder)
+        for folder in (parent, out) if os.path.isdir(out) else (parent,):
+            os.rmdir(tempfile.mkdtemp(prefix=f'.{os.path.basename(out)}.tmp-', dir=folder))
+    except OSError as exc:
+        raise UsageError(f'{where}: cannot write into {folder!r} '
+                         f'({exc.strerror or exc}), {OUT_ALLOWED}') from None
+    finally:
+        for folder in reversed(made):
+            try:
+                os.rmdir(folder)
+            except OSError:
+                pass
     return out
+
+
+def output_names() -> tuple:
+    """Return the names of the files ``run`` writes into DIR (docs/OUTPUTS.md)."""
+    from .analysis.plots import FIGURES
+    from .analysis.timeseries import FILE_NAME
+    return ('summary.json', 'params.yaml', FILE_NAME, *FIGURES)
+
+
+def check_out_names(out: str, path: str, names) -> None:
+    """Raise UsageError if one of ``names`` is a directory in ``out``: no file can replace it."""
+    taken = [n for n in names if os.path.isdir(os.path.join(out, n))
+             and not os.path.islink(os.path.join(out, n))]
+    if taken:
+        raise UsageError(f'--out {path!r}: {taken[0]!r} in it is a directory, which the '
+                         f'results cannot replace; {OUT_ALLOWED}')
 
 
 def params_yaml(params: Dict[str, Any]) -> str:
@@ -200,6 +245,7 @@ def run_command(args) -> int:
     from .analysis.summary import summarize
     from .solver.simulation import Simulation, SolverError
 
+    check_out_names(out, args.out, output_names())
     sim = Simulation(params)
     steps = sim.passage_steps()
     if duration is not None:
