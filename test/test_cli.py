@@ -264,7 +264,7 @@ def test_out_in_a_folder_nobody_can_write_is_refused_before_the_run(capsys):
     assert not os.path.lexists('/proc/wheelflat-sim-out')
 
 
-def test_usage_errors_are_one_line(capsys, tmp_path):
+def test_usage_errors_are_one_line(capsys):
     for argv, named in ((['run'], '--out'), ([], 'COMMAND'), (['fly'], 'fly')):
         status, _, err = run_main(capsys, argv)
         assert status == 2

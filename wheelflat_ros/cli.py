@@ -202,10 +202,6 @@ def write_outputs(out: str, result, summary: Dict[str, Any]) -> list:
     return names
 
 
-def _seconds(values) -> str:
-    return ', '.join(f'{v:.5f}' for v in values) + ' s' if values else 'none'
-
-
 def format_summary(s: Dict[str, Any]) -> str:
     """Return the human-readable summary of a run printed by ``run``."""
     losses = ', '.join(f'{a:.5f}-{b:.5f}' for a, b in s['contact_loss_intervals_s'])

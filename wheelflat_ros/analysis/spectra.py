@@ -45,19 +45,15 @@ def amplitude_spectrum(signal, dt_s: float) -> Tuple[np.ndarray, np.ndarray]:
     return np.fft.rfftfreq(n, dt_s), amp
 
 
-def spectrum_peak(signal, dt_s: float, min_hz: float = PEAK_MIN_HZ,
-                  max_hz: Optional[float] = None
+def spectrum_peak(signal, dt_s: float, min_hz: float = PEAK_MIN_HZ
                   ) -> Tuple[Optional[float], Optional[float]]:
-    """Frequency and amplitude of the largest spectral line in [min_hz, max_hz].
+    """Frequency and amplitude of the largest spectral line from min_hz up to Nyquist.
 
-    ``max_hz`` None means up to the Nyquist frequency.  Returns
-    ``(None, None)`` when no line lies in the band (a signal of one sample
-    has none).
+    Returns ``(None, None)`` when no line lies in the band (a signal of one
+    sample has none).
     """
     freq, amp = amplitude_spectrum(signal, dt_s)
     band = freq >= min_hz
-    if max_hz is not None:
-        band &= freq <= max_hz
     if not band.any():
         return None, None
     k = int(np.flatnonzero(band)[np.argmax(amp[band])])
