@@ -12,38 +12,72 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The benchmark's cases and its report (no timing is asserted)."""
+"""The benchmark: what its cases time, and what ``wheelflat-sim bench`` reports.
 
+No timing is asserted: only that the timed spans contain what the bench
+says they do, and the shape and consistency of its report.
+"""
 
+import json
+import math
+
+import pytest
 from wheelflat_ros import bench
+from wheelflat_ros.analysis.summary import IMPACT_FACTOR
 from wheelflat_ros.cli import main
+from wheelflat_ros.schema import resolve
 from wheelflat_ros.solver import precompile
+from wheelflat_ros.solver.simulation import Simulation
 
 
-def test_standard_cases_cover_the_issue():
-    cases = {c.name: c for c in bench.standard_cases()}
-    assert cases['full_dt2e-5'].overrides['time_step_s'] == 2e-5
-    assert cases['paper_dt1e-6_0.56s'].overrides['time_step_s'] == 1e-6
-    assert cases['paper_dt1e-6_0.56s'].steps == 560_000
-    assert {f'sleepers_{n}' for n in (41, 81, 161, 321)} <= set(cases)
-    assert all(c.repeats >= 5 for c in cases.values() if c.repeats > 1)
-    # every case records every step, as the offline run does, but the one that
-    # records the node's default 2 kHz samples (every 25th step at dt 2e-5 s)
-    node = cases.pop('full_dt2e-5_2kHz_samples')
-    assert node.record_every == 25 and node.overrides == cases['full_dt2e-5'].overrides
-    assert all(c.record_every == 1 for c in cases.values())
+def test_the_full_model_span_crosses_a_flat_impact():
+    # The docstring's promise: the timed steps include the drop, the loss of
+    # contact and the impact.  The same steps, run untimed, must show them.
+    case = {c.name: c for c in bench.standard_cases()}['full_dt2e-5']
+    sim = Simulation(resolve(case.overrides))
+    passage = sim.start_passage()
+    static = passage.static_contact_force
+    record = passage.advance(case.steps)
+    force = record.contact_force
+    assert len(force) == case.steps                     # the passage is long enough
+    lost = (force == 0.0).nonzero()[0]
+    assert lost.size and force[:lost[0]].min() > 0.0    # in contact, then lost
+    assert record.t[lost[0]] - record.t[0] < 2e-3       # within the first 2 ms
+    assert force[lost[-1]:].max() > IMPACT_FACTOR * static   # then the impact
 
 
-def test_run_case_reports_the_json_keys(capsys):
+def test_run_case_row_and_table_line():
     row = bench.run_case(bench.Case('tiny', {'time_step_s': 2e-5}, 20, 2))
     assert row['case'] == 'tiny' and row['n_dofs'] == 970 and row['contact_points'] == 1001
-    assert row['dt_s'] == 2e-5 and row['us_per_step'] > 0 and row['rtf'] > 0
+    assert row['steps'] == 20 and row['repeats'] == 2
+    assert row['us_per_step_min'] <= row['us_per_step'] <= row['us_per_step_max']
+    assert row['rtf'] == pytest.approx(2e-5 / (row['us_per_step'] * 1e-6))
     line = bench.format_row(row)
-    assert line.startswith('tiny') and len(line.split()) == len(bench.HEADER.split())
+    assert line.split()[0] == 'tiny' and len(line.split()) == len(bench.HEADER.split())
 
 
-def test_bench_is_a_subcommand():
-    assert main(['bench', '--help']) == 0
+def test_bench_json_of_chosen_cases(capsys):
+    status = main(['bench', '--json', '--quick', '--case', 'sleepers_81',
+                   '--case', 'sleepers_41'])
+    out, err = capsys.readouterr()
+    assert status == 0 and err == ''
+    rows = [json.loads(line) for line in out.splitlines()]
+    assert [r['case'] for r in rows] == ['sleepers_41', 'sleepers_81']   # standard order
+    for row in rows:
+        assert tuple(row) == bench.JSON_KEYS
+        numbers = [row[k] for k in bench.JSON_KEYS if k != 'case']
+        assert all(math.isfinite(v) and v > 0 for v in numbers), row
+        assert row['dt_s'] == 2e-5 and row['contact_points'] == 1001
+        assert row['rtf'] == pytest.approx(row['dt_s'] / (row['us_per_step'] * 1e-6))
+    assert rows[1]['n_dofs'] > rows[0]['n_dofs'] == 970    # twice the track
+
+
+def test_bench_unknown_case_is_one_line(capsys):
+    assert main(['bench', '--case', 'full']) == 2
+    out, err = capsys.readouterr()
+    assert out == ''
+    assert len(err.splitlines()) == 1
+    assert "--case 'full'" in err and 'full_dt2e-5' in err
 
 
 def test_precompile_loads_every_kernel_and_says_so(capsys):

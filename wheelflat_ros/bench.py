@@ -26,8 +26,9 @@ import json
 import math
 import statistics
 import time
-from typing import Dict, Iterator, List, NamedTuple
+from typing import Dict, Iterator, List, NamedTuple, Optional, Sequence
 
+from .cli import UsageError
 from .schema import lookup, resolve
 
 
@@ -44,8 +45,11 @@ class Case(NamedTuple):
 def standard_cases(quick: bool = False) -> List[Case]:
     """Full model at dt 2e-5 s and at the defaults, the paper's dt, the scaling series.
 
-    Every timed span starts 2 ms before the flat meets the rail, so it
-    includes the drop, the loss of contact and the impact.
+    Every timed span but the paper-dt case's starts 2 ms before the flat
+    meets the rail, so it includes the drop, the loss of contact and the
+    impact.  The paper-dt case starts where the paper's passage does: in
+    full it spans the whole 0.56 s, with --quick only the 20 ms before the
+    first impact.
     """
     impact = {'flat_angle_deg': math.degrees(0.002 * (100 / 3.6) / 0.495)}
     standard = dict(impact, time_step_s=2e-5)
@@ -109,11 +113,33 @@ def warm_up(seconds: float = 2.0) -> None:
             passage.advance(2000)
 
 
-def run_all(quick: bool = False) -> Iterator[Dict]:
-    """Yield the result row of every standard case in turn, after a warm-up."""
-    warm_up(0.5 if quick else 2.0)
-    for case in standard_cases(quick):
-        yield run_case(case)
+def select_cases(quick: bool = False, names: Optional[Sequence[str]] = None) -> List[Case]:
+    """Return the standard cases named in ``names`` (None: all), in the standard order.
+
+    Raises UsageError naming ``--case`` for a name that is not a standard case.
+    """
+    cases = standard_cases(quick)
+    if names is None:
+        return cases
+    known = [c.name for c in cases]
+    for name in names:
+        if name not in known:
+            raise UsageError(f'--case {name!r}: not a case, allowed one of {", ".join(known)}')
+    return [c for c in cases if c.name in names]
+
+
+def run_all(quick: bool = False, names: Optional[Sequence[str]] = None) -> Iterator[Dict]:
+    """Return an iterator of the result rows of the cases of select_cases, after a warm-up.
+
+    The names are checked at once; the warm-up and the cases run as it is iterated.
+    """
+    cases = select_cases(quick, names)
+
+    def rows():
+        warm_up(0.5 if quick else 2.0)
+        for case in cases:
+            yield run_case(case)
+    return rows()
 
 
 def format_row(row: Dict) -> str:
@@ -127,14 +153,18 @@ HEADER = (f"{'case':<22} {'us/step':>8} {'min':>8} {'max':>8} {'rtf':>7} {'dofs'
           f"{'NP':>6} {'dt_s':>8} {'wall_s':>8}")
 
 
+#: The keys of a ``--json`` line.
+JSON_KEYS = ('case', 'us_per_step', 'rtf', 'n_dofs', 'contact_points', 'dt_s', 'wall_s')
+
+
 def bench_command(args) -> int:
     """``wheelflat-sim bench``: print the table, or one JSON object per line."""
+    rows = run_all(quick=args.quick, names=args.case)     # a bad --case: before the header
     if not args.json:
         print(HEADER, flush=True)
-    for row in run_all(quick=args.quick):
+    for row in rows:
         if args.json:
-            keys = ('case', 'us_per_step', 'rtf', 'n_dofs', 'contact_points', 'dt_s', 'wall_s')
-            print(json.dumps({k: row[k] for k in keys}), flush=True)
+            print(json.dumps({k: row[k] for k in JSON_KEYS}), flush=True)
         else:
             print(format_row(row), flush=True)
     return 0
@@ -152,4 +182,6 @@ def add_bench(subparsers) -> None:
                         'contact_points, dt_s, wall_s')
     p.add_argument('--quick', action='store_true',
                    help='fewer repeats and a shorter paper-dt case (a smoke run)')
+    p.add_argument('--case', metavar='NAME', action='append',
+                   help='time only this case (repeatable; default: every case)')
     p.set_defaults(handler=bench_command)
