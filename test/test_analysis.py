@@ -112,9 +112,15 @@ def test_summary_contact_losses():
 
 # -- impacts --------------------------------------------------------------------
 
-def test_flat_angle_pattern_has_three_passages():
-    wraps = np.flatnonzero(np.diff(impact_record().flat_angle) > math.pi)
-    assert len(wraps) == 3
+def test_a_passage_before_the_first_recorded_step_is_not_seen():
+    # The record starts just after the flat angle's first wrap (0.050 s): the
+    # 500 kN at 0.052 s is the run's peak, but no passage is seen before it.
+    record = impact_record()
+    k = int(np.flatnonzero(np.isclose(record.t, 0.051))[0])
+    late = Record(**{name: getattr(record, name)[k:] for name, *_ in CHANNELS})
+    summary = summarize(fake_result(late))
+    assert summary['peak_contact_force_kN'] == pytest.approx(500.0)
+    assert summary['impact_times_s'] == [0.153]
 
 
 def test_impact_times_one_per_passage_above_threshold():
