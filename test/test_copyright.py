@@ -80,9 +80,22 @@ def has_header(path):
     return text.startswith(HEADER)
 
 
-def test_header_matches_schema():
-    """The expected header is exactly the one schema.py carries."""
-    assert has_header(os.path.join(ROOT, 'wheelflat_ros', 'schema.py'))
+def test_has_header_accepts_only_the_whole_header(tmp_path):
+    """The check itself: the header after an optional shebang, and nothing less."""
+    body = '"""A module."""\n'
+    cases = {
+        'plain.py': (HEADER + '\n' + body, True),
+        'shebang.py': ('#!/usr/bin/env python3\n' + HEADER + body, True),
+        'shebang_blank.py': ('#!/usr/bin/env python3\n\n' + HEADER + body, True),
+        'none.py': (body, False),
+        'empty.py': ('', False),
+        'other_year.py': (HEADER.replace('2026', '2025') + body, False),
+        'cut_short.py': (HEADER.rsplit('#', 2)[0] + body, False),
+        'late.py': (body + HEADER, False),
+    }
+    for name, (text, expected) in cases.items():
+        (tmp_path / name).write_text(text, encoding='utf-8')
+        assert has_header(str(tmp_path / name)) is expected, name
 
 
 def test_finds_the_package_files():
