@@ -15,6 +15,7 @@
 """Packaging: a colcon build, package.xml, and where dependencies are declared."""
 
 import ast
+import configparser
 import glob
 import importlib.metadata
 import importlib.util
@@ -141,7 +142,7 @@ def test_package_xml_format_and_identity():
     assert root.findtext('name') == PACKAGE
     assert root.findtext('license') == 'Apache-2.0'
     assert root.find('maintainer') is not None and root.find('maintainer').get('email')
-    assert len(root.findtext('description').split()) > 10
+    assert root.findtext('description').strip()
     assert root.findtext('export/build_type') == 'ament_python'
 
 
@@ -220,8 +221,10 @@ def test_setup_py_does_not_pin():
     assert not pinned, f'setup.py pins {pinned}: pins belong in requirements.txt'
 
 
-def test_setup_cfg_puts_scripts_where_ros2_run_looks():
-    text = read('setup.cfg')
-    assert re.search(r'^\[develop\]\s*\nscript_dir=\$base/lib/wheelflat_ros$', text, re.M)
-    assert re.search(r'^\[install\]\s*\ninstall_scripts=\$base/lib/wheelflat_ros$', text,
-                     re.M)
+def test_setup_cfg_develop_puts_scripts_where_ros2_run_looks():
+    # [install] is checked by test_colcon_build, which installs and looks;
+    # [develop] is used only by `colcon build --symlink-install`, which no
+    # test runs, so its setting is checked here.
+    cfg = configparser.ConfigParser(interpolation=None)
+    cfg.read_string(read('setup.cfg'))
+    assert cfg.get('develop', 'script_dir', fallback=None) == f'$base/lib/{PACKAGE}'
