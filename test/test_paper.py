@@ -12,10 +12,13 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The paper's results (MODEL_NOTES table) from full runs of the shipped defaults.
+"""The paper's results from full runs of the shipped defaults.
 
-Slow: each run is the whole 0.56 s passage.  docs/MODEL.md discusses every
-row where the model and the paper differ.
+The tests assert the rows of the table "Results against the paper" in
+docs/MODEL.md, with the tolerances given there, and the convergence of the
+peaks ("Time step and convergence study").  Slow: each run is the whole
+0.56 s passage.  docs/MODEL.md discusses every row where the model and the
+paper differ.
 """
 
 import numpy as np
