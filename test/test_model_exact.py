@@ -357,12 +357,24 @@ def test_track_self_weight_rests_on_the_pads():
     assert pads.sum() == pytest.approx(sim.model.vehicle_weight + rail_weight, rel=1e-3)
 
 
-def test_friction_is_bounded_by_coulomb():
-    # |F_x| = |sum f_k mu(eps_k) cos psi_k| <= mu sum f_k (Eqs. 64-65), and the
-    # slip of a smooth wheel rolling steadily stays small, so the force is
-    # also well below that bound there.
-    sim = Simulation(params(flat_angle_deg=8.0))
-    rec = sim.start_passage(math.radians(8.0)).advance(600)
-    mu = sim.params['friction_coefficient']
-    assert np.all(np.abs(rec.friction_force) <= mu * rec.contact_force * (1 + 1e-12) + 1e-9)
-    assert np.any(rec.friction_force != 0.0)
+def test_friction_follows_the_regularised_law_over_a_flat():
+    # Eqs. 61-66 worked by hand for one contact point (Hertz: psi = 0) on the
+    # exact chord, with h = 0 so the rail adds no slip: the point at wheel
+    # angle b has r = R0 cos(theta0) / cos(b) on the flat, R0 off it, so
+    # eps = (V - (V / R0) r) / V = 1 - r / R0, F_x = -N mu tanh(eps / eps0)
+    # and M_y = -F_x r.  eps0 = 0.01 keeps tanh well short of saturating
+    # (eps <= 1 - cos(theta0) = 5.1e-3); 30 km/h keeps the wheel mostly in
+    # contact over the flat.
+    p = params(contact_model='hertz', fourier_harmonics=0, rail_head_height_mm=0.0,
+               friction_slip_scale=0.01, speed_kmh=30.0, flat_angle_deg=8.0)
+    rec = Simulation(p).start_passage(math.radians(8.0)).advance(400)
+    r0, mu, eps0 = p['wheel_radius_m'], p['friction_coefficient'], p['friction_slip_scale']
+    theta0 = math.asin(p['flat_length_mm'] * 1e-3 / (2.0 * r0))
+    b = np.mod(rec.flat_angle + math.pi, 2.0 * math.pi) - math.pi
+    r = np.where(np.abs(b) < theta0, r0 * math.cos(theta0) / np.cos(b), r0)
+    fx = -rec.contact_force * mu * np.tanh((1.0 - r / r0) / eps0)
+    on_flat = (np.abs(b) < theta0) & (rec.contact_force > 0.0)
+    assert np.count_nonzero(on_flat) > 100                  # the law is exercised
+    np.testing.assert_allclose(rec.friction_force, fx, rtol=0, atol=1e-6 * np.abs(fx).max())
+    np.testing.assert_allclose(rec.friction_torque, -fx * r, rtol=0,
+                               atol=1e-6 * np.abs(fx * r).max())
