@@ -1,0 +1,61 @@
+# Copyright 2026 The wheelflat_ros Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""Structure the project keeps: short functions, a physics core without ROS.
+
+These guard the layout that docs and README describe; each fails on a
+concrete violation and names it.
+"""
+
+import ast
+import pathlib
+
+PACKAGE = pathlib.Path(__file__).resolve().parents[1] / 'wheelflat_ros'
+#: no function of the package is longer (lines, docstring included)
+MAX_LINES = 120
+#: the step kernel and its helpers read as short named steps
+MAX_KERNEL_LINES = 90
+
+
+def _functions(path):
+    tree = ast.parse(path.read_text(encoding='utf-8'))
+    for node in ast.walk(tree):
+        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+            yield node.name, node.end_lineno - node.lineno + 1
+
+
+def test_no_function_of_the_package_is_long():
+    long = [f'{p.relative_to(PACKAGE)}:{name} ({n} lines)'
+            for p in PACKAGE.rglob('*.py') for name, n in _functions(p) if n > MAX_LINES]
+    assert not long, long
+
+
+def test_the_step_kernel_is_a_sequence_of_short_steps():
+    long = [f'{name} ({n} lines)' for name, n in _functions(PACKAGE / 'solver' / 'newmark.py')
+            if n > MAX_KERNEL_LINES]
+    assert not long, long
+
+
+def test_the_physics_core_imports_nothing_from_ros():
+    ros = ('rclpy', 'rcl_interfaces', 'std_msgs', 'sensor_msgs', 'geometry_msgs',
+           'rosgraph_msgs', 'diagnostic_msgs', 'builtin_interfaces')
+    found = []
+    for folder in ('model', 'solver', 'analysis'):
+        for path in (PACKAGE / folder).rglob('*.py'):
+            for node in ast.walk(ast.parse(path.read_text(encoding='utf-8'))):
+                names = ([a.name for a in node.names] if isinstance(node, ast.Import)
+                         else [node.module or ''] if isinstance(node, ast.ImportFrom) else [])
+                found += [f'{path.relative_to(PACKAGE)}: {n}' for n in names
+                          if n.split('.')[0] in ros]
+    assert not found, found
