@@ -440,7 +440,9 @@ def load_params_file(path: str) -> Dict[str, Any]:
 
     Accepts ``{track_sim: {ros__parameters: {...}}}``, the wildcard ``/**``
     node key, or a plain ``{name: value}`` mapping.  Returns the raw mapping
-    (validate it with :func:`resolve`).
+    (validate it with :func:`resolve`).  A missing, unreadable or malformed
+    file, an empty one (nothing or only comments) and an unknown name raise
+    a ParameterError naming the file.
     """
     try:
         with open(path, encoding='utf-8') as stream:
@@ -454,16 +456,25 @@ def load_params_file(path: str) -> Dict[str, Any]:
         where = f' at line {mark.line + 1}' if mark is not None else ''
         raise ParameterError(f'params file {path!r}: not valid YAML{where}') from None
     if data is None:
-        return {}
+        # An empty file (or one of comments only) is a mistake, not "the
+        # defaults": say so instead of running the defaults silently.
+        raise ParameterError(f'params file {path!r}: empty (no parameters, only comments '
+                             'or nothing); expected name: value lines, or a node key '
+                             "('/**:' or 'track_sim:') holding 'ros__parameters:'")
     if not isinstance(data, dict):
         raise ParameterError(f'params file {path!r}: expected a mapping of parameters')
     for key in (NODE_NAME, '/' + NODE_NAME, '/**'):
         node = data.get(key)
         if isinstance(node, dict) and 'ros__parameters' in node:
-            data = node['ros__parameters'] or {}
+            data = node['ros__parameters']
+            if not data:
+                raise ParameterError(f'params file {path!r}: no parameters under {key!r} '
+                                     "'ros__parameters:'; expected name: value lines")
             break
     if not isinstance(data, dict):
         raise ParameterError(f'params file {path!r}: ros__parameters must be a mapping')
+    if not data:
+        raise ParameterError(f'params file {path!r}: empty mapping, no parameters')
     for name in data:
         if name not in BY_NAME:
             raise ParameterError(
