@@ -42,6 +42,8 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
 
+from ..solver.record import CHANNELS
+
 #: Simulated time advanced by one solver chunk (a few ms keeps pacing smooth).
 CHUNK_S = 0.005
 #: Longest simulated time between two /clock ticks.
@@ -130,14 +132,34 @@ class PassageInfo(NamedTuple):
     scenario: str            # one line for /diagnostics
 
 
-class Chunk:
-    """The samples and /clock ticks of one solver chunk, ready to publish."""
+#: The record's channels (:data:`wheelflat_ros.solver.record.CHANNELS`), each
+#: a field of a :class:`Chunk` under the same name: ``(name, width)`` with
+#: width 1, 'S' (one column per sleeper: only the instrumented ones are kept)
+#: or 'V' (one column per vehicle mass).
+RECORD_CHANNELS = tuple((name, width) for name, width, _, _ in CHANNELS)
+#: The node's own fields of a chunk, besides the record's channels.
+CHUNK_FIELDS = (
+    'info',             # PassageInfo
+    'final',            # the last chunk of its passage
+    'stamps',           # ns of each sample (list of int)
+    'clock',            # ns of each /clock tick (list of int)
+    'steps',            # solver steps the chunk advanced (recorded or not)
+    'solver_wall_s',    # wall time the solver took for them
+    'newton_sum',       # Newton-Raphson iterations summed over the recorded steps
+    'newton_max',       # and their maximum
+)
 
-    __slots__ = ('info', 'final', 'end_ns', 'stamps', 'clock', 'passage_time', 'contact_force',
-                 'friction_force', 'friction_torque', 'max_penetration', 'contact_length',
-                 'wheel_position', 'flat_angle', 'rail_displacement', 'newton_iterations',
-                 'axlebox_acceleration', 'pad_force', 'sleeper_displacement',
-                 'sleeper_velocity', 'steps', 'solver_wall_s', 'newton_sum', 'newton_max')
+
+class Chunk:
+    """The samples and /clock ticks of one solver chunk, ready to publish.
+
+    Holds, for every sample, each channel of the solver's record under the
+    record's own name (``t``, ``contact_force``, ... ``pad_force``: lists for
+    the scalar channels, arrays with one row per sample for the others),
+    and the node's own fields :data:`CHUNK_FIELDS`.
+    """
+
+    __slots__ = CHUNK_FIELDS + tuple(name for name, _ in RECORD_CHANNELS)
 
     def __init__(self, **fields):
         for name in self.__slots__:
@@ -147,6 +169,24 @@ class Chunk:
     def n_samples(self) -> int:
         """Return the number of samples in the chunk."""
         return len(self.stamps)
+
+
+def picked_channels(record, pick, sleepers: Sequence[int]) -> dict:
+    """Return every channel of ``record`` at the rows ``pick``, by channel name.
+
+    Scalar channels become lists (fast to index while publishing), the
+    per-sleeper ones keep the ``sleepers`` columns only.
+    """
+    out = {}
+    for name, width in RECORD_CHANNELS:
+        column = getattr(record, name)[pick]
+        if width == 1:
+            out[name] = column.tolist()
+        elif width == 'S':
+            out[name] = np.ascontiguousarray(column[:, sleepers])
+        else:
+            out[name] = np.ascontiguousarray(column)
+    return out
 
 
 def make_chunk(record, passage_first_step: int, info: PassageInfo, plan: SamplingPlan,
@@ -168,26 +208,11 @@ def make_chunk(record, passage_first_step: int, info: PassageInfo, plan: Samplin
     stamps_ns = info.start_ns + np.rint(record.t * 1e9).astype(np.int64)
     iterations = record.newton_iterations
     return Chunk(
-        info=info, final=final, end_ns=int(stamps_ns[-1]) if n else info.start_ns,
-        stamps=stamps_ns[pick].tolist(), clock=stamps_ns[ticks].tolist(),
-        passage_time=record.t[pick].tolist(),
-        contact_force=record.contact_force[pick].tolist(),
-        friction_force=record.friction_force[pick].tolist(),
-        friction_torque=record.friction_torque[pick].tolist(),
-        max_penetration=record.max_penetration[pick].tolist(),
-        contact_length=record.contact_length[pick].tolist(),
-        wheel_position=record.wheel_position[pick].tolist(),
-        flat_angle=record.flat_angle[pick].tolist(),
-        rail_displacement=record.rail_displacement_at_contact[pick].tolist(),
-        newton_iterations=iterations[pick].tolist(),
-        axlebox_acceleration=record.vehicle_acceleration[pick, 1].tolist(),
-        pad_force=np.ascontiguousarray(record.pad_force[pick][:, sleepers]),
-        sleeper_displacement=np.ascontiguousarray(
-            record.sleeper_displacement[pick][:, sleepers]),
-        sleeper_velocity=np.ascontiguousarray(record.sleeper_velocity[pick][:, sleepers]),
-        steps=solver_steps, solver_wall_s=solver_wall_s,
+        info=info, final=final, stamps=stamps_ns[pick].tolist(),
+        clock=stamps_ns[ticks].tolist(), steps=solver_steps, solver_wall_s=solver_wall_s,
         newton_sum=float(iterations.sum()) if n else 0.0,
-        newton_max=int(iterations.max()) if n else 0)
+        newton_max=int(iterations.max()) if n else 0,
+        **picked_channels(record, pick, sleepers))
 
 
 def set_stamp(time_msg, ns: int) -> None:
@@ -246,7 +271,8 @@ class TopicPublishers:
         set_stamp(imu.header.stamp, ns)
         # REP 145: an accelerometer at rest reads +g upwards; the record's
         # acceleration is relative to the static equilibrium.
-        imu.linear_acceleration.z = chunk.axlebox_acceleration[i] + info.gravity_mps2
+        # vehicle_acceleration[:, 1] is m_bg2, the axlebox.
+        imu.linear_acceleration.z = chunk.vehicle_acceleration[i, 1] + info.gravity_mps2
         imu.angular_velocity.y = info.spin_rad_s
         self.imu.publish(imu)
 
@@ -263,8 +289,8 @@ class TopicPublishers:
         state.position = array.array('d', (
             chunk.wheel_position[i], info.speed_mps, chunk.flat_angle[i],
             info.flat_entry_angle, penetration, 1.0 if penetration > 0.0 else 0.0,
-            chunk.contact_length[i], chunk.rail_displacement[i], float(info.index),
-            chunk.passage_time[i], chunk.newton_iterations[i]))
+            chunk.contact_length[i], chunk.rail_displacement_at_contact[i], float(info.index),
+            chunk.t[i], chunk.newton_iterations[i]))
         self.state.publish(state)
 
 
