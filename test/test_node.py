@@ -24,7 +24,9 @@ checks that a namespace and remaps move every topic.  No test asserts a
 duration.
 """
 
+import contextlib
 import functools
+import itertools
 import math
 import os
 import threading
@@ -36,7 +38,6 @@ import pytest
 os.environ['ROS_DOMAIN_ID'] = str(1 + os.getpid() % 100)
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 NS = f'/wheelflat_test_{os.getpid()}'
-REMAPS = ['--ros-args', '-r', f'/clock:={NS}/clock', '-r', f'/diagnostics:={NS}/diagnostics']
 
 rclpy = pytest.importorskip('rclpy')
 
@@ -55,7 +56,7 @@ from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import Imu, JointState  # noqa: E402
 from wheelflat_ros import schema  # noqa: E402
 from wheelflat_ros.node import publishing  # noqa: E402
-from wheelflat_ros.node.track_sim import TrackSimNode  # noqa: E402
+from wheelflat_ros.node.sim_node import TrackSimNode  # noqa: E402
 from wheelflat_ros.solver.simulation import Simulation  # noqa: E402
 
 #: Short passages (4 cm, 1.4 ms at 100 km/h), 5 kHz samples, as fast as possible.
@@ -90,21 +91,22 @@ def close(value, expected, rtol=1e-9, atol=1e-300):
 class Probe(Node):
     """Subscribes to every topic of the node and calls its parameter services."""
 
-    def __init__(self, context):
-        super().__init__('track_sim_probe', context=context)
+    def __init__(self, context, ns=NS):
+        super().__init__(f'{ns[1:]}_probe', context=context)
+        self.ns = ns
         self.lock = threading.Lock()
         self.msgs = {topic: [] for topic in TOPICS}
         self.sensor_qos_msgs = []
         self.logs = []
         reliable = QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE)
         for topic, kind in TOPICS.items():
-            self.create_subscription(kind, f'{NS}/{topic}',
+            self.create_subscription(kind, f'{ns}/{topic}',
                                      functools.partial(self._got, topic), reliable)
         # Consumers may use sensor-data QoS (best effort) on the reliable topics.
-        self.create_subscription(WrenchStamped, f'{NS}/wheel/contact_force',
+        self.create_subscription(WrenchStamped, f'{ns}/wheel/contact_force',
                                  self.sensor_qos_msgs.append, qos_profile_sensor_data)
         self.create_subscription(Log, '/rosout', self._log, QoSProfile(depth=1000))
-        service = f'{NS}/track_sim/'
+        service = f'{ns}/track_sim/'
         self.set_client = self.create_client(SetParameters, service + 'set_parameters')
         self.atomic_client = self.create_client(SetParametersAtomically,
                                                 service + 'set_parameters_atomically')
@@ -113,7 +115,7 @@ class Probe(Node):
                                                   service + 'describe_parameters')
 
     def _log(self, msg):
-        if msg.name == f'{NS[1:]}.track_sim':
+        if msg.name == f'{self.ns[1:]}.track_sim':
             self.logs.append(msg)
 
     def _got(self, topic, msg):
@@ -174,25 +176,53 @@ def start_spinning(context, node, other):
     return executor
 
 
-@pytest.fixture(scope='module')
-def running():
-    context = rclpy.Context()     # a context of our own: other modules may use rclpy
-    rclpy.init(context=context)
-    node = TrackSimNode(namespace=NS, cli_args=REMAPS, context=context,
+def remaps(ns):
+    return ['--ros-args', '-r', f'/clock:={ns}/clock', '-r', f'/diagnostics:={ns}/diagnostics']
+
+
+@contextlib.contextmanager
+def node_running(context, ns, overrides=OVERRIDES, wait=True):
+    """A node of its own in namespace ``ns`` with its probe, started and spinning."""
+    node = TrackSimNode(namespace=ns, cli_args=remaps(ns), context=context,
                         parameter_overrides=[Parameter(k, value=v)
-                                             for k, v in OVERRIDES.items()])
-    probe = Probe(context)
+                                             for k, v in overrides.items()])
+    probe = Probe(context, ns)
     executor = start_spinning(context, node, probe)
     try:
-        wait_for(lambda: len(probe.take('wheel/state')) > 0, START_TIMEOUT_S,
-                 'the first sample')
+        if wait:
+            wait_for(lambda: len(probe.take('wheel/state')) > 0, START_TIMEOUT_S,
+                     'the first sample')
         yield node, probe
     finally:
         node.stop()
         executor.shutdown(timeout_sec=1.0)
         node.destroy_node()
         probe.destroy_node()
-        rclpy.try_shutdown(context=context)
+
+
+@pytest.fixture(scope='module')
+def context():
+    context = rclpy.Context()     # a context of our own: other modules may use rclpy
+    rclpy.init(context=context)
+    yield context
+    rclpy.try_shutdown(context=context)
+
+
+@pytest.fixture(scope='module')
+def running(context):
+    """The module's node.  Tests that change its parameters use a node of their own."""
+    with node_running(context, NS) as both:
+        yield both
+
+
+OWN_NODES = itertools.count()
+
+
+@pytest.fixture
+def own_node(context):
+    """A node for one test only (the tests that change parameters)."""
+    with node_running(context, f'{NS}_own_{next(OWN_NODES)}') as both:
+        yield both
 
 
 def passages_seen(probe):
@@ -306,8 +336,12 @@ def test_sample_rate_and_clock_match_the_parameters(running):
     assert plan.clock_step * plan.dt <= publishing.CLOCK_PERIOD_S * (1 + 1e-9)
     clock_rate = (len(ticks) - 1) / ((ticks[-1] - ticks[0]) * 1e-9)
     assert clock_rate >= 100.0
-    # /clock ticks fall on sample instants (samples are denser than 200 Hz here).
-    assert set(ticks[5:-5]) <= set(stamps)
+    # /clock ticks fall on sample instants (samples are denser than 200 Hz here);
+    # compare the ticks inside the samples' span (the two lists were taken at
+    # different moments, and /clock may arrive ahead of the samples).
+    inside = [ns for ns in ticks if stamps[0] <= ns <= stamps[-1]]
+    assert len(inside) >= 5
+    assert set(inside) <= set(stamps)
 
 
 def test_sensor_data_qos_subscribers_receive_too(running):
@@ -400,6 +434,12 @@ def test_diagnostics_report_the_run(running):
     (Parameter('speed_kmh', value=0.0), ['(0, 300] km/h']),
     (Parameter('speed_kmh', value=math.nan), ['nan', 'finite', '(0, 300] km/h']),
     (Parameter('speed_kmh', value='fast'), ["'fast'", '(0, 300] km/h']),
+    # ROS's type rules: a STRING for a DOUBLE is refused, even one that reads as a number.
+    (Parameter('speed_kmh', value='120'), ["'speed_kmh'", "'120'", 'STRING', 'DOUBLE',
+                                           '(0, 300] km/h']),
+    (Parameter('flat_angle_mode', value=1), ["'flat_angle_mode'", 'one of fixed, random',
+                                             'STRING']),
+    (Parameter('random_seed', value='7'), ["'random_seed'", "'7'", 'STRING', 'INTEGER']),
     (Parameter('speed_kmh', value=True), ['(0, 300] km/h']),
     (Parameter('random_seed', value=-1), ["'random_seed'", 'an integer in [0,']),
     (Parameter('fourier_harmonics', value=2.5), ['an integer in [0, 4000]']),
@@ -438,8 +478,8 @@ def test_the_node_keeps_publishing_after_refusals(running):
              'samples after the refused changes')
 
 
-def test_a_change_applies_at_the_next_passage(running):
-    node, probe = running
+def test_a_change_applies_at_the_next_passage(own_node):
+    node, probe = own_node
     last_before = max(passages_seen(probe))
     # An INTEGER for a float parameter is accepted (as `ros2 param set` sends it).
     result = probe.set_atomically(Parameter('speed_kmh', value=80),
@@ -492,8 +532,8 @@ def test_a_change_applies_at_the_next_passage(running):
                for text in applied), applied
 
 
-def test_an_unreachable_target_is_reported_as_a_warning(running):
-    _, probe = running
+def test_an_unreachable_target_is_reported_as_a_warning(own_node):
+    _, probe = own_node
     (result,) = probe.set(Parameter('real_time_factor', value=1000.0))
     assert result.successful, result.reason
 
@@ -509,10 +549,9 @@ def test_an_unreachable_target_is_reported_as_a_warning(running):
     assert 'below the target' in status.message
 
 
-def test_solver_errors_are_logged_and_the_node_goes_on(running):
+def test_solver_errors_are_logged_and_the_node_goes_on(context):
     """Newton-Raphson allowed one iteration fails at once: logged, counted, next passage."""
     ns = f'{NS}_failing'
-    context = running[0].context
     node = TrackSimNode(
         namespace=ns, context=context,
         cli_args=['--ros-args', '-r', f'/clock:={ns}/clock', '-r',
@@ -544,3 +583,100 @@ def test_solver_errors_are_logged_and_the_node_goes_on(running):
         executor.shutdown(timeout_sec=1.0)
         node.destroy_node()
         watcher.destroy_node()
+
+
+def test_a_string_for_a_float_changes_nothing(running):
+    """The refused '120' leaves speed_kmh as it was, and no passage applies it."""
+    node, probe = running
+    (result,) = probe.set(Parameter('speed_kmh', value='120'))
+    assert not result.successful
+    assert probe.get_typed('speed_kmh')[0].type_ == Parameter.Type.DOUBLE
+    assert probe.get('speed_kmh') == {'speed_kmh': 100.0}
+    assert not node._gate.has_news()
+
+
+def test_the_refusal_stand_in_is_never_applied(running):
+    """A refused change of a read-only parameter leaves real_time_factor untouched too.
+
+    The pre-set callback hands rclpy a stand-in (real_time_factor at its
+    value) for a refused change; this fails if rclpy ever applied it.
+    """
+    node, probe = running
+    events = []
+    node.add_post_set_parameters_callback(events.append)
+    try:
+        (result,) = probe.set(Parameter('n_sleepers', value=21))
+        assert not result.successful and 'read-only' in result.reason
+    finally:
+        node.remove_post_set_parameters_callback(events.append)
+    assert events == []
+    assert probe.get('real_time_factor', 'n_sleepers') == {
+        'real_time_factor': 0.0, 'n_sleepers': 41}
+
+
+def test_the_first_diagnostics_report_the_start_up_not_the_solver(context, monkeypatch):
+    """While the first model builds (slowed down here), /diagnostics says so, level OK."""
+    from wheelflat_ros.solver import simulation
+
+    built = simulation.Simulation
+
+    def slow_build(params):
+        time.sleep(2.5)
+        return built(params)
+    monkeypatch.setattr(simulation, 'Simulation', slow_build)
+    ns = f'{NS}_starting'
+    with node_running(context, ns, dict(OVERRIDES, real_time_factor=1.0), wait=False) as (
+            node, probe):
+        wait_for(lambda: probe.take('diagnostics'), 30.0, 'the first diagnostics')
+        first = probe.take('diagnostics')[0].status[0]
+        assert first.level == DiagnosticStatus.OK, first.message
+        assert first.message.startswith('starting: '), first.message
+        assert 'building the model' in first.message
+        assert 'solver' not in first.message.replace('loading the solver', '')
+        wait_for(lambda: probe.take('wheel/state'), START_TIMEOUT_S, 'the first sample')
+
+
+# -- the command-line adapter against rcl ---------------------------------------------
+
+ADAPTER_CASES = {
+    'wildcard': ("'/**':\n  ros__parameters:\n    speed_kmh: 80.0\n    a_b: 1\n", '/ns_a'),
+    'own_key': ('/ns_a/track_sim:\n  ros__parameters:\n    speed_kmh: 80.0\n'
+                'other:\n  ros__parameters:\n    not_mine: 1\n', '/ns_a'),
+    'bare_name_no_ns': ('track_sim:\n  ros__parameters:\n    flat_length_mm: 60.0\n', ''),
+    'bare_name_in_ns': ('track_sim:\n  ros__parameters:\n    flat_length_mm: 60.0\n',
+                        '/ns_a'),
+    'star': ('/*/track_sim:\n  ros__parameters:\n    sped_kmh: 1.0\n', '/ns_a'),
+    'double_star': ('/**/track_sim:\n  ros__parameters:\n    random_seed: 3\n', '/x/y'),
+    'other_node': ('/ns_a/other:\n  ros__parameters:\n    random_seed: 3\n', '/ns_a'),
+}
+
+
+@pytest.mark.parametrize('text, namespace', ADAPTER_CASES.values(),
+                         ids=ADAPTER_CASES.keys())
+def test_command_line_adapter_matches_what_rcl_gives_the_node(tmp_path, text, namespace):
+    """``command_line.sources`` names exactly the overrides rcl matched to the node.
+
+    The node has no public rclpy API for this (see command_line); rclpy's
+    private ``_parameter_overrides`` is the reference here, so that a change
+    of rcl's matching rules fails this test.
+    """
+    from rclpy.node import Node as RosNode
+    from wheelflat_ros.node import command_line
+
+    path = tmp_path / 'params.yaml'
+    path.write_text(text)
+    argv = ['track_sim', '--ros-args', '--params-file', str(path), '-p', 'end_position_m:=21.0',
+            '-p', 'track_sim:start_position_m:=5.5', '-p', 'other:random_seed:=9']
+    own = rclpy.Context()
+    rclpy.init(args=argv, context=own)
+    try:
+        node = RosNode('track_sim', namespace=namespace or None, context=own)
+        try:
+            expected = set(node._parameter_overrides)
+            found = command_line.sources(argv, node.get_fully_qualified_name())
+        finally:
+            node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=own)
+    assert set(found) == expected
+    assert found['end_position_m'] == '-p end_position_m:=21.0'

@@ -17,15 +17,15 @@
 Everything here is generated from :data:`wheelflat_ros.schema.PARAMETERS`;
 no default, range or unit is restated.  Values cross the ROS boundary in
 two directions: :func:`to_python` turns an rclpy parameter into the plain
-value the schema validates (an INTEGER for a float parameter is fine, as in
-the schema), :func:`to_ros` turns a validated value into an rclpy parameter
-of the declared type.  :class:`ParameterGate` validates a change against the
-whole parameter set at once and keeps the accepted set until the solver
-takes it at the start of the next passage.
+value the schema validates, after ROS's own type rules (:func:`type_reason`:
+an INTEGER for a float parameter is converted, a STRING never),
+:func:`to_ros` turns a validated value into an rclpy parameter of the
+declared type.  :class:`ParameterGate` validates a change against the whole
+parameter set at once and keeps the accepted set until the solver takes it
+at the start of the next passage.
 """
 
 import array
-import re
 import sys
 import threading
 from typing import Any, Callable, Dict, List, Mapping, Optional, Sequence, Tuple
@@ -78,12 +78,44 @@ def descriptor(spec: schema.Parameter) -> ParameterDescriptor:
     return desc
 
 
+#: ROS types a value of each schema type may arrive as.  ROS's rule: an
+#: INTEGER for a DOUBLE is converted (``ros2 param set`` sends ``80`` as an
+#: INTEGER), nothing else is; an empty list arrives untyped.
+ACCEPTED_TYPES = {
+    'float': (RosParameter.Type.DOUBLE, RosParameter.Type.INTEGER),
+    'int': (RosParameter.Type.INTEGER,),
+    'bool': (RosParameter.Type.BOOL,),
+    'str': (RosParameter.Type.STRING,),
+    'int_list': (RosParameter.Type.INTEGER_ARRAY, RosParameter.Type.NOT_SET,
+                 RosParameter.Type.BYTE_ARRAY),
+}
+
+
+def type_reason(spec: schema.Parameter, param: RosParameter) -> Optional[str]:
+    """Why ``param`` has the wrong ROS type for ``spec`` (None: the type is fine)."""
+    kind = param.type_
+    if kind in ACCEPTED_TYPES[spec.type] and not (
+            kind == RosParameter.Type.BYTE_ARRAY and len(param.value)):
+        return None
+    declared = ROS_TYPES[spec.type].name
+    also = '; an INTEGER is converted' if spec.type == 'float' else ''
+    return (f'parameter {spec.name!r}: got {param.value!r} of type {kind.name}, allowed '
+            f'{spec.allowed()} (type {declared}{also})')
+
+
 def to_python(spec: schema.Parameter, param: RosParameter) -> Any:
     """Return the plain Python value of an rclpy parameter, for ``spec.validate``.
+
+    Raises a ParameterError for a value of the wrong ROS type
+    (:func:`type_reason`): the schema's own conversions (from text, for the
+    offline command) do not apply to ROS parameters.
 
     ROS has no typed empty array (a YAML ``[]`` arrives as NOT_SET, an empty
     Python list as BYTE_ARRAY), so for an int_list these mean the empty list.
     """
+    reason = type_reason(spec, param)
+    if reason is not None:
+        raise ParameterError(reason)
     value = param.value
     if spec.type == 'int_list':
         if param.type_ == RosParameter.Type.NOT_SET:
@@ -126,28 +158,18 @@ def read_only_reason(spec: schema.Parameter) -> str:
             f'{spec.name}:=...)')
 
 
-def _named(message: str) -> Optional[str]:
-    match = re.search(r"parameter '(\w+)'", message)
-    return match.group(1) if match else None
-
-
-def startup_values(overrides: Mapping[str, RosParameter],
+def startup_values(resolved: Mapping[str, RosParameter],
                    source: Callable[[str], str] = lambda name: 'parameter override'
                    ) -> Dict[str, Any]:
-    """Validate the start-up overrides (params files, ``-p``) on the defaults.
+    """Validate the start-up values of the schema parameters (as rclpy resolved them).
 
-    ``source(name)`` names where a parameter came from, for the message of
-    the ParameterError raised for an unknown name, a bad value or an
-    inconsistent combination.
+    ``resolved`` holds the value of every schema parameter, from the params
+    files and ``-p`` or the default; ``source(name)`` names where a value came
+    from, for the message of the ParameterError raised for a value of the
+    wrong type, a bad value or an inconsistent combination.
     """
     raw = {}
-    for name, param in overrides.items():
-        if is_ros_own(name):
-            continue
-        if name not in schema.BY_NAME:
-            raise ParameterError(
-                f'{source(name)}: unknown parameter {name!r}; see the parameter table '
-                'in README.md')
+    for name, param in resolved.items():
         spec = schema.BY_NAME[name]
         try:
             raw[name] = spec.validate(to_python(spec, param))
@@ -156,9 +178,44 @@ def startup_values(overrides: Mapping[str, RosParameter],
     try:
         return schema.resolve(raw)
     except ParameterError as exc:
-        name = _named(str(exc))
-        where = source(name) if name in raw else 'parameters'
+        where = ', '.join(dict.fromkeys(source(n) for n in culprits(raw))) or 'parameters'
         raise ParameterError(f'{where}: {exc}') from None
+
+
+def culprits(values: Mapping[str, Any]) -> List[str]:
+    """Names of an inconsistent set whose default alone would make it consistent.
+
+    These are the values to blame (and whose source to name) for a
+    cross-parameter rule that fails; empty when no single one is to blame.
+    """
+    defaults = schema.defaults()
+    found = []
+    for name, value in values.items():
+        if value == defaults[name]:
+            continue
+        try:
+            schema.resolve({n: v for n, v in values.items() if n != name})
+        except ParameterError:
+            continue
+        found.append(name)
+    return found
+
+
+class Refusal(RosParameter):
+    """A refused change on its way from the pre-set to the on-set callback.
+
+    rclpy runs its own descriptor checks (read-only, type, range) between
+    the pre-set callback and the on-set callbacks, with reasons that do not
+    say what is allowed.  The pre-set callback therefore checks a change
+    against the schema first and, when it refuses it, hands rclpy this
+    stand-in instead: a live parameter at its current value (which passes
+    rclpy's checks), carrying the schema's reason, which the on-set callback
+    returns.  It is never applied: the on-set callback refuses it.
+    """
+
+    def __init__(self, stand_in: RosParameter, reason: str):
+        super().__init__(stand_in.name, stand_in.type_, stand_in.value)
+        self.reason = reason
 
 
 class ParameterGate:
@@ -176,12 +233,6 @@ class ParameterGate:
         self._pending = dict(values)
         self._version = 0
         self._taken = 0
-
-    @property
-    def pending(self) -> Dict[str, Any]:
-        """Return the latest accepted parameter set (applied or not yet)."""
-        with self._lock:
-            return dict(self._pending)
 
     def check(self, params: Sequence[RosParameter]
               ) -> Tuple[Optional[List[RosParameter]], Optional[Dict[str, Any]], str]:
@@ -204,7 +255,8 @@ class ParameterGate:
             if not spec.live:
                 return None, None, read_only_reason(spec)
             try:
-                # The schema refuses NaN and infinities for every type.
+                # ROS's type rules, then the schema's (which refuses NaN and
+                # infinities for every type).
                 updates[spec.name] = spec.validate(to_python(spec, param))
             except ParameterError as exc:
                 return None, None, str(exc)
@@ -238,77 +290,3 @@ class ParameterGate:
                 return None
             self._taken = self._version
             return dict(self._pending)
-
-
-# -- where start-up values came from ------------------------------------------
-
-def ros_arguments(argv: Sequence[str]) -> List[str]:
-    """Return the tokens inside the ``--ros-args`` sections of a command line."""
-    out = []
-    inside = False
-    for token in argv:
-        if token == '--ros-args':
-            inside = True
-        elif token == '--' and inside:
-            inside = False
-        elif inside:
-            out.append(token)
-    return out
-
-
-def params_files(argv: Sequence[str]) -> List[str]:
-    """Return the ``--params-file`` paths of a command line, in order."""
-    args = ros_arguments(argv)
-    return [args[i + 1] for i, token in enumerate(args[:-1]) if token == '--params-file']
-
-
-def param_assignments(argv: Sequence[str]) -> Dict[str, str]:
-    """Return the ``-p name:=value`` rules of a command line (the last one wins)."""
-    args = ros_arguments(argv)
-    rules = {}
-    for i, token in enumerate(args[:-1]):
-        if token in ('-p', '--param') and ':=' in args[i + 1]:
-            name = args[i + 1].split(':=', 1)[0]
-            rules[name] = args[i + 1]
-    return rules
-
-
-def check_params_files(argv: Sequence[str]) -> None:
-    """Raise a ParameterError for a params file that is missing or not YAML.
-
-    Unknown names are not decided here: a file may hold other nodes too, so
-    they are checked on what rcl matched to this node.
-    """
-    for path in params_files(argv):
-        try:
-            schema.load_params_file(path)
-        except ParameterError as exc:
-            if 'unknown parameter' not in str(exc):
-                raise
-
-
-def source_namer(argv: Optional[Sequence[str]]) -> Callable[[str], str]:
-    """Return a function naming where a start-up parameter came from, for messages."""
-    if not argv:
-        return lambda name: 'parameter override'
-    rules = param_assignments(argv)
-    files = params_files(argv)
-
-    def source(name: str) -> str:
-        if name in rules:
-            return f'-p {rules[name]}'
-        holding = [path for path in files if _file_mentions(path, name)]
-        chosen = holding or files
-        if chosen:
-            return 'params file ' + ', '.join(repr(path) for path in chosen)
-        return 'parameter override'
-    return source
-
-
-def _file_mentions(path: str, name: str) -> bool:
-    try:
-        with open(path, encoding='utf-8') as stream:
-            text = stream.read()
-    except OSError:
-        return False
-    return re.search(rf'^\s*{re.escape(name)}\s*:', text, re.M) is not None

@@ -12,45 +12,39 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The ROS 2 node ``track_sim``: passages of the flatted wheel, in simulated time.
+"""The node ``track_sim``: passages of the flatted wheel, in simulated time.
 
 Three threads share the work:
 
-* the solver thread builds the :class:`~wheelflat_ros.solver.simulation.Simulation`,
-  runs one passage after another in chunks of a few ms of simulated time
-  (inside numba, the GIL released) and puts the sampled chunks on a bounded
-  queue; parameter changes are taken at the start of a passage;
+* the solver thread loads the solver, builds the
+  :class:`~wheelflat_ros.solver.simulation.Simulation`, runs one passage
+  after another in chunks of a few ms of simulated time (inside numba, the
+  GIL released) and puts the sampled chunks on a bounded queue; parameter
+  changes are taken at the start of a passage;
 * the publisher thread takes the chunks in order and publishes every sample
   at the wall-clock time that holds ``real_time_factor`` (as soon as possible
   when behind, never dropping one);
 * the main thread spins the executor: parameter services and the 1 Hz
   /diagnostics timer.
 
-``main`` is the console script ``track_sim`` (also ``python -m
-wheelflat_ros.node.track_sim``).  See docs/NODE.md.
+Both worker threads are daemon threads: the solver thread cannot be
+interrupted inside a numba compile or a chunk, so the process never waits
+for it (see :meth:`TrackSimNode.stop` and docs/NODE.md, "Shutdown").
 """
 
-import contextlib
 import math
-import os
 import queue
-import re
-import signal
-import sys
-import tempfile
 import threading
 import time
 from typing import Any, Dict, List, Optional, Sequence
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-from rcl_interfaces.msg import SetParametersResult
-import rclpy
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.signals import SignalHandlerOptions
+from rclpy.parameter import Parameter as RosParameter
 
-from . import publishing, ros_params
+from . import command_line, publishing, ros_params
 from .. import schema
 from ..schema import NODE_NAME, ParameterError
 
@@ -61,12 +55,15 @@ QUEUE_CHUNKS = 16
 MAX_LAG_S = 0.1
 #: The target real-time factor counts as held above this fraction of it.
 RTF_HELD = 0.95
-#: Exit code of a start-up error (bad parameters or command line).
-EXIT_USAGE = 2
 #: How often the waiting threads look at the stop flag [s].
 POLL_S = 0.05
 #: A repeated solver error is logged at most this often (all are counted) [s].
 ERROR_REPEAT_S = 10.0
+#: Exit status when the solver cannot be loaded at all (a broken install).
+EXIT_NO_SOLVER = 1
+#: What /diagnostics says while the first model is built.
+STARTING = ('starting: loading the solver and building the model (the first start on a '
+            'machine also compiles the numba kernels)')
 
 
 class _Stats:
@@ -84,10 +81,14 @@ class _Stats:
         self.published_ns = 0
         self.passages_done = 0
         self.passage = -1
-        self.scenario = 'starting: building the model'
+        self.scenario = STARTING
         self.rtf = None
         self.lag_s = 0.0
         self.restarts = 0            # schedule restarts after falling behind
+        self.building = STARTING     # what the solver thread builds ('' when running)
+        self.build_began = time.monotonic()
+        self.built = ''              # what it built last
+        self.build_ended = -math.inf  # monotonic time the last build ended
 
     def snapshot(self) -> Dict[str, Any]:
         with self.lock:
@@ -111,27 +112,25 @@ class _Cursor:
 class TrackSimNode(Node):
     """The node: ROS parameters from the schema, topics, and the two worker threads.
 
-    Construct it (``argv`` only names the sources of bad start-up values in
-    messages), add it to an executor, call :meth:`start`; :meth:`stop` ends
-    the threads.  Raises ParameterError for bad start-up parameters.
+    Construct it (``argv``, the process's command line, names the sources of
+    bad start-up values in messages and is checked for unknown names), add
+    it to an executor, call :meth:`start`; :meth:`stop` ends the threads.
+    Raises ParameterError for bad start-up parameters (the node destroyed).
     """
 
     def __init__(self, argv: Optional[Sequence[str]] = None, **kwargs):
-        kwargs.setdefault('automatically_declare_parameters_from_overrides', False)
         super().__init__(NODE_NAME, **kwargs)
         try:
-            # rclpy keeps what rcl matched to this node (params files, -p) here.
-            overrides = dict(getattr(self, '_parameter_overrides', {}))
-            values = ros_params.startup_values(overrides, ros_params.source_namer(argv))
+            values = self._declare_parameters(argv, kwargs)
         except ParameterError:
             self.destroy_node()
             raise
-        self._warn_unmatched_files(argv, overrides)
-        for spec in schema.PARAMETERS:
-            self.declare_parameter(*ros_params.declaration(spec, values[spec.name]),
-                                   ignore_override=True)
         self._values = values
         self._gate = ros_params.ParameterGate(values)
+        # Public rclpy hooks: the pre-set callback converts (ROS's type
+        # rules) and checks against the schema, the on-set one refuses with
+        # the schema's reason or accepts (ros_params.Refusal says why both).
+        self.add_pre_set_parameters_callback(self._pre_set_parameters)
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
         self.plan = publishing.sampling_plan(values)
@@ -146,10 +145,59 @@ class TrackSimNode(Node):
         self._threads: List[threading.Thread] = []
         self._stats = _Stats()
         self._logged: Dict[str, float] = {}     # last log time of each repeated error
-        self._built_once = False
+        #: Set (one line) when the solver cannot be loaded: the node cannot run.
+        self.fatal: Optional[str] = None
         self._last_diag = (time.monotonic(), self._stats.snapshot())
         self._diag_timer = self.create_timer(
             1.0, self._publish_diagnostics, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self._log_plan(values)
+
+    def _declare_parameters(self, argv, kwargs) -> Dict[str, Any]:
+        """Declare every schema parameter; return the validated start-up set.
+
+        rclpy resolves each value from the overrides (params files, ``-p``,
+        ``parameter_overrides``) at declaration.  They are declared first
+        with dynamic typing, so that a value of any type arrives and gets the
+        schema's one-line error; then again with their descriptors.
+        """
+        given = self._override_sources(argv, kwargs)
+        unknown = [n for n in given if n not in schema.BY_NAME and not ros_params.is_ros_own(n)]
+        if unknown:
+            raise ParameterError(f'{given[unknown[0]]}: unknown parameter {unknown[0]!r}; see '
+                                 'the parameter table in README.md')
+        untyped = ParameterDescriptor(dynamic_typing=True)
+        resolved = {}
+        for spec in schema.PARAMETERS:
+            default = ros_params.to_ros(spec, spec.default).value if spec.default != [] \
+                else None
+            resolved[spec.name] = self.declare_parameter(spec.name, default, untyped)
+            self.undeclare_parameter(spec.name)
+        values = ros_params.startup_values(
+            resolved, lambda name: given.get(name, 'parameter override'))
+        self.declare_parameters('', [ros_params.declaration(spec, values[spec.name])
+                                     for spec in schema.PARAMETERS], ignore_override=True)
+        self._warn_unmatched_files(argv, kwargs, given)
+        return values
+
+    def _override_sources(self, argv, kwargs) -> Dict[str, str]:
+        """Where each override of this node comes from (command_line, the adapter)."""
+        line = list(argv or []) + ['--ros-args'] + list(kwargs.get('cli_args') or [])
+        given = command_line.sources(line, self.get_fully_qualified_name())
+        for param in kwargs.get('parameter_overrides') or []:
+            given[param.name] = 'parameter override'
+        return given
+
+    def _warn_unmatched_files(self, argv, kwargs, given: Dict[str, str]) -> None:
+        """Say so when no params file applies to this node (rcl ignores it silently)."""
+        files = command_line.params_files(list(argv or []) + ['--ros-args']
+                                          + list(kwargs.get('cli_args') or []))
+        if files and not any(source.startswith('params file') for source in given.values()):
+            fqn = self.get_fully_qualified_name()
+            self.get_logger().warning(
+                f"no parameter of {', '.join(files)} applies to {fqn}: a params file applies "
+                f"through the key '{fqn}', '/**' or, without a namespace, '{self.get_name()}'")
+
+    def _log_plan(self, values: Dict[str, Any]) -> None:
         plan = self.plan
         note = '' if plan.exact else (
             f' (sample_rate_hz = {plan.requested_hz:g} is not 1/(k*time_step_s) for an '
@@ -159,17 +207,6 @@ class TrackSimNode(Node):
             f'simulated time{note}; /clock every {plan.clock_step} steps'
             f"{'' if values['publish_clock'] else ' (off)'}; real_time_factor "
             f"{values['real_time_factor']:g}")
-
-    def _warn_unmatched_files(self, argv, overrides) -> None:
-        """Say so when no params file applies to this node (rcl ignores it silently)."""
-        files = ros_params.params_files(argv or [])
-        rules = ros_params.param_assignments(argv or [])
-        if files and not any(n in schema.BY_NAME and n not in rules for n in overrides):
-            self.get_logger().warning(
-                f"no parameter of {', '.join(files)} applies to "
-                f'{self.get_fully_qualified_name()}: a params file applies through the '
-                f"key '{self.get_fully_qualified_name()}', '/**' or, without a namespace, "
-                f"'{self.get_name()}'")
 
     # -- lifecycle ------------------------------------------------------------
 
@@ -187,8 +224,11 @@ class TrackSimNode(Node):
     def stop(self, timeout: float = 0.5) -> bool:
         """Stop the threads; True if they all ended within ``timeout`` seconds.
 
-        The solver thread may be inside a chunk (milliseconds) or, at start-up,
-        compiling the model; it is a daemon thread and never holds up exit.
+        The publisher ends within POLL_S.  The solver thread ends at the end
+        of its chunk (milliseconds); while it loads the solver or builds the
+        model (at start-up: numba's compile, which cannot be interrupted) it
+        ends only when that is done.  It is a daemon thread, so a process that
+        exits does not wait for it; it touches nothing of ROS once stopped.
         """
         self._stop.set()
         deadline = time.monotonic() + timeout
@@ -203,21 +243,18 @@ class TrackSimNode(Node):
 
     # -- parameters -------------------------------------------------------------
 
-    def set_parameters_atomically(self, parameter_list):
-        """Check against the schema first, for its reasons and type conversions."""
-        gate = getattr(self, '_gate', None)
-        if gate is None:
-            return super().set_parameters_atomically(parameter_list)
-        converted, _, reason = gate.check(parameter_list)
-        if converted is None:
-            return SetParametersResult(successful=False, reason=reason)
-        return super().set_parameters_atomically(converted)
+    def _pre_set_parameters(self, params: List[RosParameter]) -> List[RosParameter]:
+        """Convert a change to the declared types, or stand in a refusal for it."""
+        converted, _, reason = self._gate.check(params)
+        if converted is not None:
+            return converted
+        stand_in = self.get_parameter('real_time_factor')
+        return [ros_params.Refusal(stand_in, reason)]
 
-    def set_parameters(self, parameter_list):
-        """Set each parameter on its own, as rclpy does, through the schema check."""
-        return [self.set_parameters_atomically([param]) for param in parameter_list]
-
-    def _on_set_parameters(self, params) -> SetParametersResult:
+    def _on_set_parameters(self, params: List[RosParameter]) -> SetParametersResult:
+        refusal = next((p for p in params if isinstance(p, ros_params.Refusal)), None)
+        if refusal is not None:
+            return SetParametersResult(successful=False, reason=refusal.reason)
         converted, values, reason = self._gate.check(params)
         if converted is None:
             return SetParametersResult(successful=False, reason=reason)
@@ -231,11 +268,21 @@ class TrackSimNode(Node):
     # -- solver thread ----------------------------------------------------------
 
     def _solver_loop(self) -> None:
+        # The solver (numba) loads here rather than in the main thread, so
+        # that the node is on the graph at once and a signal is handled at
+        # once; a broken install ends the node with one line (``fatal``).
+        try:
+            from ..solver import simulation  # noqa: F401
+        except Exception as exc:         # an ImportError, or one raised by numba
+            self.fatal = f'cannot load the solver: {type(exc).__name__}: {_one_line(exc)}'
+            return
         cursor = _Cursor(dict(self._values))
         while not self._stop.is_set():
             try:
                 self._passage(cursor)
             except Exception as exc:     # a running node keeps running
+                if self._stop.is_set():
+                    return
                 self._solver_error(f'solver: {type(exc).__name__}: {_one_line(exc)}; '
                                    'rebuilding the model', kind='unexpected')
                 cursor.sim = None
@@ -243,103 +290,143 @@ class TrackSimNode(Node):
 
     def _passage(self, cursor: '_Cursor') -> None:
         """Take a parameter change, build the model if needed, run one passage."""
-        # Imported here, so that a bad command line is refused (and a signal
-        # handled) without waiting for numba to load; main() loads it first.
-        from ..solver.simulation import SolverError
-        index = cursor.index
-        pending = self._gate.take()
-        if pending is not None:
-            names = schema.changed(cursor.active, pending)
-            if names:
-                self.get_logger().info(f'passage {index}: applying ' + ', '.join(
-                    f'{n} = {pending[n]!r} (was {cursor.active[n]!r})' for n in names))
-                if any(n != 'real_time_factor' for n in names):
-                    cursor.sim = None
-                cursor.active = pending
-        active = cursor.active
+        self._take_change(cursor)
         if cursor.sim is None:
-            cursor.sim = self._build(active)
+            cursor.sim = self._build(cursor)
             if cursor.sim is None:
                 return
-        sim = cursor.sim
+        passage = self._start_passage(cursor)
+        if passage is not None:
+            self._run_passage(cursor, passage)
+
+    def _take_change(self, cursor: '_Cursor') -> None:
+        """Hand an accepted parameter change to the passage about to start."""
+        pending = self._gate.take()
+        if pending is None:
+            return
+        names = schema.changed(cursor.active, pending)
+        if not names:
+            return
+        self.get_logger().info(f'passage {cursor.index}: applying ' + ', '.join(
+            f'{n} = {pending[n]!r} (was {cursor.active[n]!r})' for n in names))
+        if any(n != 'real_time_factor' for n in names):
+            cursor.sim = None
+        cursor.active = pending
+
+    def _build(self, cursor: '_Cursor'):
+        """Build the simulation; on failure log once and wait for a parameter change."""
+        from ..solver.simulation import Simulation
+        first = cursor.index == 0 and cursor.step == 1
+        what = STARTING if first else (f'rebuilding the model for passage {cursor.index} '
+                                       '(a parameter change)')
+        with self._stats.lock:
+            self._stats.building = what
+            self._stats.build_began = time.monotonic()
+        self.get_logger().info('building the model' + (
+            ' (the first run on a machine also compiles the numba kernels, 10-40 s)'
+            if first else ''))
         try:
-            passage = sim.start_passage()
+            sim = Simulation(cursor.active)
+        except Exception as exc:         # a running node keeps running
+            sim = None
+            self._solver_error(f'cannot build the model: {_one_line(exc)}; waiting for a '
+                               'parameter change')
+        finally:
+            with self._stats.lock:
+                self._stats.building = ''
+                self._stats.built = what
+                self._stats.build_ended = time.monotonic()
+        if sim is None:
+            while not self._stop.wait(0.2):
+                if self._gate.has_news():
+                    break
+            return None
+        self.get_logger().info(f'model ready: {sim.model.n_dofs} unknowns, '
+                               f'{sim.passage_steps()} steps per passage')
+        return sim
+
+    def _start_passage(self, cursor: '_Cursor'):
+        """Return the next passage from its static equilibrium, or None (logged)."""
+        from ..solver.simulation import SolverError
+        try:
+            return cursor.sim.start_passage()
         except SolverError as exc:
-            self._solver_error(f'passage {index}: static equilibrium failed: '
+            self._solver_error(f'passage {cursor.index}: static equilibrium failed: '
                                f'{_one_line(exc)}; retrying', kind='static')
             self._stop.wait(1.0)
-            return
-        info = publishing.PassageInfo(
-            index=index, start_ns=cursor.start_ns, speed_mps=sim.model.speed,
-            spin_rad_s=sim.model.spin, gravity_mps2=active['gravity_mps2'],
+            return None
+
+    def _passage_info(self, cursor: '_Cursor', passage) -> publishing.PassageInfo:
+        active, model = cursor.active, cursor.sim.model
+        return publishing.PassageInfo(
+            index=cursor.index, start_ns=cursor.start_ns, speed_mps=model.speed,
+            spin_rad_s=model.spin, gravity_mps2=active['gravity_mps2'],
             flat_entry_angle=passage.flat_angle_rad, rtf=active['real_time_factor'],
-            scenario=_scenario(index, active, passage.flat_angle_rad))
-        last_t = 0.0
-        steps_before = cursor.step
-        # only the steps on the sample and /clock grids are recorded (the
-        # solver skips the outputs of the others); the grid is continuous
-        # across passages: passage step p is the node's step steps_before + p - 1
-        stride = self.plan.record_step
+            scenario=_scenario(cursor.index, active, passage.flat_angle_rad))
+
+    def _run_passage(self, cursor: '_Cursor', passage) -> None:
+        """Run ``passage`` chunk by chunk onto the queue; a solver error ends it."""
+        from ..solver.simulation import SolverError
+        info = self._passage_info(cursor, passage)
+        first_step = cursor.step
+        last_t = 0.0                     # passage time at the end of the last good chunk
         failed = False
         try:
             while not self._stop.is_set() and not passage.done:
-                began = time.perf_counter()
-                done_before = passage.steps
-                record = passage.advance(self.plan.chunk_steps, record_every=stride,
-                                         record_phase=steps_before - 1)
-                wall = time.perf_counter() - began
-                done = passage.steps - done_before
-                if done == 0:
+                chunk = self._advance(passage, info, first_step)
+                if chunk is None:
                     break
-                chunk = publishing.make_chunk(record, steps_before, info, self.plan,
-                                              self._columns, passage.done, wall, done)
-                cursor.step += done
+                cursor.step += chunk.steps
                 last_t = passage.time_s
-                with self._stats.lock:
-                    stats = self._stats
-                    stats.steps += chunk.steps
-                    stats.solver_wall_s += wall
-                    stats.newton_sum += chunk.newton_sum
-                    stats.newton_max = max(stats.newton_max, chunk.newton_max)
+                self._count(chunk)
                 self._put(chunk)
         except SolverError as exc:
             failed = True
             # Throttled: a scenario that fails every passage would flood the log.
-            self._solver_error(f'passage {index}: {_one_line(exc)}; starting the next '
+            self._solver_error(f'passage {cursor.index}: {_one_line(exc)}; starting the next '
                                'passage', kind='solver')
         finally:
             # Simulated time goes on from the last step computed (published),
             # and a passage that published anything keeps its index.
             cursor.start_ns += int(round(last_t * 1e9))
-            if cursor.step != steps_before:
+            if cursor.step != first_step:
                 cursor.index += 1
-        if failed and cursor.step == steps_before and not self._stop.is_set():
+        if failed and cursor.step == first_step and not self._stop.is_set():
             # The first step already failed (the schema rules out passages
             # without a step): back off instead of spinning on the scenario.
             self._stop.wait(1.0)
 
-    def _build(self, values: Dict[str, Any]):
-        """Build the simulation; on failure log once and wait for a parameter change."""
-        from ..solver.simulation import Simulation
-        self.get_logger().info('building the model' + (
-            '' if self._built_once else
-            ' (the first run on a machine also compiles the numba kernels, 10-20 s)'))
-        try:
-            sim = Simulation(values)
-        except Exception as exc:         # a running node keeps running
-            self._solver_error(f'cannot build the model: {_one_line(exc)}; waiting for a '
-                               'parameter change')
-            while not self._stop.wait(0.2):
-                if self._gate.has_news():
-                    break
+    def _advance(self, passage, info: publishing.PassageInfo, first_step: int):
+        """Advance one chunk; return it sampled, or None if no step was made.
+
+        Only the steps on the sample and /clock grids are recorded (the
+        solver skips the outputs of the others); the grid is continuous
+        across passages: passage step p is the node's step first_step + p - 1.
+        """
+        plan = self.plan
+        began = time.perf_counter()
+        done_before = passage.steps
+        record = passage.advance(plan.chunk_steps, record_every=plan.record_step,
+                                 record_phase=first_step - 1)
+        wall = time.perf_counter() - began
+        done = passage.steps - done_before
+        if done == 0:
             return None
-        self._built_once = True
-        self.get_logger().info(f'model ready: {sim.model.n_dofs} unknowns, '
-                               f'{sim.passage_steps()} steps per passage')
-        return sim
+        return publishing.make_chunk(record, first_step, info, plan, self._columns,
+                                     passage.done, wall, done)
+
+    def _count(self, chunk: publishing.Chunk) -> None:
+        with self._stats.lock:
+            stats = self._stats
+            stats.steps += chunk.steps
+            stats.solver_wall_s += chunk.solver_wall_s
+            stats.newton_sum += chunk.newton_sum
+            stats.newton_max = max(stats.newton_max, chunk.newton_max)
 
     def _solver_error(self, message: str, kind: Optional[str] = None) -> None:
         """Log one line and count it; a repeated ``kind`` at most every 10 s."""
+        if self._stop.is_set():
+            return                       # shutting down: ROS may be gone
         now = time.monotonic()
         if kind is None or now - self._logged.get(kind, -math.inf) >= ERROR_REPEAT_S:
             self.get_logger().error(message)
@@ -360,9 +447,14 @@ class TrackSimNode(Node):
     # -- publisher thread ---------------------------------------------------------
 
     def _publisher_loop(self) -> None:
+        schedule = _Schedule()
         while not self._stop.is_set():
             try:
-                self._publish_chunks()
+                chunk = self._queue.get(timeout=POLL_S)
+            except queue.Empty:
+                continue
+            try:
+                self._publish_chunk(chunk, schedule)
             except Exception as exc:     # a running node keeps running
                 if self._stop.is_set() or not self.context.ok():
                     return
@@ -370,57 +462,32 @@ class TrackSimNode(Node):
                     f'publisher: {type(exc).__name__}: {_one_line(exc)}; going on with '
                     'the next chunk', throttle_duration_sec=10.0)
 
-    def _publish_chunks(self) -> None:
-        topics = self._topics
-        stats = self._stats
-        anchor_wall = anchor_ns = None
-        rtf = None
-        while not self._stop.is_set():
-            try:
-                chunk = self._queue.get(timeout=POLL_S)
-            except queue.Empty:
-                continue
-            if chunk.info.rtf != rtf:
-                rtf = chunk.info.rtf
-                anchor_wall = None
-            with stats.lock:
-                stats.passage = chunk.info.index
-                stats.scenario = chunk.info.scenario
-                stats.rtf = rtf
-            clock, stamps = chunk.clock, chunk.stamps
-            ci = si = 0
-            lag = 0.0
-            restarts = 0
-            last_ns = None
-            while ci < len(clock) or si < len(stamps):
-                is_tick = ci < len(clock) and (si >= len(stamps) or clock[ci] <= stamps[si])
-                ns = clock[ci] if is_tick else stamps[si]
-                if rtf > 0.0:
-                    now = time.monotonic()
-                    if anchor_wall is None:
-                        anchor_wall, anchor_ns = now, ns
-                    due = anchor_wall + (ns - anchor_ns) * 1e-9 / rtf
-                    lag = max(0.0, now - due)
-                    if due > now:
-                        if self._stop.wait(due - now):
-                            return
-                    elif lag > MAX_LAG_S:
-                        anchor_wall, anchor_ns = now, ns
-                        restarts += 1
-                if is_tick:
-                    topics.publish_clock(ns)
-                    ci += 1
-                else:
-                    topics.publish_sample(chunk, si)
-                    si += 1
-                last_ns = ns
-            with stats.lock:
-                stats.samples += len(stamps)
-                if last_ns is not None:
-                    stats.published_ns = last_ns
-                stats.passages_done += int(chunk.final)
-                stats.lag_s = lag
-                stats.restarts += restarts
+    def _publish_chunk(self, chunk: publishing.Chunk, schedule: '_Schedule') -> None:
+        """Publish the ticks and samples of ``chunk``, each when it is due."""
+        schedule.set_rtf(chunk.info.rtf)
+        with self._stats.lock:
+            self._stats.passage = chunk.info.index
+            self._stats.scenario = chunk.info.scenario
+            self._stats.rtf = chunk.info.rtf
+        restarts = schedule.restarts
+        last_ns = None
+        for ns, is_tick, i in _instants(chunk):
+            wait = schedule.wait_s(ns, time.monotonic())
+            if wait > 0.0 and self._stop.wait(wait):
+                return
+            if is_tick:
+                self._topics.publish_clock(ns)
+            else:
+                self._topics.publish_sample(chunk, i)
+            last_ns = ns
+        with self._stats.lock:
+            stats = self._stats
+            stats.samples += chunk.n_samples
+            if last_ns is not None:
+                stats.published_ns = last_ns
+            stats.passages_done += int(chunk.final)
+            stats.lag_s = schedule.lag_s
+            stats.restarts += schedule.restarts - restarts
 
     # -- diagnostics ---------------------------------------------------------------
 
@@ -428,37 +495,15 @@ class TrackSimNode(Node):
         now = time.monotonic()
         snap = self._stats.snapshot()
         (before_wall, before), self._last_diag = self._last_diag, (now, snap)
-        window = max(now - before_wall, 1e-9)
-        achieved = (snap['published_ns'] - before['published_ns']) * 1e-9 / window
-        steps = snap['steps'] - before['steps']
-        solver_wall = snap['solver_wall_s'] - before['solver_wall_s']
-        us_per_step = solver_wall / steps * 1e6 if steps else float('nan')
-        newton_mean = (snap['newton_sum'] - before['newton_sum']) / steps if steps \
-            else float('nan')
-        solver_rtf = steps * self.plan.dt / solver_wall if solver_wall > 0 else float('nan')
-        target = snap['rtf'] if snap['rtf'] is not None else self._values['real_time_factor']
-        errors = snap['solver_errors'] - before['solver_errors']
-        level = DiagnosticStatus.OK
-        if target > 0.0 and achieved < RTF_HELD * target:
-            level = DiagnosticStatus.WARN
-            message = (f'real-time factor {achieved:.3g} below the target {target:g} '
-                       f'(solver {us_per_step:.1f} us/step for a {self.plan.dt * 1e6:g} us '
-                       'step)' if steps else f'real-time factor {achieved:.3g} below the '
-                       f'target {target:g}: {snap["scenario"]}')
-        elif target > 0.0:
-            message = f'holding real-time factor {target:g}'
-        else:
-            message = f'running as fast as possible: real-time factor {achieved:.3g}'
-        if errors:
-            level = DiagnosticStatus.WARN
-            message = f'{message}; solver error: {snap["last_error"]}'
+        rates = self._rates(snap, before, max(now - before_wall, 1e-9))
+        level, message = self._level(snap, before, (before_wall, now), rates)
         values = [
-            ('real_time_factor_target', target),
-            ('real_time_factor_achieved', achieved),
-            ('solver_real_time_factor', solver_rtf),
-            ('solver_us_per_step', us_per_step),
+            ('real_time_factor_target', rates['target']),
+            ('real_time_factor_achieved', rates['achieved']),
+            ('solver_real_time_factor', rates['solver_rtf']),
+            ('solver_us_per_step', rates['us_per_step']),
             ('time_step_us', self.plan.dt * 1e6),
-            ('newton_iterations_mean', newton_mean),
+            ('newton_iterations_mean', rates['newton_mean']),
             ('newton_iterations_max', snap['newton_max']),
             ('samples_published', snap['samples']),
             ('sample_rate_hz', self.plan.rate_hz),
@@ -475,6 +520,120 @@ class TrackSimNode(Node):
             f'{self.get_fully_qualified_name().lstrip("/")}: simulation', level, message,
             values, snap['published_ns']))
 
+    def _rates(self, snap, before, window: float) -> Dict[str, float]:
+        """The per-second figures of the last diagnostics window."""
+        steps = snap['steps'] - before['steps']
+        solver_wall = snap['solver_wall_s'] - before['solver_wall_s']
+        nan = float('nan')
+        return {
+            'target': snap['rtf'] if snap['rtf'] is not None
+            else self._values['real_time_factor'],
+            'achieved': (snap['published_ns'] - before['published_ns']) * 1e-9 / window,
+            'steps': steps,
+            'us_per_step': solver_wall / steps * 1e6 if steps else nan,
+            'newton_mean': (snap['newton_sum'] - before['newton_sum']) / steps if steps
+            else nan,
+            'solver_rtf': steps * self.plan.dt / solver_wall if solver_wall > 0 else nan,
+        }
+
+    def _level(self, snap, before, window, rates) -> tuple:
+        """Level and message: OK, or WARN for a missed target or a solver error.
+
+        While the model is being built (at start-up: loading the solver and
+        maybe compiling it; later, after a parameter change) nothing is
+        published: a target missed only by the build's share of the window
+        is that phase, not a slow solver.
+        """
+        target, achieved = rates['target'], rates['achieved']
+        missed = target > 0.0 and achieved < RTF_HELD * target
+        build, build_s = _build_in(snap, window)
+        running_s = max(window[1] - window[0] - build_s, 1e-9)
+        explained = missed and build and \
+            achieved * (window[1] - window[0]) / running_s >= RTF_HELD * target
+        level = DiagnosticStatus.OK
+        if snap['samples'] == 0:
+            message = snap['building'] or 'starting: model ready, waiting for the first samples'
+        elif explained:
+            message = (f'{build}: nothing is published while the model builds (real-time '
+                       f'factor {achieved:.3g} over the last second)')
+        elif missed:
+            level = DiagnosticStatus.WARN
+            message = (f'real-time factor {achieved:.3g} below the target {target:g} '
+                       f'(solver {rates["us_per_step"]:.1f} us/step for a '
+                       f'{self.plan.dt * 1e6:g} us step)' if rates['steps'] else
+                       f'real-time factor {achieved:.3g} below the target {target:g}: '
+                       f'{snap["scenario"]}')
+        elif target > 0.0:
+            message = f'holding real-time factor {target:g}'
+        else:
+            message = f'running as fast as possible: real-time factor {achieved:.3g}'
+        if snap['solver_errors'] - before['solver_errors']:
+            level = DiagnosticStatus.WARN
+            message = f'{message}; solver error: {snap["last_error"]}'
+        return level, message
+
+
+class _Schedule:
+    """When a simulated instant is due on the wall clock, for one real_time_factor.
+
+    ``wall = anchor_wall + (ns - anchor_ns) / real_time_factor``; the anchor
+    is the first instant published at a factor, and again the current one
+    when the publisher is more than MAX_LAG_S behind (a restart: no burst to
+    catch up).  A factor of 0 publishes as fast as possible.
+    """
+
+    def __init__(self):
+        self.rtf = None
+        self.anchor = None               # (wall, ns)
+        self.lag_s = 0.0
+        self.restarts = 0
+
+    def set_rtf(self, rtf: float) -> None:
+        if rtf != self.rtf:
+            self.rtf = rtf
+            self.anchor = None
+
+    def wait_s(self, ns: int, now: float) -> float:
+        """Return how long to wait before publishing instant ``ns`` (0: now)."""
+        if not self.rtf or self.rtf <= 0.0:
+            return 0.0
+        if self.anchor is None:
+            self.anchor = (now, ns)
+        due = self.anchor[0] + (ns - self.anchor[1]) * 1e-9 / self.rtf
+        self.lag_s = max(0.0, now - due)
+        if due > now:
+            return due - now
+        if self.lag_s > MAX_LAG_S:
+            self.anchor = (now, ns)
+            self.restarts += 1
+        return 0.0
+
+
+def _build_in(snap, window) -> tuple:
+    """(what was built, seconds of building) within the wall-time ``window``."""
+    start, end = window
+    if snap['building']:
+        return snap['building'], max(0.0, end - max(start, snap['build_began']))
+    if snap['build_ended'] > start:
+        return snap['built'], snap['build_ended'] - max(start, snap['build_began'])
+    return '', 0.0
+
+
+def _instants(chunk: publishing.Chunk):
+    """Yield (ns, is_tick, index) of a chunk's ticks and samples in time order.
+
+    A /clock tick comes before the sample of the same instant.
+    """
+    clock, stamps = chunk.clock, chunk.stamps
+    ci = si = 0
+    while ci < len(clock) or si < len(stamps):
+        if ci < len(clock) and (si >= len(stamps) or clock[ci] <= stamps[si]):
+            yield clock[ci], True, ci
+            ci += 1
+        else:
+            yield stamps[si], False, si
+            si += 1
+
 
 def _scenario(index: int, p: Dict[str, Any], angle_rad: float) -> str:
     return (f"passage {index}: {p['speed_kmh']:g} km/h, flat {p['flat_length_mm']:g} mm "
@@ -488,106 +647,3 @@ def _one_line(exc: BaseException) -> str:
     return text or type(exc).__name__
 
 
-def _rcl_message(exc: BaseException) -> str:
-    """Return an rcl error as one readable line (without the C source locations)."""
-    text = re.sub(r',? at (/\S+|\S+\.c):\d+', '', _one_line(exc))
-    return text.replace('failed to initialize rcl: ', '')
-
-
-@contextlib.contextmanager
-def _stderr_held():
-    """Hold what C code writes to stderr; replay it unless the block raises.
-
-    rcl logs its own line when it rejects the command line; the node prints
-    one clear line instead.
-    """
-    sys.stderr.flush()
-    saved = os.dup(2)
-    with tempfile.TemporaryFile() as held:
-        os.dup2(held.fileno(), 2)
-        failed = True
-        try:
-            yield
-            failed = False
-        finally:
-            os.dup2(saved, 2)
-            os.close(saved)
-            if not failed:
-                held.seek(0)
-                data = held.read()
-                if data:
-                    os.write(2, data)
-
-
-def _fail(message: str) -> int:
-    print(f"{NODE_NAME}: error: {' '.join(message.split())}", file=sys.stderr, flush=True)
-    return EXIT_USAGE
-
-
-def main(args: Optional[Sequence[str]] = None) -> int:
-    """Run the node until SIGINT or SIGTERM (then exit 0); return 2 on a start-up error."""
-    argv = list(sys.argv if args is None else args)
-    stop = threading.Event()
-
-    def on_signal(signum, frame):
-        stop.set()
-
-    previous = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
-    try:
-        return _run(argv, stop)
-    finally:
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
-
-
-def _run(argv: List[str], stop: threading.Event) -> int:
-    try:
-        ros_params.check_params_files(argv)
-        with _stderr_held():
-            rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
-    except ParameterError as exc:
-        return _fail(str(exc))
-    except Exception as exc:             # rcl's RCLError: bad command line
-        return _fail(_rcl_message(exc))
-    try:
-        node = TrackSimNode(argv=argv)
-    except ParameterError as exc:
-        rclpy.try_shutdown()
-        return _fail(str(exc))
-    except Exception as exc:             # e.g. an invalid remap
-        rclpy.try_shutdown()
-        return _fail(_rcl_message(exc))
-    try:
-        # numba and the solver load here (~1 s), so that a broken install
-        # ends the process with one line instead of leaving a node without
-        # a solver.
-        from ..solver import simulation  # noqa: F401
-    except Exception as exc:             # an ImportError, or one raised by numba
-        node.destroy_node()
-        rclpy.try_shutdown()
-        _fail(f'cannot load the solver: {type(exc).__name__}: {_one_line(exc)}')
-        return 1
-    executor = SingleThreadedExecutor()
-    executor.add_node(node)
-    node.start()
-    try:
-        while not stop.is_set() and rclpy.ok():
-            executor.spin_once(timeout_sec=POLL_S)
-    except (ExternalShutdownException, KeyboardInterrupt):
-        pass
-    finally:
-        node.stop(timeout=0.5)
-        executor.remove_node(node)
-        node.destroy_node()
-        executor.shutdown(timeout_sec=0.1)
-        rclpy.try_shutdown()
-    # ROS is shut down and the node has left the graph.  Leave now: the
-    # interpreter's own teardown (numba's, mostly) takes another ~0.3 s, and
-    # a solver thread still compiling at start-up would not stop at all.
-    sys.stdout.flush()
-    sys.stderr.flush()
-    os._exit(0)
-
-
-if __name__ == '__main__':
-    sys.exit(main())

@@ -1,0 +1,174 @@
+# Copyright 2026 The wheelflat_ros Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""The program ``track_sim``: start the node, run it until SIGINT or SIGTERM.
+
+``main`` is the console script ``track_sim`` (also ``python -m
+wheelflat_ros.node.track_sim``).  This module imports nothing but the
+standard library at its top: ``main`` installs its SIGINT/SIGTERM handlers
+first and only then loads rclpy and the node (some 0.2 s), so that a signal
+at any moment of the start-up ends the process cleanly, with status 0.  The
+node itself is :class:`wheelflat_ros.node.sim_node.TrackSimNode`; see
+docs/NODE.md.
+"""
+
+import re
+import signal
+import sys
+import threading
+import time
+from typing import List, Optional, Sequence
+
+#: The program's name in its messages.
+PROG = 'track_sim'
+#: Exit code of a start-up error (bad parameters or command line).
+EXIT_USAGE = 2
+#: How long the main thread waits for the executor at a time [s].
+SPIN_S = 0.05
+#: How long the main thread waits for the worker threads at shutdown [s].
+STOP_TIMEOUT_S = 0.3
+#: The signals that end the node.
+SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+
+def __getattr__(name):
+    """Return the node class, loaded on first use (``track_sim.TrackSimNode``)."""
+    if name == 'TrackSimNode':
+        from .sim_node import TrackSimNode
+        return TrackSimNode
+    raise AttributeError(f'module {__name__!r} has no attribute {name!r}')
+
+
+def main(args: Optional[Sequence[str]] = None) -> int:
+    """Run the node until SIGINT or SIGTERM (then return 0).
+
+    Returns 2 on a start-up error (one line on stderr), 1 if the solver
+    cannot be loaded.  The signal handlers are installed before anything
+    else and stay installed (ignoring further signals) when ``main``
+    returns: the process is then ending, and a second Ctrl-C must not turn
+    the interpreter's exit into a traceback.
+    """
+    stop = threading.Event()
+
+    def on_signal(signum, frame):
+        stop.set()
+
+    for sig in SIGNALS:
+        signal.signal(sig, on_signal)
+    try:
+        return _run(list(sys.argv if args is None else args), stop)
+    except KeyboardInterrupt:            # a SIGINT before the handler (not expected)
+        return 0
+    finally:
+        for sig in SIGNALS:
+            signal.signal(sig, signal.SIG_IGN)
+        sys.stdout.flush()
+        sys.stderr.flush()
+
+
+def _run(argv: List[str], stop: threading.Event) -> int:
+    # Loaded here, after the signal handlers are in place.
+    import rclpy
+    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+
+    from ..schema import ParameterError
+    from .sim_node import EXIT_NO_SOLVER, TrackSimNode
+
+    if stop.is_set():
+        return 0
+    try:
+        _init_ros(argv)
+        node = TrackSimNode(argv=argv)
+    except ParameterError as exc:
+        rclpy.try_shutdown()
+        return _fail(str(exc))
+    except Exception as exc:             # rcl's RCLError: a rule rcl refuses
+        rclpy.try_shutdown()
+        return _fail(_rcl_message(exc))
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    node.start()
+    try:
+        while not stop.is_set() and node.fatal is None and rclpy.ok():
+            executor.spin_once(timeout_sec=SPIN_S)
+    except (ExternalShutdownException, KeyboardInterrupt):
+        pass
+    finally:
+        _shut_down(node, executor)
+    if node.fatal is not None:
+        _fail(node.fatal)
+        return EXIT_NO_SOLVER
+    return 0
+
+
+def _init_ros(argv: List[str]) -> None:
+    """Check the command line, then start rclpy on it (without its signal handlers).
+
+    rcl logs a line of its own ("Failed to parse global arguments") for a
+    rule it refuses, before the exception: its logger is silenced during
+    the call, and the node prints one line instead.  A ``--log-level
+    rcl:=...`` of the command line still applies afterwards.
+    """
+    import rclpy
+    from rclpy.logging import get_logger_effective_level, LoggingSeverity, set_logger_level
+    from rclpy.signals import SignalHandlerOptions
+
+    from . import command_line
+
+    command_line.check(argv)
+    for path in command_line.params_files(argv):
+        command_line.check_params_file(path)
+    set_logger_level('rcl', LoggingSeverity.FATAL)
+    try:
+        rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    finally:
+        if get_logger_effective_level('rcl') == LoggingSeverity.FATAL:
+            set_logger_level('rcl', LoggingSeverity.UNSET)
+
+
+def _shut_down(node, executor) -> None:
+    """Leave the ROS graph and shut ROS down, in that order; the threads first.
+
+    The publisher thread ends within its poll period; the solver thread at
+    the end of its chunk, or, while it loads the solver or compiles the
+    kernels, when that is done: it is a daemon thread that uses nothing of
+    ROS once stopped, so the process does not wait for it.
+    """
+    import rclpy
+
+    began = time.monotonic()
+    node.stop(timeout=STOP_TIMEOUT_S)
+    executor.remove_node(node)
+    node.destroy_node()
+    executor.shutdown(timeout_sec=max(0.0, STOP_TIMEOUT_S - (time.monotonic() - began)))
+    rclpy.try_shutdown()
+
+
+def _fail(message: str) -> int:
+    print(f"{PROG}: error: {' '.join(message.split())}", file=sys.stderr, flush=True)
+    return EXIT_USAGE
+
+
+def _rcl_message(exc: BaseException) -> str:
+    """Return an rcl error as one line, without C source locations or empty details."""
+    text = ' '.join(str(exc).split()) or type(exc).__name__
+    text = re.sub(r',? at (/\S+|\S+\.c):\d+', '', text)
+    text = text.replace('failed to initialize rcl: ', '')
+    # rcl's "Error: error not set" and lexer positions say nothing to a user.
+    text = re.sub(r'\.? ?Error: (error not set|Expected lexeme type.*?)(?=$|,)', '', text)
+    return text
+
+
+if __name__ == '__main__':
+    sys.exit(main())
