@@ -17,16 +17,19 @@
 The node runs as ``python -m wheelflat_ros.node.track_sim`` (what the
 ``track_sim`` console script calls), in a namespace of its own with /clock
 and /diagnostics remapped into it (other nodes on the same DDS domain
-cannot mix in).  Exit times are printed, not asserted.
+cannot mix in).  Exit times are printed, not asserted (tools/bench_node.py
+measures them).
 """
 
-import ast
+import importlib.util
 import os
+import runpy
 import signal
 import subprocess
 import sys
 import threading
 import time
+import types
 
 import pytest
 
@@ -37,9 +40,13 @@ NS = f'/wheelflat_process_test_{os.getpid()}'
 rclpy = pytest.importorskip('rclpy')
 
 from geometry_msgs.msg import WrenchStamped  # noqa: E402
+from rcl_interfaces.msg import Parameter as ParameterMsg  # noqa: E402
+from rcl_interfaces.srv import GetParameters  # noqa: E402
+from rclpy.parameter import Parameter  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from rclpy.qos import QoSProfile  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 PARAMS = os.path.join(ROOT, 'config', 'params.yaml')
@@ -86,10 +93,21 @@ BAD_STARTS = [
     (['-p', 'speed_kmh:=.nan'], ['nan', 'finite']),
     (['-p', 'n_sleepers:=41.5'], ["'n_sleepers'", 'an integer in [3, 2001]']),
     (['-p', 'instrumented_sleepers:=[40, 50]'], ['sleeper 50 does not exist']),
-    (['-p', 'speed_kmh'], ["'-p speed_kmh'"]),
+    (['-p', 'speed_kmh'], ["'-p speed_kmh'", "no ':='", '-p name:=value']),
+    # rcl's own message for these ends with "Error: error not set".
+    (['-p', 'speed_kmh:='], ["'-p speed_kmh:='", "nothing after ':='", '-p name:=value']),
+    (['-r', 'foo:='], ["'-r foo:='", "nothing after ':='", '-r from:=to']),
+    (['-r', 'foo'], ["'-r foo'", "no ':='", '-r from:=to']),
+    (['-r', '1abc:=x'], ["'-r 1abc:=x'"]),
+    (['--params-file'], ["'--params-file'", 'argument']),
+    # ROS's type rules: a YAML string is never a number.
+    (['-p', "speed_kmh:='120'"], ["'speed_kmh'", "'120'", 'STRING', '(0, 300] km/h']),
     (['-p', 'no_such_parameter:=1'], ["unknown parameter 'no_such_parameter'"]),
     (['--params-file', '{missing}'], ['missing.yaml', 'No such file']),
     (['--params-file', '{malformed}'], ['malformed.yaml', 'not valid YAML at line']),
+    (['--params-file', '{empty}'], ['empty.yaml', 'empty']),
+    (['--params-file', '{comments}'], ['comments.yaml', 'empty']),
+    (['--params-file', '{no_ros_parameters}'], ['no_ros.yaml', "'ros__parameters'"]),
     (['--params-file', '{unknown}'], ['unknown.yaml', "unknown parameter 'sped_kmh'"]),
     (['--params-file', '{inconsistent}'], ['inconsistent.yaml', "'end_position_m'",
                                            'start_position_m']),
@@ -104,6 +122,9 @@ def test_bad_start_up_input_is_one_line(tmp_path, args, words):
     files = {
         'missing': str(tmp_path / 'missing.yaml'),
         'malformed': write(tmp_path, 'malformed.yaml', ros_file(['speed_kmh: [1, 2'])),
+        'empty': write(tmp_path, 'empty.yaml', ''),
+        'comments': write(tmp_path, 'comments.yaml', '# track_sim\n# nothing yet\n'),
+        'no_ros_parameters': write(tmp_path, 'no_ros.yaml', "'/**':\n  speed_kmh: 80\n"),
         'unknown': write(tmp_path, 'unknown.yaml',
                          ros_file(['speed_kmh: 80', 'sped_kmh: 80'])),
         'inconsistent': write(tmp_path, 'inconsistent.yaml',
@@ -111,12 +132,13 @@ def test_bad_start_up_input_is_one_line(tmp_path, args, words):
     }
     args = [a.format(**files) for a in args]
     result = run_node(*args)
-    assert result.returncode != 0
+    assert result.returncode == 2, result.stderr
     lines = result.stderr.strip().splitlines()
     assert len(lines) == 1, result.stderr
     assert 'Traceback' not in result.stderr + result.stdout
     (line,) = lines
     assert line.startswith('track_sim: error: ')
+    assert 'error not set' not in line and 'lexeme' not in line and '.c:' not in line
     for word in words:
         assert word in line, line
 
@@ -171,19 +193,6 @@ class NodeProcess:
             self.proc.wait()
 
 
-def test_an_integer_in_yaml_is_fine_for_a_float(tmp_path):
-    """A YAML ``80`` (an integer) for a float parameter is accepted; then stop it."""
-    path = write(tmp_path, 'int.yaml', ros_file(['speed_kmh: 80', 'voided_sleepers: []']))
-    node = NodeProcess('--params-file', path, *SHORT)
-    try:
-        node.wait_for_line('building the model', START_TIMEOUT_S)
-        node.stop(signal.SIGINT)
-    finally:
-        node.kill()
-    assert node.proc.returncode == 0, node.stderr
-    assert 'error' not in node.stderr.lower(), node.stderr
-
-
 # -- SIGINT / SIGTERM -------------------------------------------------------------
 
 @pytest.fixture(scope='module')
@@ -200,10 +209,14 @@ def listener():
 
 
 def first_sample(listener, node, timeout):
+    first_samples(listener, node, timeout)
+
+
+def first_samples(listener, node, timeout, topic='wheel/contact_force', kind=WrenchStamped):
+    """Wait for messages on ``topic`` of the node process; return the first ones."""
     probe, executor = listener
     got = []
-    sub = probe.create_subscription(WrenchStamped, f'{NS}/wheel/contact_force',
-                                    got.append, QoSProfile(depth=100))
+    sub = probe.create_subscription(kind, f'{NS}/{topic}', got.append, QoSProfile(depth=100))
     deadline = time.monotonic() + timeout
     try:
         while not got and time.monotonic() < deadline and node.proc.poll() is None:
@@ -212,6 +225,44 @@ def first_sample(listener, node, timeout):
         probe.destroy_subscription(sub)
     if not got:
         pytest.fail(f'the node published nothing; its stderr:\n{node.stderr}')
+    return got
+
+
+def get_parameters(listener, names, timeout=60.0):
+    """Call the node's get_parameters service; {name: rclpy Parameter}."""
+    probe, executor = listener
+    client = probe.create_client(GetParameters, f'{NS}/track_sim/get_parameters')
+    try:
+        deadline = time.monotonic() + timeout
+        while not client.service_is_ready():
+            assert time.monotonic() < deadline, 'no get_parameters service'
+            executor.spin_once(timeout_sec=0.1)
+        future = client.call_async(GetParameters.Request(names=list(names)))
+        while not future.done():
+            assert time.monotonic() < deadline, 'get_parameters did not answer'
+            executor.spin_once(timeout_sec=0.1)
+        return {name: Parameter.from_parameter_msg(ParameterMsg(name=name, value=value))
+                for name, value in zip(names, future.result().values)}
+    finally:
+        probe.destroy_client(client)
+
+
+def test_an_integer_in_yaml_is_fine_for_a_float(listener, tmp_path):
+    """A YAML ``80`` (an integer) for a float parameter is applied as 80.0."""
+    path = write(tmp_path, 'int.yaml', ros_file(['speed_kmh: 80', 'voided_sleepers: []']))
+    node = NodeProcess('--params-file', path, *SHORT)
+    try:
+        speeds = first_samples(listener, node, START_TIMEOUT_S, 'wheel/state', JointState)
+        params = get_parameters(listener, ['speed_kmh'])
+        node.stop(signal.SIGINT)
+    finally:
+        node.kill()
+    assert params['speed_kmh'].type_ == Parameter.Type.DOUBLE
+    assert params['speed_kmh'].value == 80.0
+    # wheel/state's second value is the train speed, in m/s.
+    assert all(abs(msg.position[1] - 80.0 / 3.6) < 1e-9 for msg in speeds)
+    assert node.proc.returncode == 0, node.stderr
+    assert 'error' not in node.stderr.lower(), node.stderr
 
 
 @pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM], ids=['SIGINT', 'SIGTERM'])
@@ -240,25 +291,135 @@ def test_signal_while_building_the_model():
     assert 'Traceback' not in node.stdout + node.stderr, node.stderr
 
 
+def loaded(pid, library):
+    """Whether the process ``pid`` has mapped a shared library whose path has ``library``."""
+    try:
+        with open(f'/proc/{pid}/maps', encoding='utf-8', errors='replace') as maps:
+            return any(library in line for line in maps)
+    except OSError:
+        return False
+
+
+@pytest.mark.skipif(not os.path.exists('/proc/self/maps'), reason='needs /proc')
+@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM], ids=['SIGINT', 'SIGTERM'])
+def test_signal_while_rclpy_loads(sig):
+    """A signal in the first moments (rclpy being imported) ends the node cleanly too.
+
+    The signal is sent as soon as rcl's library is mapped into the process,
+    i.e. while ``import rclpy`` runs, before the node exists.
+    """
+    node = NodeProcess(*SHORT)
+    try:
+        deadline = time.monotonic() + START_TIMEOUT_S
+        while not loaded(node.proc.pid, 'librcl.so'):
+            assert node.proc.poll() is None, node.stderr
+            assert time.monotonic() < deadline, 'rcl never loaded'
+            time.sleep(0.002)
+        took = node.stop(sig)
+    finally:
+        node.kill()
+    print(f'{signal.Signals(sig).name} while rclpy loads: exited {took:.2f} s after the signal')
+    assert node.proc.returncode == 0, node.stderr
+    assert 'Traceback' not in node.stdout + node.stderr, node.stderr
+    assert 'KeyboardInterrupt' not in node.stderr, node.stderr
+
+
+def test_a_second_signal_during_shutdown_changes_nothing(listener):
+    """Ctrl-C twice: the second one, during the exit, gives no traceback either."""
+    node = NodeProcess(*SHORT)
+    try:
+        first_sample(listener, node, START_TIMEOUT_S)
+        node.proc.send_signal(signal.SIGINT)
+        time.sleep(0.05)
+        took = node.stop(signal.SIGINT)
+    finally:
+        node.kill()
+    print(f'two SIGINTs: exited {took:.2f} s after the second')
+    assert node.proc.returncode == 0, node.stderr
+    assert 'Traceback' not in node.stdout + node.stderr, node.stderr
+
+
 # -- launch file ---------------------------------------------------------------------
 
-def test_launch_file_compiles_and_uses_the_shipped_params():
-    with open(LAUNCH, encoding='utf-8') as stream:
-        text = stream.read()
-    compile(text, LAUNCH, 'exec')
-    tree = ast.parse(text)
-    functions = {n.name for n in tree.body if isinstance(n, ast.FunctionDef)}
-    assert 'generate_launch_description' in functions
-    imported = {(n.module, a.name) for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)
-                for a in n.names}
-    assert ('launch_ros.actions', 'Node') in imported
-    assert ('ament_index_python.packages', 'get_package_share_directory') in imported
-    calls = {n.func.id if isinstance(n.func, ast.Name) else n.func.attr: n
-             for n in ast.walk(tree) if isinstance(n, ast.Call)}
-    keywords = {k.arg: k.value for k in calls['Node'].keywords}
-    assert {'package', 'executable', 'name', 'parameters'} <= set(keywords)
-    assert ast.literal_eval(keywords['executable']) == 'track_sim'
-    assert ast.literal_eval(keywords['name']) == 'track_sim'
-    assert "PACKAGE = 'wheelflat_ros'" in text
-    constants = {n.value for n in ast.walk(tree) if isinstance(n, ast.Constant)}
-    assert {'config', 'params.yaml'} <= constants
+def _launch_available():
+    try:
+        return (importlib.util.find_spec('launch_ros') is not None
+                and importlib.util.find_spec('launch.launch_description_sources') is not None)
+    except ImportError:
+        return False
+
+
+class _Recorded:
+    """A stand-in launch class: records its arguments."""
+
+    def __init__(self, *args, **kwargs):
+        self.args, self.kwargs = args, kwargs
+
+
+def _stand_in_modules(share):
+    """Modules the launch file imports, as stand-ins that record what it builds."""
+    def module(name, **attrs):
+        mod = types.ModuleType(name)
+        mod.__dict__.update(attrs)
+        return mod
+
+    kinds = {name: type(name, (_Recorded,), {}) for name in (
+        'LaunchDescription', 'DeclareLaunchArgument', 'LaunchConfiguration', 'Node')}
+    return {
+        'ament_index_python': module('ament_index_python'),
+        'ament_index_python.packages': module(
+            'ament_index_python.packages',
+            get_package_share_directory=lambda package: os.path.join(share, package)),
+        'launch': module('launch', LaunchDescription=kinds['LaunchDescription']),
+        'launch.actions': module('launch.actions',
+                                 DeclareLaunchArgument=kinds['DeclareLaunchArgument']),
+        'launch.substitutions': module('launch.substitutions',
+                                       LaunchConfiguration=kinds['LaunchConfiguration']),
+        'launch_ros': module('launch_ros'),
+        'launch_ros.actions': module('launch_ros.actions', Node=kinds['Node']),
+    }
+
+
+@pytest.mark.skipif(not _launch_available(), reason='launch and launch_ros not installed')
+def test_launch_file_with_launch_itself():
+    """Load the launch file with launch's own parser and check the node it starts."""
+    from launch.launch_description_sources import get_launch_description_from_python_launch_file
+    import launch_ros.actions
+
+    description = get_launch_description_from_python_launch_file(LAUNCH)
+    arguments = {a.name: a for a in description.get_launch_arguments()}
+    assert set(arguments) == {'params_file', 'namespace'}
+    assert arguments['params_file'].default_value[0].text.endswith(
+        os.path.join('wheelflat_ros', 'config', 'params.yaml'))
+    (node,) = [e for e in description.entities if isinstance(e, launch_ros.actions.Node)]
+    assert node.node_package == 'wheelflat_ros'
+    assert node.node_executable == 'track_sim'
+
+
+def test_launch_file_builds_the_node_with_the_shipped_params(monkeypatch):
+    """Execute the launch file on stand-in modules and check its LaunchDescription.
+
+    Without launch installed (as here), the file still runs as Python: the
+    stand-ins record the launch actions it builds.
+    """
+    share = '/opt/ros/jazzy/share'
+    for name, module in _stand_in_modules(share).items():
+        monkeypatch.setitem(sys.modules, name, module)
+    description = runpy.run_path(LAUNCH)['generate_launch_description']()
+    (entities,) = description.args
+    arguments = {e.args[0]: e.kwargs for e in entities
+                 if type(e).__name__ == 'DeclareLaunchArgument'}
+    nodes = [e.kwargs for e in entities if type(e).__name__ == 'Node']
+    assert set(arguments) == {'params_file', 'namespace'}
+    assert arguments['params_file']['default_value'] == os.path.join(
+        share, 'wheelflat_ros', 'config', 'params.yaml')
+    # The namespace defaults to none; the node's topics are relative, so it moves them.
+    assert arguments['namespace']['default_value'] == ''
+    (node,) = nodes
+    assert node['package'] == 'wheelflat_ros'
+    assert node['executable'] == 'track_sim'
+    assert node['name'] == 'track_sim'
+    assert node['namespace'].args == ('namespace',)
+    (params,) = node['parameters']
+    assert params.args == ('params_file',)
+    assert os.path.exists(PARAMS)
