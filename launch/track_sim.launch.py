@@ -18,10 +18,11 @@
     ros2 launch wheelflat_ros track_sim.launch.py params_file:=/path/to/my.yaml
     ros2 launch wheelflat_ros track_sim.launch.py namespace:=site_a
 
-The shipped file is keyed ``track_sim:``, which rcl matches only without a
-namespace; a file for a namespaced node is keyed ``/**:`` or
-``/site_a/track_sim:`` (the shipped values are the schema defaults, which
-the node uses anyway).
+The shipped file is keyed ``/**:``, which rcl applies to the node in any
+namespace.  A file of your own may be keyed ``/**:`` too, or
+``/site_a/track_sim:`` for one namespaced node; a file keyed ``track_sim:``
+applies only to a node without a namespace (the node warns when no given
+params file applies to it).
 """
 
 import os
