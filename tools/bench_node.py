@@ -20,7 +20,15 @@ with ``config/params.yaml``), subscribes here to every topic it publishes
 deserialising), and measures over a window of wall time (20 s by default,
 after a warm-up) the achieved real-time factor (simulated time of /clock
 per wall second), the node's own /diagnostics (solver us/step, solver
-real-time factor) and the messages received per second on every topic.
+real-time factor) and the messages received per second on every topic, and
+how long the node takes to exit after SIGINT.
+
+Every run has a ROS domain and a namespace of its own (a fresh
+``ROS_DOMAIN_ID``, shared by the node and this process's consumer only), so
+that no other node, not even the previous run's, can mix into its figures.
+A nonsensical figure (a /clock that goes backwards, a negative or NaN
+real-time factor, a node that does not exit with 0) ends the bench with
+status 1 and a message instead of a row.
 
 Then it searches the highest ``sample_rate_hz`` that still holds
 ``real_time_factor`` 1.0: rising rates until one fails, then one bisection.
@@ -38,17 +46,20 @@ import sys
 import tempfile
 import time
 
+import itertools
+import math
+
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
-os.environ['ROS_DOMAIN_ID'] = str(1 + (os.getpid() + 50) % 100)
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
-# A namespace of its own (with /clock and /diagnostics remapped into it)
-# keeps other nodes on the same domain out of the figures.
-NS = f'/track_sim_bench_{os.getpid()}'
+#: Runs take the domains from here on, one each (1..100).
+FIRST_DOMAIN = (os.getpid() + 50) % 100
+RUNS = itertools.count()
 
 import rclpy  # noqa: E402
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from geometry_msgs.msg import WrenchStamped  # noqa: E402
+from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from rclpy.qos import qos_profile_sensor_data, QoSProfile  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
@@ -61,19 +72,23 @@ HELD = 0.98         # achieved / target counted as holding the target
 START_TIMEOUT_S = 300.0
 
 
+class BenchError(RuntimeError):
+    """A figure that cannot be right: the bench stops instead of printing it."""
+
+
 class Consumer(Node):
     """Counts the messages of every topic; keeps /clock and /diagnostics."""
 
-    def __init__(self):
-        super().__init__('track_sim_bench')
+    def __init__(self, context, ns):
+        super().__init__('track_sim_bench', context=context)
         self.counts = {topic: 0 for topic in SAMPLE_TOPICS}
         self.clock = []          # (wall, simulated ns)
         self.diagnostics = []
         for topic, kind in SAMPLE_TOPICS.items():
-            self.create_subscription(kind, f'{NS}/{topic}', self._counter(topic),
+            self.create_subscription(kind, f'{ns}/{topic}', self._counter(topic),
                                      qos_profile_sensor_data, raw=True)
-        self.create_subscription(Clock, f'{NS}/clock', self._tick, qos_profile_sensor_data)
-        self.create_subscription(DiagnosticArray, f'{NS}/diagnostics', self._diag,
+        self.create_subscription(Clock, f'{ns}/clock', self._tick, qos_profile_sensor_data)
+        self.create_subscription(DiagnosticArray, f'{ns}/diagnostics', self._diag,
                                  QoSProfile(depth=10))
 
     def _counter(self, topic):
@@ -90,49 +105,93 @@ class Consumer(Node):
         self.diagnostics.append((time.monotonic(), values))
 
 
-def spin_for(node, seconds):
+def spin_for(executor, seconds):
     end = time.monotonic() + seconds
     while time.monotonic() < end:
-        rclpy.spin_once(node, timeout_sec=0.05)
+        executor.spin_once(timeout_sec=0.05)
 
 
-def measure(consumer, overrides, duration, warmup, log_dir):
-    """Run the node with ``overrides`` and measure one window; returns a dict."""
+def node_command(ns, overrides):
     args = [sys.executable, '-m', 'wheelflat_ros.node.track_sim', '--ros-args',
-            '--params-file', PARAMS, '-r', f'__ns:={NS}', '-r', f'/clock:={NS}/clock',
-            '-r', f'/diagnostics:={NS}/diagnostics']
+            '--params-file', PARAMS, '-r', f'__ns:={ns}', '-r', f'/clock:={ns}/clock',
+            '-r', f'/diagnostics:={ns}/diagnostics']
     for name, value in overrides.items():
         args += ['-p', f'{name}:={value}']
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join(
-        p for p in (ROOT, os.environ.get('PYTHONPATH')) if p))
-    log_path = os.path.join(log_dir, 'node.log')
-    with open(log_path, 'w') as log:
-        proc = subprocess.Popen(args, cwd=ROOT, env=env, stdout=log, stderr=subprocess.STDOUT)
+    return args
+
+
+def stop_node(proc, log_path):
+    """SIGINT the node; return the seconds until it exited (BenchError unless status 0)."""
+    sent = time.monotonic()
+    proc.send_signal(signal.SIGINT)
     try:
-        consumer.clock.clear()
+        proc.wait(10)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait()
+        raise BenchError('the node did not exit within 10 s of SIGINT') from None
+    took = time.monotonic() - sent
+    if proc.returncode != 0:
+        with open(log_path) as log:
+            raise BenchError(f'the node exited with {proc.returncode} after SIGINT:\n'
+                             + log.read()[-2000:])
+    return took
+
+
+def check_clock(clock, label):
+    """Raise BenchError for a /clock that is not strictly increasing."""
+    for (_, a), (_, b) in zip(clock, clock[1:]):
+        if b <= a:
+            raise BenchError(f'{label}: /clock went from {a} ns to {b} ns: not '
+                             'monotonic, the figures would be meaningless')
+
+
+def measure(overrides, duration, warmup, log_dir, label='run'):
+    """Run the node with ``overrides`` and measure one window; returns a dict.
+
+    The node and the consumer share a ROS domain of their own for this run.
+    """
+    run = next(RUNS)
+    domain = 1 + (FIRST_DOMAIN + run) % 100
+    ns = f'/track_sim_bench_{os.getpid()}_{run}'
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=domain)
+    consumer = Consumer(context, ns)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(consumer)
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), PYTHONPATH=os.pathsep.join(
+        p for p in (ROOT, os.environ.get('PYTHONPATH')) if p))
+    log_path = os.path.join(log_dir, f'node_{run}.log')
+    with open(log_path, 'w') as log:
+        proc = subprocess.Popen(node_command(ns, overrides), cwd=ROOT, env=env, stdout=log,
+                                stderr=subprocess.STDOUT)
+    try:
         deadline = time.monotonic() + START_TIMEOUT_S
         while not consumer.clock:
             if proc.poll() is not None or time.monotonic() > deadline:
                 with open(log_path) as log:
-                    raise RuntimeError('the node did not start:\n' + log.read()[-3000:])
-            rclpy.spin_once(consumer, timeout_sec=0.1)
-        spin_for(consumer, warmup)
+                    raise BenchError('the node did not start:\n' + log.read()[-3000:])
+            executor.spin_once(timeout_sec=0.1)
+        spin_for(executor, warmup)
         counts0 = dict(consumer.counts)
         wall0, sim0 = consumer.clock[-1]
         diag0 = len(consumer.diagnostics)
-        spin_for(consumer, duration)
+        spin_for(executor, duration)
         wall1, sim1 = consumer.clock[-1]
         counts1 = dict(consumer.counts)
         diags = [values for _, values in consumer.diagnostics[diag0:]]
+        check_clock(consumer.clock, label)
     finally:
-        proc.send_signal(signal.SIGINT)
-        try:
-            proc.wait(10)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
+        exit_s = stop_node(proc, log_path) if proc.poll() is None else float('nan')
+        executor.shutdown()
+        consumer.destroy_node()
+        rclpy.try_shutdown(context=context)
     window = wall1 - wall0
     sim_s = (sim1 - sim0) * 1e-9
+    achieved = sim_s / window if window > 0 else float('nan')
+    if not math.isfinite(achieved) or achieved <= 0.0:
+        raise BenchError(f'{label}: achieved real-time factor {achieved!r} from /clock '
+                         f'({sim_s!r} s simulated in {window!r} s): nonsensical')
 
     def mean(key):
         numbers = [float(d[key]) for d in diags if d.get(key) not in (None, 'nan')]
@@ -141,7 +200,7 @@ def measure(consumer, overrides, duration, warmup, log_dir):
     received = {t: (counts1[t] - counts0[t]) / window for t in SAMPLE_TOPICS}
     expected = rate * sim_s / window
     return {
-        'achieved': sim_s / window,
+        'achieved': achieved,
         'node_achieved': mean('real_time_factor_achieved'),
         'us_per_step': mean('solver_us_per_step'),
         'solver_rtf': mean('solver_real_time_factor'),
@@ -150,6 +209,8 @@ def measure(consumer, overrides, duration, warmup, log_dir):
         'received_share': min(received.values()) / expected if expected > 0 else float('nan'),
         'target': float(overrides.get('real_time_factor', 1.0)),
         'time_step_s': mean('time_step_us') * 1e-6,
+        'exit_s': exit_s,
+        'domain': domain,
     }
 
 
@@ -161,7 +222,7 @@ def row(label, rate, r):
     return (f"| {label} | {rate:g} | {r['target']:g} | {r['achieved']:.3f} | "
             f"{r['node_achieved']:.3f} | {r['us_per_step']:.1f} | {r['solver_rtf']:.2f} | "
             f"{r['received_per_s']:.0f} ({100 * r['received_share']:.0f} %) | "
-            f"{'yes' if held(r) else 'no'} |")
+            f"{'yes' if held(r) else 'no'} | {r['exit_s']:.2f} |")
 
 
 def parse_light(text):
@@ -185,22 +246,22 @@ def main(argv=None):
                              'when the solver cannot hold 1.0 with the defaults')
     args = parser.parse_args(argv)
 
-    rclpy.init()
-    consumer = Consumer()
     rows = []
     log_dir = tempfile.mkdtemp(prefix='bench_node_')
 
     def run(label, overrides):
-        result = measure(consumer, overrides, args.duration, args.warmup, log_dir)
+        result = measure(overrides, args.duration, args.warmup, log_dir,
+                         f"{label} at {overrides.get('sample_rate_hz', 2000.0):g} Hz")
         rows.append(row(label, float(overrides.get('sample_rate_hz', 2000.0)), result))
         print(rows[-1], flush=True)
         return result
 
-    print(f'# track_sim bench: {args.duration:g} s windows, ROS_DOMAIN_ID '
-          f"{os.environ['ROS_DOMAIN_ID']}, {os.cpu_count()} cores", flush=True)
+    print(f'# track_sim bench: {args.duration:g} s windows, a ROS domain of its own per run '
+          f'(from {1 + FIRST_DOMAIN}), {os.cpu_count()} cores', flush=True)
     print('| scenario | sample_rate_hz | target rtf | achieved rtf (/clock) | achieved '
-          '(node) | solver us/step | solver rtf | msgs/s per topic (share) | held |')
-    print('| --- | --- | --- | --- | --- | --- | --- | --- | --- |', flush=True)
+          '(node) | solver us/step | solver rtf | msgs/s per topic (share) | held | '
+          'exit after SIGINT [s] |')
+    print('| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |', flush=True)
     try:
         base = run('defaults', {'real_time_factor': 1.0})
         run('defaults, as fast as possible', {'real_time_factor': 0.0})
@@ -233,9 +294,11 @@ def main(argv=None):
                   f"{base['solver_rtf']:.2f} ({base['us_per_step']:.1f} us per "
                   f"{base['time_step_s'] * 1e6:g} us step), so no sample rate holds 1.0 "
                   'there yet.')
-    finally:
-        consumer.destroy_node()
-        rclpy.try_shutdown()
+    except BenchError as exc:
+        print(f'bench_node: error: {exc}', file=sys.stderr)
+        return 1
+    exits = [float(r.rsplit('|', 2)[-2]) for r in rows]
+    print(f'Exit after SIGINT: {min(exits):.2f} to {max(exits):.2f} s over {len(exits)} runs.')
     return 0
 
 
