@@ -182,7 +182,7 @@ def remaps(ns):
 
 @contextlib.contextmanager
 def node_running(context, ns, overrides=OVERRIDES, wait=True):
-    """A node of its own in namespace ``ns`` with its probe, started and spinning."""
+    """Run a node of its own in namespace ``ns`` with its probe, started and spinning."""
     node = TrackSimNode(namespace=ns, cli_args=remaps(ns), context=context,
                         parameter_overrides=[Parameter(k, value=v)
                                              for k, v in overrides.items()])
@@ -210,7 +210,7 @@ def context():
 
 @pytest.fixture(scope='module')
 def running(context):
-    """The module's node.  Tests that change its parameters use a node of their own."""
+    """Run the module's node.  Tests that change parameters use a node of their own."""
     with node_running(context, NS) as both:
         yield both
 
@@ -220,7 +220,7 @@ OWN_NODES = itertools.count()
 
 @pytest.fixture
 def own_node(context):
-    """A node for one test only (the tests that change parameters)."""
+    """Run a node for one test only (the tests that change parameters)."""
     with node_running(context, f'{NS}_own_{next(OWN_NODES)}') as both:
         yield both
 

@@ -156,7 +156,7 @@ def run(args):
 
 
 def summary(rows, settle, exit_s, status):
-    """The lines of the summary: RSS growth in the first period and after it."""
+    """Return the lines of the summary: RSS growth in the first period and after it."""
     if len(rows) < 2:
         return ['too short for a summary']
     first = [r for r in rows if r['t'] <= settle] or rows[:1]

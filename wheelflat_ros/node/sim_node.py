@@ -521,7 +521,7 @@ class TrackSimNode(Node):
             values, snap['published_ns']))
 
     def _rates(self, snap, before, window: float) -> Dict[str, float]:
-        """The per-second figures of the last diagnostics window."""
+        """Return the per-second figures of the last diagnostics window."""
         steps = snap['steps'] - before['steps']
         solver_wall = snap['solver_wall_s'] - before['solver_wall_s']
         nan = float('nan')
@@ -610,7 +610,7 @@ class _Schedule:
 
 
 def _build_in(snap, window) -> tuple:
-    """(what was built, seconds of building) within the wall-time ``window``."""
+    """Return (what was built, seconds of building) within the wall-time ``window``."""
     start, end = window
     if snap['building']:
         return snap['building'], max(0.0, end - max(start, snap['build_began']))
@@ -645,5 +645,3 @@ def _scenario(index: int, p: Dict[str, Any], angle_rad: float) -> str:
 def _one_line(exc: BaseException) -> str:
     text = ' '.join(str(exc).split())
     return text or type(exc).__name__
-
-
