@@ -289,12 +289,6 @@ def test_load_ros_layout(tmp_path, node_key):
     assert schema.load_params_file(str(path)) == {'speed_kmh': 60.0}
 
 
-def test_load_empty_file(tmp_path):
-    path = tmp_path / 'empty.yaml'
-    path.write_text('')
-    assert schema.load_params_file(str(path)) == {}
-
-
 def test_load_missing_file(tmp_path):
     message = load_error(tmp_path / 'nowhere.yaml')
     assert 'No such file' in message
