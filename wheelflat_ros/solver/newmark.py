@@ -460,7 +460,7 @@ def condense_window(model, integ, win, m, u_lin, u, v, a, f_nl):
 
 @numba.njit(cache=True, nogil=True, fastmath={'contract'}, inline='always')
 def screen_window(model, win, screen, beta):
-    """The window points that can touch at this screen (Eq. 32's geometry on them only).
+    """Find the window points that can touch at this screen; Eq. 32's geometry on them.
 
     Returns (k_lo, k_hi, number of candidates).
     """
@@ -585,7 +585,7 @@ def solve_window(model, integ, win, m, node_first, iq1, xc, beta, profile):
 
 @numba.njit(cache=True, nogil=True, inline='always')
 def scatter_forces(model, win, m, m_prev, f_nl, f_rhs):
-    """Move the converged F_nl from S into the global vectors; where do they act?
+    """Move the converged F_nl from S into the global vectors; say where they act.
 
     Clears the last step's forces, writes this step's into ``f_nl`` (the
     next warm start) and ``f_rhs`` (the correction's right-hand side), and
@@ -624,7 +624,7 @@ def scatter_forces(model, win, m, m_prev, f_nl, f_rhs):
 
 @numba.njit(cache=True, nogil=True, fastmath={'contract'}, inline='always')
 def newmark_update(integ, u_lin, corr, u, v, a, pvec, qvec):
-    """u = u_lin + A^-1 P_S F, then the Newmark accelerations and velocities (Eq. 68).
+    """Update u = u_lin + A^-1 P_S F, then the Newmark accelerations and velocities.
 
     Also forms the next step's predictor terms.  Returns the number of
     non-finite values (x - x is 0 unless x is NaN or inf; an integer sum
