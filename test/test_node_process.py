@@ -265,6 +265,13 @@ def test_an_integer_in_yaml_is_fine_for_a_float(listener, tmp_path):
     assert 'error' not in node.stderr.lower(), node.stderr
 
 
+def assert_clean_exit(node):
+    """Check that the node ended with status 0 and printed no traceback."""
+    assert node.proc.returncode == 0, node.stderr
+    assert 'Traceback' not in node.stdout + node.stderr, node.stderr
+    assert 'KeyboardInterrupt' not in node.stderr, node.stderr
+
+
 @pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM], ids=['SIGINT', 'SIGTERM'])
 def test_signal_ends_the_node_cleanly(listener, sig):
     node = NodeProcess('--params-file', PARAMS, *SHORT)
@@ -274,8 +281,7 @@ def test_signal_ends_the_node_cleanly(listener, sig):
     finally:
         node.kill()
     print(f'{signal.Signals(sig).name}: exited {took:.2f} s after the signal')
-    assert node.proc.returncode == 0, node.stderr
-    assert 'Traceback' not in node.stdout + node.stderr, node.stderr
+    assert_clean_exit(node)
     assert 'error' not in node.stderr.lower(), node.stderr
 
 
@@ -287,8 +293,7 @@ def test_signal_while_building_the_model():
     finally:
         node.kill()
     print(f'SIGTERM while building the model: exited {took:.2f} s after the signal')
-    assert node.proc.returncode == 0, node.stderr
-    assert 'Traceback' not in node.stdout + node.stderr, node.stderr
+    assert_clean_exit(node)
 
 
 def loaded(pid, library):
@@ -319,9 +324,7 @@ def test_signal_while_rclpy_loads(sig):
     finally:
         node.kill()
     print(f'{signal.Signals(sig).name} while rclpy loads: exited {took:.2f} s after the signal')
-    assert node.proc.returncode == 0, node.stderr
-    assert 'Traceback' not in node.stdout + node.stderr, node.stderr
-    assert 'KeyboardInterrupt' not in node.stderr, node.stderr
+    assert_clean_exit(node)
 
 
 def test_a_second_signal_during_shutdown_changes_nothing(listener):
@@ -335,8 +338,7 @@ def test_a_second_signal_during_shutdown_changes_nothing(listener):
     finally:
         node.kill()
     print(f'two SIGINTs: exited {took:.2f} s after the second')
-    assert node.proc.returncode == 0, node.stderr
-    assert 'Traceback' not in node.stdout + node.stderr, node.stderr
+    assert_clean_exit(node)
 
 
 # -- launch file ---------------------------------------------------------------------

@@ -435,14 +435,12 @@ def parse_assignment(text: str) -> Tuple[str, Any]:
     return name, param.validate(raw.strip())
 
 
-def load_params_file(path: str) -> Dict[str, Any]:
-    """Read a parameters file: the ROS layout or a flat mapping.
+def read_yaml_file(path: str, expected: str) -> Any:
+    """Read a YAML file; raise a one-line ParameterError naming it if it cannot be used.
 
-    Accepts ``{track_sim: {ros__parameters: {...}}}``, the wildcard ``/**``
-    node key, or a plain ``{name: value}`` mapping.  Returns the raw mapping
-    (validate it with :func:`resolve`).  A missing, unreadable or malformed
-    file, an empty one (nothing or only comments) and an unknown name raise
-    a ParameterError naming the file.
+    Missing or unreadable, not UTF-8, not YAML (with the line), or empty
+    (nothing or only comments: a mistake, not "the defaults"); ``expected``
+    says what the file should hold.
     """
     try:
         with open(path, encoding='utf-8') as stream:
@@ -456,11 +454,22 @@ def load_params_file(path: str) -> Dict[str, Any]:
         where = f' at line {mark.line + 1}' if mark is not None else ''
         raise ParameterError(f'params file {path!r}: not valid YAML{where}') from None
     if data is None:
-        # An empty file (or one of comments only) is a mistake, not "the
-        # defaults": say so instead of running the defaults silently.
         raise ParameterError(f'params file {path!r}: empty (no parameters, only comments '
-                             'or nothing); expected name: value lines, or a node key '
-                             "('/**:' or 'track_sim:') holding 'ros__parameters:'")
+                             f'or nothing); {expected}')
+    return data
+
+
+def load_params_file(path: str) -> Dict[str, Any]:
+    """Read a parameters file: the ROS layout or a flat mapping.
+
+    Accepts ``{track_sim: {ros__parameters: {...}}}``, the wildcard ``/**``
+    node key, or a plain ``{name: value}`` mapping.  Returns the raw mapping
+    (validate it with :func:`resolve`).  A missing, unreadable or malformed
+    file, an empty one (nothing or only comments) and an unknown name raise
+    a ParameterError naming the file.
+    """
+    data = read_yaml_file(path, "expected name: value lines, or a node key ('/**:' or "
+                                "'track_sim:') holding 'ros__parameters:'")
     if not isinstance(data, dict):
         raise ParameterError(f'params file {path!r}: expected a mapping of parameters')
     for key in (NODE_NAME, '/' + NODE_NAME, '/**'):

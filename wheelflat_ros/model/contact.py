@@ -107,9 +107,9 @@ def window_geometry(model, geo, screen, beta, spin, k_lo, k_hi):
     contact kernels visit those only.
     """
     psi, sin_psi, cos_psi = model.psi, model.sin_psi, model.cos_psi
-    nominal_radius = model.nominal_radius
-    dips = model.dips
-    offset = geo.offset
+    nominal_radius, table, dips = model.nominal_radius, model.table, model.dips
+    offset, offset_rate, gap, gap_rate = geo.offset, geo.offset_rate, geo.gap, geo.gap_rate
+    radius, stiffness, candidates = geo.radius, geo.stiffness, geo.candidates
     n = psi.shape[0]
     g_lo = max(k_lo - 1, 0)
     g_hi = min(k_hi + 1, n - 1)
@@ -123,25 +123,26 @@ def window_geometry(model, geo, screen, beta, spin, k_lo, k_hi):
         if bound >= screen:
             offset[k] = nominal_radius * sin_psi[k]
             continue
-        s, g, s_rate, g_rate, r = surface_point(model.table, nominal_radius, sin_psi[k],
+        s, g, s_rate, g_rate, r = surface_point(table, nominal_radius, sin_psi[k],
                                                 cos_psi[k], psi[k] - beta, spin)
         offset[k] = s
-        geo.gap[k] = g
-        geo.offset_rate[k] = s_rate
-        geo.gap_rate[k] = g_rate
-        geo.radius[k] = r
+        gap[k] = g
+        offset_rate[k] = s_rate
+        gap_rate[k] = g_rate
+        radius[k] = r
         if k_lo <= kk <= k_hi:
-            geo.candidates[count] = kk
+            candidates[count] = kk
             count += 1
     if model.hertz_coef > 0.0:
         if count:
-            geo.stiffness[0] = model.hertz_coef * math.sqrt(geo.radius[0])
+            stiffness[0] = model.hertz_coef * math.sqrt(radius[0])
         return count
+    kappa = model.kappa
     for c in range(count):
-        k = geo.candidates[c]
+        k = candidates[c]
         lo = offset[k - 1] if k > 0 else offset[k]
         hi = offset[k + 1] if k < n - 1 else offset[k]
-        geo.stiffness[k] = model.kappa * 0.5 * (hi - lo)
+        stiffness[k] = kappa * 0.5 * (hi - lo)
     return count
 
 
@@ -281,8 +282,10 @@ def contact_forces(model, geo, n_candidates, u, v, node_first, n_rail, iq1, x_ce
     """
     rate_coef, damping_factor = rates[0], rates[1]
     inv_le = 1.0 / model.element_length
-    pdn = model.poly_dn
-    gap, stiffness = geo.gap, geo.stiffness
+    pn, pdn = model.poly_n, model.poly_dn
+    speed, exponent, n_elements = model.speed, model.exponent, model.n_elements
+    candidates, offset, offset_rate = geo.candidates, geo.offset, geo.offset_rate
+    gap, gap_rate, stiffness = geo.gap, geo.gap_rate, geo.stiffness
     total = 0.0
     max_pen = -1e30
     touching = 0
@@ -298,13 +301,13 @@ def contact_forces(model, geo, n_candidates, u, v, node_first, n_rail, iq1, x_ce
     md0 = md1 = md2 = md3 = md4 = md5 = md6 = 0.0
     mv0 = mv1 = mv2 = mv3 = mv4 = mv5 = 0.0
     for c in range(n_candidates):
-        k = geo.candidates[c]
+        k = candidates[c]
         if gap[k] >= reach:
             if reach - gap[k] > max_pen:
                 max_pen = reach - gap[k]
             continue
-        xu = (x_centre + geo.offset[k]) * inv_le
-        e = min(max(int(xu), 0), model.n_elements - 1)
+        xu = (x_centre + offset[k]) * inv_le
+        e = min(max(int(xu), 0), n_elements - 1)
         if e != e_cur:
             if e_cur >= 0 and (md0 != 0.0 or mf0 != 0.0):
                 _add_element(model, base, iq1, force, jac, mf0, mf1, mf2, mf3,
@@ -312,7 +315,7 @@ def contact_forces(model, geo, n_candidates, u, v, node_first, n_rail, iq1, x_ce
                              mv0, mv1, mv2, mv3, mv4, mv5, jacobian)
             e_cur = e
             base = 2 * (e - node_first)
-            c0, c1, c2, c3, v0, v1, v2, v3 = element_cubics(model.poly_n, u, v, base)
+            c0, c1, c2, c3, v0, v1, v2, v3 = element_cubics(pn, u, v, base)
             s0 = s1 = s2 = 0.0
             for a in range(4):
                 ua = u[base + a]
@@ -329,10 +332,10 @@ def contact_forces(model, geo, n_candidates, u, v, node_first, n_rail, iq1, x_ce
         if pen <= 0.0:
             continue
         touching += 1
-        advect = model.speed + geo.offset_rate[k]
+        advect = speed + offset_rate[k]
         w_rate = ((v3 * xi + v2) * xi + v1) * xi + v0 + advect * ((s2 * xi + s1) * xi + s0)
-        f, ds, dv = point_force(pen, w_rate - vq1 - geo.gap_rate[k], stiffness[k],  # Eq. 34
-                                model.exponent, damping_factor, rate_coef, advect)
+        f, ds, dv = point_force(pen, w_rate - vq1 - gap_rate[k], stiffness[k],      # Eq. 34
+                                exponent, damping_factor, rate_coef, advect)
         if f == 0.0:
             continue
         total += f
@@ -360,7 +363,7 @@ def contact_forces(model, geo, n_candidates, u, v, node_first, n_rail, iq1, x_ce
         mv3 += dv * x3
         mv4 += dv * x4
         mv5 += dv * x5
-    if e_cur >= 0 and (md0 != 0.0 or mf0 != 0.0):
+    if e_cur >= 0 and (md0 != 0.0 or mf0 != 0.0):       # the last element
         _add_element(model, base, iq1, force, jac, mf0, mf1, mf2, mf3,
                      md0, md1, md2, md3, md4, md5, md6, mv0, mv1, mv2, mv3, mv4, mv5,
                      jacobian)
@@ -472,8 +475,12 @@ def friction_outputs(model, geo, n_candidates, u, v, node_first, n_rail, iq1, x_
     """
     inv_le = 1.0 / model.element_length
     inv_le2 = inv_le * inv_le
-    speed = model.speed
-    gap = geo.gap
+    speed, spin, n_elements = model.speed, model.spin, model.n_elements
+    exponent, damping_factor, head_height = model.exponent, model.damping_factor, \
+        model.head_height
+    mu, slip_scale, cos_psi, sin_psi = model.mu, model.slip_scale, model.cos_psi, model.sin_psi
+    candidates, offset, offset_rate = geo.candidates, geo.offset, geo.offset_rate
+    gap, gap_rate, stiffness, radius = geo.gap, geo.gap_rate, geo.stiffness, geo.radius
     fx = 0.0
     my = 0.0
     q1 = u[iq1]
@@ -483,11 +490,11 @@ def friction_outputs(model, geo, n_candidates, u, v, node_first, n_rail, iq1, x_
     c0 = c1 = c2 = c3 = 0.0         # w(xi)
     d0 = d1 = d2 = d3 = 0.0         # w_dot(xi)
     for c in range(n_candidates):
-        k = geo.candidates[c]
+        k = candidates[c]
         if gap[k] >= reach:
             continue
-        xu = (x_centre + geo.offset[k]) * inv_le
-        e = min(max(int(xu), 0), model.n_elements - 1)
+        xu = (x_centre + offset[k]) * inv_le
+        e = min(max(int(xu), 0), n_elements - 1)
         if e != e_cur:
             e_cur = e
             c0, c1, c2, c3, d0, d1, d2, d3 = element_cubics(model.poly_n, u, v,
@@ -500,18 +507,17 @@ def friction_outputs(model, geo, n_candidates, u, v, node_first, n_rail, iq1, x_
         curvature = (6.0 * c3 * xi + 2.0 * c2) * inv_le2                     # w''
         w_dot = ((d3 * xi + d2) * xi + d1) * xi + d0
         slope_dot = ((3.0 * d3 * xi + 2.0 * d2) * xi + d1) * inv_le          # w_dot'
-        advect = speed + geo.offset_rate[k]
-        f, _, _ = point_force(pen, w_dot + advect * slope - vq1 - geo.gap_rate[k],
-                              geo.stiffness[k], model.exponent, model.damping_factor, 0.0,
-                              advect)
+        advect = speed + offset_rate[k]
+        f, _, _ = point_force(pen, w_dot + advect * slope - vq1 - gap_rate[k], stiffness[k],
+                              exponent, damping_factor, 0.0, advect)
         if f == 0.0:
             continue
-        r = geo.radius[k]
-        slip = (speed - model.spin * r * model.cos_psi[k]
-                - model.head_height * (slope_dot + speed * curvature)) / speed
-        mu_k = model.mu * _tanh(slip / model.slip_scale)
-        fx -= f * mu_k * model.cos_psi[k]
-        my += f * mu_k * r + f * r * model.sin_psi[k]
+        r = radius[k]
+        slip = (speed - spin * r * cos_psi[k]
+                - head_height * (slope_dot + speed * curvature)) / speed
+        mu_k = mu * _tanh(slip / slip_scale)
+        fx -= f * mu_k * cos_psi[k]
+        my += f * mu_k * r + f * r * sin_psi[k]
     return fx, my
 
 

@@ -41,9 +41,8 @@ import re
 from typing import Dict, List, Optional, Sequence, Tuple
 
 from rclpy.parameter import parameter_dict_from_yaml_file
-import yaml
 
-from ..schema import ParameterError
+from ..schema import ParameterError, read_yaml_file
 
 #: Flags of ``--ros-args`` that take one argument.
 _WITH_ARGUMENT = ('-p', '--param', '-r', '--remap', '--params-file', '--log-level',
@@ -136,22 +135,9 @@ def check_params_file(path: str) -> Dict[str, Dict]:
     mapping of node keys each with ``ros__parameters``.
     """
     where = f'params file {path!r}'
-    try:
-        with open(path, encoding='utf-8') as stream:
-            data = yaml.safe_load(stream)
-    except OSError as exc:
-        raise ParameterError(f'{where}: {exc.strerror}') from None
-    except UnicodeDecodeError:
-        raise ParameterError(f'{where}: not UTF-8 text') from None
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, 'problem_mark', None)
-        at = f' at line {mark.line + 1}' if mark is not None else ''
-        raise ParameterError(f'{where}: not valid YAML{at}') from None
     layout = ("expected a node key ('/**:' or 'track_sim:') holding 'ros__parameters:' "
               'with the parameters')
-    if data is None:
-        raise ParameterError(f'{where}: empty (no parameters, only comments or nothing); '
-                             f'{layout}')
+    data = read_yaml_file(path, layout)
     if not isinstance(data, dict) or not data:
         raise ParameterError(f'{where}: not a mapping of node keys; {layout}')
     nodes = {}

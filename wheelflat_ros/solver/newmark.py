@@ -444,25 +444,27 @@ def condense_window(model, integ, win, m, u_lin, u, v, a, f_nl):
 
     The first iterate is u_S = (A^-1 b_n)_S + A^-1[S, S] F_nl of the last step.
     """
-    dofs = win.dofs
+    dofs, g, lin_s, u_s = win.dofs, win.g, win.lin_s, win.u_s
+    un_s, vel_const = win.un_s, win.vel_const
+    a5, a6 = integ.a5, integ.a6
     window_inverse(integ.inv_band, integ.inv_void, integ.void_index, integ.inv_vehicle,
-                   model.first_vehicle, dofs, m, win.g)
+                   model.first_vehicle, dofs, m, g)
     for i in range(m):
-        win.lin_s[i] = u_lin[dofs[i]]
-        win.un_s[i] = u[dofs[i]]
-        win.vel_const[i] = -integ.a5 * v[dofs[i]] - integ.a6 * a[dofs[i]]
+        lin_s[i] = u_lin[dofs[i]]
+        un_s[i] = u[dofs[i]]
+        vel_const[i] = -a5 * v[dofs[i]] - a6 * a[dofs[i]]
     for i in range(m):
-        s = win.lin_s[i]
+        s = lin_s[i]
         for j in range(m):
-            s += win.g[i, j] * f_nl[dofs[j]]
-        win.u_s[i] = s
+            s += g[i, j] * f_nl[dofs[j]]
+        u_s[i] = s
 
 
 @numba.njit(cache=True, nogil=True, fastmath={'contract'}, inline='always')
 def screen_window(model, win, screen, beta):
     """Find the window points that can touch at this screen; Eq. 32's geometry on them.
 
-    Returns (k_lo, k_hi, number of candidates).
+    Returns the number of candidates (geo.candidates).
     """
     n_pts = model.psi.shape[0]
     k_lo, k_hi = candidate_range(screen, beta, model.nominal_radius, model.window_half,
@@ -471,30 +473,12 @@ def screen_window(model, win, screen, beta):
     n_cand = 0
     if k_lo <= k_hi:
         n_cand = window_geometry(model, win.geo, screen, beta, model.spin, k_lo, k_hi)
-    return k_lo, k_hi, n_cand
+    return n_cand
 
 
 @numba.njit(cache=True, nogil=True, fastmath={'contract'}, inline='always')
-def window_residual(win, m):
-    """Residual r = u_S - (A^-1 b_n)_S - A^-1[S, S] F_nl of Eq. 71 on S; return max |r|.
-
-    Stores -r for the Newton solve; a NaN is kept in the result.
-    """
-    res_norm = 0.0
-    for i in range(m):
-        r = win.u_s[i] - win.lin_s[i]
-        for j in range(m):
-            r -= win.g[i, j] * win.force[j]
-        win.resid[i] = -r
-        if not abs(r) <= res_norm:
-            res_norm = abs(r)
-    return res_norm
-
-
-@numba.njit(cache=True, nogil=True, fastmath={'contract'}, inline='always')
-def newton_correction(win, m):
-    """Solve (I - A^-1[S, S] J) delta = -r and apply it to u_S; False if singular."""
-    g, jac, newton = win.g, win.jac, win.newton
+def newton_matrix(g, jac, newton, m):
+    """Form I - A^-1[S, S] dF_nl/du_S, the Newton matrix of Eq. 71 on S."""
     for i in range(m):
         for j in range(m):
             r = 0.0
@@ -502,85 +486,81 @@ def newton_correction(win, m):
                 r -= g[i, k] * jac[k, j]
             newton[i, j] = r
         newton[i, i] += 1.0
-    if not _solve_dense(newton[:m, :m], win.resid[:m], win.delta[:m]):
-        return False
-    for i in range(m):
-        win.u_s[i] += win.delta[i]
-    return True
-
-
-@numba.njit(cache=True, nogil=True, fastmath={'contract'}, inline='always')
-def newton_on_window(model, integ, win, m, node_first, iq1, xc, n_cand, profile):
-    """Newton-Raphson on u_S for one screening of the window (Eqs. 69-71).
-
-    After a correction the next pass first only checks the residual, and
-    forms the Jacobian only if another correction is needed.  Returns
-    (converged, iterations, max |residual|, contact force, largest
-    penetration, points in contact).
-    """
-    rates = (integ.a4, model.damping_factor, model.pad_c)
-    converged = False
-    iterations = 0
-    res_norm = 0.0
-    total = 0.0
-    max_pen = 0.0
-    touching = 0
-    with_jacobian = True
-    while True:
-        for i in range(m):
-            win.v_s[i] = integ.a4 * (win.u_s[i] - win.un_s[i]) + win.vel_const[i]
-        section(profile, SEC_FORCES)
-        total, max_pen, touching = nonlinear_forces(
-            model, win.geo, n_cand, win.u_s[:m], win.v_s[:m], node_first, iq1, iq1, xc,
-            win.void_r, win.void_s, rates, win.force[:m], win.jac[:m, :m], with_jacobian)
-        section(profile, SEC_NEWTON)
-        res_norm = window_residual(win, m)
-        if not (res_norm == res_norm):      # NaN
-            break
-        if res_norm <= integ.tolerance:
-            converged = True
-            break
-        if iterations >= integ.max_iterations:
-            break
-        if not with_jacobian:       # not converged yet: the same u with J
-            with_jacobian = True
-            continue
-        if not newton_correction(win, m):
-            break
-        iterations += 1
-        with_jacobian = False
-    return converged, iterations, res_norm, total, max_pen, touching
 
 
 @numba.njit(cache=True, nogil=True, fastmath={'contract'}, inline='always')
 def solve_window(model, integ, win, m, node_first, iq1, xc, beta, profile):
-    """Converge the contact on S, widening the screening until it holds.
+    """Newton-Raphson on u_S (Eqs. 69-71), widening the contact screening until it holds.
 
-    A screen is a bound of how far the rail reaches into the wheel's
-    circle: points beyond it are not looked at.  If the converged state
-    reaches further, the step is redone with a wider screen.  Returns
-    (converged, iterations, max |residual|, contact force, largest
-    penetration, points in contact, candidates found); with no candidate the
-    largest penetration is minus the screen, a bound that says "no contact".
+    A screen bounds how far the rail reaches into the wheel's circle: the
+    window points beyond it are not looked at (``screen_window``).  Newton
+    iterates u_S <- u_S + (I - G J)^-1 r on the residual r = (A^-1 b_n)_S +
+    G F_nl(u_S) - u_S with G = A^-1[S, S]; after a correction the next pass
+    first only checks the residual and forms the Jacobian J only if another
+    correction is needed.  If the converged state reaches beyond the screen
+    the step is redone with a wider one.  Returns (converged, iterations,
+    max |residual|, contact force, largest penetration, points in contact,
+    candidates found); with no candidate the largest penetration is minus
+    the screen, a bound that says "no contact".  (One function: split into
+    inlined pieces the Newton loop ran 10 % slower, docs/PERFORMANCE.md.)
     """
-    screen = rail_reach(win.u_s, iq1, iq1, model.element_length) + SCREEN_MARGIN
-    result = (False, 0, 0.0, 0.0, 0.0, 0, 0)
+    g, jac, force, resid = win.g, win.jac, win.force, win.resid
+    u_s, v_s, lin_s, un_s, vel_const = win.u_s, win.v_s, win.lin_s, win.un_s, win.vel_const
+    a4, tolerance, max_iterations = integ.a4, integ.tolerance, integ.max_iterations
+    rates = (a4, model.damping_factor, model.pad_c)
+    screen = rail_reach(u_s, iq1, iq1, model.element_length) + SCREEN_MARGIN
+    converged = False
+    iterations = 0
+    res_norm = total = max_pen = 0.0
+    touching = n_cand = 0
     for attempt in range(SCREEN_TRIES):
         section(profile, SEC_GEOMETRY)
-        k_lo, k_hi, n_cand = screen_window(model, win, screen, beta)
+        n_cand = screen_window(model, win, screen, beta)
         section(profile, SEC_NEWTON)
-        converged, its, res, total, max_pen, touching = newton_on_window(
-            model, integ, win, m, node_first, iq1, xc, n_cand, profile)
-        result = (converged, its, res, total, max_pen if n_cand > 0 else -screen,
-                  touching, n_cand)
+        with_jacobian = True
+        while True:
+            for i in range(m):
+                v_s[i] = a4 * (u_s[i] - un_s[i]) + vel_const[i]
+            section(profile, SEC_FORCES)
+            total, max_pen, touching = nonlinear_forces(
+                model, win.geo, n_cand, u_s[:m], v_s[:m], node_first, iq1, iq1, xc,
+                win.void_r, win.void_s, rates, force[:m], jac[:m, :m], with_jacobian)
+            section(profile, SEC_NEWTON)
+            res_norm = 0.0
+            for i in range(m):
+                r = u_s[i] - lin_s[i]
+                for j in range(m):
+                    r -= g[i, j] * force[j]
+                resid[i] = -r
+                if not abs(r) <= res_norm:     # a NaN is kept
+                    res_norm = abs(r)
+            if not (res_norm == res_norm):  # NaN
+                break
+            if res_norm <= tolerance:
+                converged = True
+                break
+            if iterations >= max_iterations:
+                break
+            if not with_jacobian:           # not converged yet: the same u with J
+                with_jacobian = True
+                continue
+            newton_matrix(g, jac, win.newton, m)
+            if not _solve_dense(win.newton[:m, :m], resid[:m], win.delta[:m]):
+                break
+            for i in range(m):
+                u_s[i] += win.delta[i]
+            iterations += 1
+            with_jacobian = False
         if not converged:
             break
-        reach = rail_reach(win.u_s, iq1, iq1, model.element_length)
-        if reach <= screen:            # no point outside the screen can touch
+        reach = rail_reach(u_s, iq1, iq1, model.element_length)
+        if reach <= screen:                 # no point outside the screen can touch
             break
         screen = reach + 2.0 * SCREEN_MARGIN
-        result = (False, its, res, total, max_pen, touching, n_cand)
-    return result
+        converged = False
+    if n_cand == 0:
+        max_pen = -screen
+    return converged, iterations, res_norm, total, max_pen, touching, n_cand
 
 
 @numba.njit(cache=True, nogil=True, inline='always')
@@ -593,20 +573,21 @@ def scatter_forces(model, win, m, m_prev, f_nl, f_rhs):
     force): the correction solve's forward work is needed only there.
     """
     epb = model.elements_per_bay
+    dofs, dofs_prev, force = win.dofs, win.dofs_prev, win.force
     for i in range(m_prev):
-        f_nl[win.dofs_prev[i]] = 0.0
+        f_nl[dofs_prev[i]] = 0.0
     bay_lo = model.n_sleepers - 1
     bay_hi = -1
     sleeper_lo = model.n_sleepers
     sleeper_hi = -1
     any_force = False
     for j in range(m):
-        g_j = win.dofs[j]
-        f_nl[g_j] = win.force[j]
-        win.dofs_prev[j] = g_j
-        if win.force[j] != 0.0:
+        g_j = dofs[j]
+        f_nl[g_j] = force[j]
+        dofs_prev[j] = g_j
+        if force[j] != 0.0:
             any_force = True
-            f_rhs[g_j] = win.force[j]
+            f_rhs[g_j] = force[j]
             if g_j < 2 * model.n_nodes:             # rail
                 node = g_j // 2
                 if node % epb == 0:                 # above a sleeper
