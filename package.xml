@@ -32,6 +32,8 @@
   <exec_depend>python3-tqdm</exec_depend>
   <!-- wheelflat_ros/bags/: rosbag2 bags without a ROS install -->
   <exec_depend>python3-rosbags</exec_depend>
+  <!-- bags/unfinished.py reads the MCAP file of a bag that was never closed -->
+  <exec_depend>python3-mcap</exec_depend>
   <!-- for the launch files in launch/ -->
   <exec_depend>launch</exec_depend>
   <exec_depend>launch_ros</exec_depend>
@@ -40,8 +42,7 @@
   <test_depend>ament_flake8</test_depend>
   <test_depend>ament_pep257</test_depend>
   <test_depend>python3-pytest</test_depend>
-  <!-- test/test_bags.py reads the bags with the MCAP readers too -->
-  <test_depend>python3-mcap</test_depend>
+  <!-- test/test_bags.py decodes the bags with the MCAP readers too -->
   <test_depend>python3-mcap-ros2-support</test_depend>
 
   <export>

@@ -45,6 +45,7 @@ PYTHON_DEPENDS = {
     'llvmlite': ('python3-numba', 'llvmlite'),
     'tqdm': ('python3-tqdm', 'tqdm'),
     'rosbags': ('python3-rosbags', 'rosbags'),
+    'mcap': ('python3-mcap', 'mcap'),
 }
 
 

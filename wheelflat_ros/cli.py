@@ -345,12 +345,25 @@ def add_bag_info(subparsers) -> None:
     register(subparsers)
 
 
+def add_record_live(subparsers) -> None:
+    """Register ``record-live`` (wheelflat_ros/bags/live.py, a bag of the running node)."""
+    from .bags.live import add_record_live as register
+    register(subparsers)
+
+
+def add_plot(subparsers) -> None:
+    """Register ``plot`` (wheelflat_ros/bags/plot_command.py, the figures of a bag)."""
+    from .bags.plot_command import add_plot as register
+    register(subparsers)
+
+
 # -- the subcommands -----------------------------------------------------------
 # Each subcommand is one function that takes argparse's subparsers object,
 # adds its parser and sets ``handler`` (parsed args -> exit status; raise
 # CommandError or ParameterError for a one-line error).  A new subcommand is
 # one more such function, here or in its own module, added to this tuple.
-SUBCOMMANDS = (add_run, add_params, add_profile, add_bench, add_record, add_bag_info)
+SUBCOMMANDS = (add_run, add_params, add_profile, add_bench, add_record, add_bag_info, add_plot,
+               add_record_live)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -383,4 +396,8 @@ def main(argv=None) -> int:
 
 
 if __name__ == '__main__':
-    sys.exit(main())
+    # ``python -m wheelflat_ros.cli``: run the imported module's main, so that
+    # the subcommand modules (which import wheelflat_ros.cli) and this one
+    # share one set of error classes.
+    from wheelflat_ros.cli import main as package_main
+    sys.exit(package_main())

@@ -16,19 +16,27 @@
 
 ``record`` runs the node's passages offline and writes them as a rosbag2 bag
 (:mod:`.writer`) into DIR, with the run's params.yaml beside the bag files.
-The bag is written into a temporary sibling of DIR and renamed to DIR when
-it is complete, so DIR never holds a half-written bag; an existing non-empty
-DIR is refused unless ``--force`` (then DIR is replaced as a whole).
+The bag grows in DIR chunk by chunk (each flushed to disk) and gets its
+metadata.yaml when it is closed (:mod:`.place`):
+
+* a run that fails (the solver, a full disk) removes what it wrote, and a
+  bag that ``--force`` replaced comes back: no half-written bag is left;
+* SIGINT or SIGTERM stop it after the chunk in hand; the bag is closed,
+  holds everything recorded until then, says ``wheelflat_ros.complete:
+  'false'`` in its custom_data, and the exit status is 130 or 143;
+* SIGKILL leaves the chunks flushed so far (it loses at most the chunk in
+  hand, 0.1 s of simulated time at the default step) and no metadata.yaml;
+  ``bag-info`` and :func:`.reader.read` read such a bag from its storage
+  file, ``ros2 bag reindex`` restores its metadata.yaml.
 """
 
 import os
-import shutil
 import sys
-import tempfile
 import time
 
 from .. import cli
 from ..cli import CommandError, UsageError
+from .place import BagPlace, StopSignals
 from .writer import STORAGES
 
 
@@ -45,27 +53,13 @@ def parse_passages(text):
     return value
 
 
-def _replace_dir(tmp_bag: str, out: str) -> None:
-    """Move the finished bag ``tmp_bag`` to ``out`` (replacing what is there)."""
-    parent = os.path.dirname(out)
-    if os.path.isdir(out) and not os.path.islink(out):
-        trash = tempfile.mkdtemp(prefix=f'.{os.path.basename(out)}.old-', dir=parent)
-        os.rename(out, os.path.join(trash, 'old'))
-        os.rename(tmp_bag, out)
-        shutil.rmtree(trash, ignore_errors=True)
-    else:
-        os.rename(tmp_bag, out)
-
-
 def record_command(args) -> int:
     """``wheelflat-sim record``: validate, run the passages, write the bag into DIR."""
     params = cli.resolve_params(args.params, args.set or [])
     passages = parse_passages(args.passages)
     duration = cli.parse_duration(args.duration)
     out = cli.check_out_dir(args.out)
-    if os.path.isdir(out) and os.listdir(out) and not args.force:
-        raise UsageError(f'--out {args.out!r}: exists and is not empty; give --force to '
-                         'replace it, or a new directory')
+    place = BagPlace(out, args.out, args.force)
     from tqdm import tqdm
 
     from ..solver.simulation import Simulation, SolverError
@@ -79,55 +73,100 @@ def record_command(args) -> int:
         raise UsageError(f'the recording would have no time step of {params["time_step_s"]:g} '
                          's (check --duration, start_position_m and end_position_m)')
     quiet = args.quiet or not getattr(sys.stderr, 'isatty', lambda: False)()
-    parent = os.path.dirname(out)
-    os.makedirs(parent, exist_ok=True)
-    tmp = tempfile.mkdtemp(prefix=f'.{os.path.basename(out)}.tmp-', dir=parent)
-    tmp_bag = os.path.join(tmp, os.path.basename(out))
-    began = time.perf_counter()
-    solver_s = 0.0
-    write_s = 0.0
-    n_messages = 0
-    n_passages = 0
+    progress = _Progress()
     bar = tqdm(total=steps, unit='step', desc='record', file=sys.stderr, disable=quiet,
                leave=False, dynamic_ncols=True)
+    writer = None
     try:
-        writer = BagWriter(tmp_bag, plan, sim.params['instrumented_sleepers'],
-                           storage=args.storage, publish_clock=sim.params['publish_clock'])
-        try:
+        with StopSignals() as stop:
+            place.prepare()
+            writer = BagWriter(out, plan, sim.params['instrumented_sleepers'],
+                               storage=args.storage, publish_clock=sim.params['publish_clock'])
+            with open(os.path.join(out, 'params.yaml'), 'w', encoding='utf-8') as stream:
+                stream.write(cli.params_yaml(sim.params))
             for chunk in passage_chunks(sim, plan, passages=passages, duration_s=duration):
-                solver_s += chunk.solver_wall_s
-                written = time.perf_counter()
-                n_messages += writer.write_chunk(chunk)
-                write_s += time.perf_counter() - written
-                n_passages += int(chunk.final)
+                progress.add(chunk, writer)
                 bar.update(chunk.steps)
-        finally:
-            closed = time.perf_counter()
-            writer.close()
-            write_s += time.perf_counter() - closed
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp_bag, 0o777 & ~umask)
-        with open(os.path.join(tmp_bag, 'params.yaml'), 'w', encoding='utf-8') as stream:
-            stream.write(cli.params_yaml(sim.params))
-        _replace_dir(tmp_bag, out)
+                if stop.received:
+                    break
+            writer.set_custom_data('wheelflat_ros.complete',
+                                   'false' if stop.received else 'true')
+            if stop.received:
+                writer.set_custom_data('wheelflat_ros.stopped_by', stop.name)
+            progress.close(writer)
+        place.keep()
     except SolverError as exc:
+        _discard(writer, place)
         raise CommandError(f'the recording failed, no bag written: {exc}') from None
     except OSError as exc:
-        raise CommandError(f'--out {args.out!r}: cannot write the bag: '
+        _discard(writer, place)
+        raise CommandError(f'--out {args.out!r}: cannot write the bag, none written: '
                            f'{exc.strerror or exc}') from None
+    except BaseException:
+        _discard(writer, place)
+        raise
     finally:
         bar.close()
-        shutil.rmtree(tmp, ignore_errors=True)
-    wall = time.perf_counter() - began
-    counts = ', '.join(f'{topic} {count}' for topic, count in writer.counts.items())
-    print(f"{'passages':<24}{n_passages} ({steps * sim.integrator.dt:.4f} s simulated)")
-    print(f"{'messages':<24}{n_messages}: {counts}")
-    per = 1e6 * write_s / n_messages if n_messages else 0.0
-    print(f"{'wall time':<24}{wall:.2f} s: solver {solver_s:.2f} s, writing {write_s:.2f} s "
-          f'({per:.1f} us per message)')
-    print(f"{'written':<24}{os.path.join(args.out, '')} ({args.storage})")
+    progress.report(sim, writer, args, stop)
+    if stop.received:
+        print(f'{cli.PROG}: {stop.name}: stopped early; the bag in {args.out!r} is closed '
+              f'and holds the first {progress.simulated_s(sim):.4f} s', file=sys.stderr)
+        return stop.status
     return 0
+
+
+def _discard(writer, place) -> None:
+    """Abort ``writer`` (no metadata) and remove the bag it started."""
+    if writer is not None:
+        try:
+            writer.abort()
+        except Exception:                     # already broken: removing it is what matters
+            pass
+    place.discard()
+
+
+class _Progress:
+    """What a recording has done: passages, messages, solver and writing time."""
+
+    def __init__(self):
+        self.began = time.perf_counter()
+        self.solver_s = 0.0
+        self.write_s = 0.0
+        self.steps = 0
+        self.messages = 0
+        self.passages = 0
+
+    def add(self, chunk, writer) -> None:
+        """Write ``chunk`` and flush it, so that a killed recording keeps it."""
+        self.solver_s += chunk.solver_wall_s
+        began = time.perf_counter()
+        self.messages += writer.write_chunk(chunk)
+        writer.flush()
+        self.write_s += time.perf_counter() - began
+        self.steps += chunk.steps
+        self.passages += int(chunk.final)
+
+    def close(self, writer) -> None:
+        """Close the bag (metadata.yaml, the MCAP summary)."""
+        began = time.perf_counter()
+        writer.close()
+        self.write_s += time.perf_counter() - began
+
+    def simulated_s(self, sim) -> float:
+        """Return the simulated seconds recorded."""
+        return self.steps * sim.integrator.dt
+
+    def report(self, sim, writer, args, stop) -> None:
+        """Print the summary of the recording."""
+        wall = time.perf_counter() - self.began
+        counts = ', '.join(f'{topic} {count}' for topic, count in writer.counts.items())
+        print(f"{'passages':<24}{self.passages} ({self.simulated_s(sim):.4f} s simulated)")
+        print(f"{'messages':<24}{self.messages}: {counts}")
+        per = 1e6 * self.write_s / self.messages if self.messages else 0.0
+        print(f"{'wall time':<24}{wall:.2f} s: solver {self.solver_s:.2f} s, writing "
+              f'{self.write_s:.2f} s ({per:.1f} us per message)')
+        state = f', stopped by {stop.name}' if stop.received else ''
+        print(f"{'written':<24}{os.path.join(args.out, '')} ({args.storage}{state})")
 
 
 def add_record(subparsers) -> None:

@@ -17,13 +17,18 @@
 :func:`read` returns, per topic, the stamps and the message fields the
 project publishes; :func:`info` what ``ros2 bag info`` shows.  Both read any
 rosbag2 bag that rosbags reads (MCAP or sqlite3, metadata version up to 9);
-the fields are known for the node's message types (docs/OUTPUTS.md).
+the fields are known for the node's message types (docs/OUTPUTS.md).  A bag
+that was never closed (no metadata.yaml: its recorder was killed) is read
+from its storage file (:mod:`.unfinished`), and :func:`info` says so.
 """
 
 from pathlib import Path
 from typing import Any, Dict, Iterable, List, Optional
 
 import numpy as np
+
+from . import unfinished
+from .writer import typestore
 
 #: Fields returned for each message type, besides the stamps.
 VECTOR_FIELDS = {
@@ -174,33 +179,62 @@ def read(path, topics: Optional[Iterable[str]] = None) -> Dict[str, Dict[str, An
     the leading slash is taken as the root namespace's.  Raises BagError
     for a path that is not a readable bag or a topic it does not hold.
     """
+    path = Path(path)
+    if not (path / 'metadata.yaml').is_file() and unfinished.storage_file(path) is not None:
+        bag = _scan(path)
+        wanted = _wanted(bag.types, topics)
+        return _arrays(typestore(), bag.types, wanted, unfinished.messages_of(bag, wanted))
     reader = _open(path)
     try:
         known = {c.topic: c.msgtype for c in reader.connections}
-        if topics is None:
-            wanted = sorted(known)
-        else:
-            wanted = [t if t.startswith('/') else '/' + t for t in topics]
-            missing = [t for t in wanted if t not in known]
-            if missing:
-                raise BagError(f'topic {missing[0]!r} is not in the bag; it holds '
-                               + ', '.join(sorted(known)))
-        raws: Dict[str, List[bytes]] = {t: [] for t in wanted}
-        received: Dict[str, List[int]] = {t: [] for t in wanted}
-        connections = [c for c in reader.connections if c.topic in raws]
-        for connection, ns, raw in reader.messages(connections=connections):
-            raws[connection.topic].append(bytes(raw))
-            received[connection.topic].append(ns)
-        out = {}
-        for topic in wanted:
-            msgtype = known[topic]
-            fields = _bulk_columns(reader.typestore, msgtype, raws[topic])
-            if fields is None:          # not one fixed layout: message by message
-                fields = _columns(msgtype, [reader.deserialize(r, msgtype) for r in raws[topic]])
-            out[topic] = {'receive_ns': np.array(received[topic], dtype=np.int64), **fields}
-        return out
+        wanted = _wanted(known, topics)
+        connections = [c for c in reader.connections if c.topic in wanted]
+        messages = ((c.topic, ns, raw) for c, ns, raw in reader.messages(connections=connections))
+        return _arrays(reader.typestore, known, wanted, messages)
     finally:
         reader.close()
+
+
+def _wanted(known: Dict[str, str], topics: Optional[Iterable[str]]) -> List[str]:
+    """Return the bag's names of ``topics`` (all if None); raise BagError for one it lacks."""
+    if topics is None:
+        return sorted(known)
+    wanted = [t if t.startswith('/') else '/' + t for t in topics]
+    missing = [t for t in wanted if t not in known]
+    if missing:
+        raise BagError(f'topic {missing[0]!r} is not in the bag; it holds '
+                       + ', '.join(sorted(known)))
+    return wanted
+
+
+def _arrays(store, known, wanted, messages) -> Dict[str, Dict[str, Any]]:
+    """Return :func:`read`'s arrays of ``messages`` ((topic, receive ns, raw) in order)."""
+    raws: Dict[str, List[bytes]] = {t: [] for t in wanted}
+    received: Dict[str, List[int]] = {t: [] for t in wanted}
+    for topic, ns, raw in messages:
+        raws[topic].append(bytes(raw))
+        received[topic].append(ns)
+    out = {}
+    for topic in wanted:
+        msgtype = known[topic]
+        fields = _bulk_columns(store, msgtype, raws[topic])
+        if fields is None:          # not one fixed layout: message by message
+            try:
+                fields = _columns(msgtype, [store.deserialize_cdr(r, msgtype)
+                                            for r in raws[topic]])
+            except KeyError:
+                raise BagError(f'topic {topic!r}: type {msgtype} is not one of ROS 2 '
+                               "Jazzy's standard messages") from None
+        out[topic] = {'receive_ns': np.array(received[topic], dtype=np.int64), **fields}
+    return out
+
+
+def _scan(path: Path):
+    """Return :func:`.unfinished.scan` of ``path``, or raise BagError."""
+    try:
+        return unfinished.scan(path)
+    except ValueError as exc:
+        raise BagError(f'{str(path)!r}: {exc}') from None
 
 
 def info(path) -> Dict[str, Any]:
@@ -210,6 +244,9 @@ def info(path) -> Dict[str, Any]:
     opened the bag (so a bag it cannot read is refused).
     """
     import yaml
+    path = Path(path)
+    if not (path / 'metadata.yaml').is_file() and unfinished.storage_file(path) is not None:
+        return _unfinished_info(path)
     _open(path).close()
     try:
         with open(Path(path) / 'metadata.yaml', encoding='utf-8') as stream:
@@ -221,8 +258,13 @@ def info(path) -> Dict[str, Any]:
         files = [str(f) for f in meta['relative_file_paths']]
         start = int(meta['starting_time']['nanoseconds_since_epoch'])
         duration = int(meta['duration']['nanoseconds'])
+        custom = meta.get('custom_data') or {}
+        complete = str(custom.get('wheelflat_ros.complete', 'true')) != 'false'
         return {
             'path': str(Path(path)), 'files': files,
+            'status': 'complete' if complete else
+                      f"stopped early by {custom.get('wheelflat_ros.stopped_by', 'a signal')}, "
+                      'closed cleanly',
             'size_bytes': sum((Path(path) / f).stat().st_size for f in files),
             'storage': str(meta['storage_identifier']), 'version': int(meta['version']),
             'start_ns': start, 'end_ns': start + duration, 'duration_ns': duration,
@@ -231,6 +273,27 @@ def info(path) -> Dict[str, Any]:
         }
     except (OSError, KeyError, TypeError, ValueError, yaml.YAMLError) as exc:
         raise BagError(f'{str(path)!r}: cannot read metadata.yaml: {exc}') from None
+
+
+def _unfinished_info(path: Path) -> Dict[str, Any]:
+    """Return :func:`info` of a bag without metadata.yaml, counted from its storage file."""
+    bag = _scan(path)
+    counts = {topic: 0 for topic in bag.types}
+    for topic, _, _ in bag.messages:
+        counts[topic] += 1
+    times = [ns for _, ns, _ in bag.messages]
+    start, end = (min(times), max(times)) if times else (0, 0)
+    cut = ', its last record cut' if bag.cut else ''
+    return {
+        'path': str(path), 'files': [bag.file.name], 'size_bytes': bag.file.stat().st_size,
+        'status': f'unfinished: no metadata.yaml (the recorder did not close the bag{cut}); '
+                  'counted from the storage file',
+        'storage': bag.storage, 'version': None, 'start_ns': start, 'end_ns': end,
+        'duration_ns': end - start, 'message_count': len(bag.messages),
+        'topics': sorted(({'topic': t, 'type': bag.types[t], 'count': counts[t],
+                           'serialization_format': 'cdr'} for t in bag.types),
+                         key=lambda t: t['topic']),
+    }
 
 
 def format_info(data: Dict[str, Any]) -> str:
@@ -243,6 +306,7 @@ def format_info(data: Dict[str, Any]) -> str:
         ('Start', f"{data['start_ns'] / 1e9:.9f} ({data['start_ns']})"),
         ('End', f"{data['end_ns'] / 1e9:.9f} ({data['end_ns']})"),
         ('Messages', str(data['message_count'])),
+        ('Status', data['status']),
     ]
     lines = [f'{label + ":":<20}{value}' for label, value in rows]
     for k, t in enumerate(data['topics']):

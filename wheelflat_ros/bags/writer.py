@@ -99,6 +99,99 @@ def _widths(fields: Dict[str, np.ndarray]) -> Dict[str, int]:
             for path, values in fields.items()}
 
 
+class RawBagWriter:
+    """A rosbag2 bag at ``path`` (which must not exist yet) of serialised (CDR) messages.
+
+    :meth:`add_topic` declares a topic (its type must be in Jazzy's
+    typestore), :meth:`write` adds one message, :meth:`flush` puts what was
+    written on disk so that a killed process loses nothing before it, and
+    :meth:`close` writes metadata.yaml (and MCAP's summary); until then the
+    directory holds no metadata.yaml, which is how rosbag2 (and
+    :mod:`.reader`) tell an unfinished bag.  :meth:`abort` closes without
+    metadata (for a bag that must not be presented as complete).
+    """
+
+    def __init__(self, path, storage: str = 'mcap'):
+        from rosbags.rosbag2 import StoragePlugin, Writer
+        if storage not in STORAGES:
+            raise ValueError(f'unknown storage {storage!r}, allowed {", ".join(STORAGES)}')
+        self.store = typestore()
+        self.storage = storage
+        plugin = StoragePlugin.MCAP if storage == 'mcap' else StoragePlugin.SQLITE3
+        self._writer = Writer(path, version=9, storage_plugin=plugin)
+        self._connections = {}
+        self.counts: Dict[str, int] = {}
+        self._writer.open()
+        # rosbag2 reads custom_data as a map of strings (metadata version >= 6)
+        self._writer.set_custom_data('wheelflat_ros.version', __version__)
+
+    def add_topic(self, topic: str, msgtype: str, qos) -> None:
+        """Declare ``topic`` (fully qualified) of ``msgtype`` with the offered QoS ``qos``."""
+        self._connections[topic] = self._writer.add_connection(
+            topic, msgtype, typestore=self.store, serialization_format='cdr',
+            offered_qos_profiles=list(qos))
+        self.counts[topic] = 0
+
+    def set_custom_data(self, key: str, value: str) -> None:
+        """Set ``key`` of metadata.yaml's custom_data (written on :meth:`close`)."""
+        self._writer.set_custom_data(key, value)
+
+    def write(self, topic: str, receive_ns: int, raw) -> None:
+        """Write the CDR bytes ``raw`` of one message on ``topic`` received at ``receive_ns``."""
+        self._writer.write(self._connections[topic], receive_ns, raw)
+        self.counts[topic] += 1
+
+    def write_many(self, topic: str, receive_ns, rows) -> None:
+        """Write the messages ``rows`` (CDR bytes each) of ``topic`` at ``receive_ns``."""
+        write, connection = self._writer.write, self._connections[topic]
+        for ns, raw in zip(receive_ns, rows):
+            write(connection, ns, raw)
+        self.counts[topic] += len(rows)
+
+    def flush(self) -> None:
+        """Put every message written so far into the file (see :func:`flush_storage`)."""
+        flush_storage(self._writer)
+
+    def close(self) -> None:
+        """Finish the bag: metadata.yaml and the storage's index."""
+        if self._writer.storage is not None:
+            self._writer.close()
+
+    def abort(self) -> None:
+        """Close the storage without metadata.yaml (the bag stays visibly unfinished)."""
+        self._writer.abort()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+        return False
+
+
+def flush_storage(writer) -> None:
+    """Put the messages of rosbags' ``writer`` written so far on disk.
+
+    rosbags 0.11 has no public flush: its MCAP storage keeps the messages
+    of an open chunk (up to 1 MiB) in memory, and its sqlite3 storage
+    commits only on close.  This adapter, the one place that reaches into
+    rosbags' writer, closes the open MCAP chunk (rosbags' own
+    ``close_chunk``, which also keeps the chunk's index for the summary)
+    and flushes the file, or commits the sqlite3 transaction.
+    test_bags.py::test_flush_storage_puts_messages_on_disk fails if rosbags
+    changes under it.
+    """
+    storage = writer.storage
+    if storage is None:
+        return
+    if hasattr(storage, 'conn'):                  # sqlite3
+        storage.conn.commit()
+        return
+    if storage.chunk.bio.tell():                  # MCAP: an open chunk with messages
+        storage.close_chunk()
+    storage.bio.flush()
+
+
 class BagWriter:
     """Write a bag of the node's topics at ``path`` (which must not exist yet).
 
@@ -108,30 +201,19 @@ class BagWriter:
 
     def __init__(self, path, plan: SamplingPlan, instrumented: Sequence[int],
                  storage: str = 'mcap', publish_clock: bool = True):
-        from rosbags.rosbag2 import StoragePlugin, Writer
-        if storage not in STORAGES:
-            raise ValueError(f'unknown storage {storage!r}, allowed {", ".join(STORAGES)}')
-        self.store = typestore()
+        self.bag = RawBagWriter(path, storage)
+        self.store = self.bag.store
         self.storage = storage
-        plugin = StoragePlugin.MCAP if storage == 'mcap' else StoragePlugin.SQLITE3
-        self._writer = Writer(path, version=9, storage_plugin=plugin)
+        self.counts = self.bag.counts
         self._plan = plan
         self._instrumented = list(instrumented)
         self._publish_clock = publish_clock
-        self._connections = {}
         self._layouts: Dict[str, BulkCdr] = {}
-        self.counts: Dict[str, int] = {}
-        self._writer.open()
-        # rosbag2 reads custom_data as a map of strings (metadata version >= 6)
-        self._writer.set_custom_data('wheelflat_ros.version', __version__)
-        self._writer.set_custom_data('wheelflat_ros.sample_rate_hz', f'{plan.rate_hz:.12g}')
+        self.bag.set_custom_data('wheelflat_ros.sample_rate_hz', f'{plan.rate_hz:.12g}')
         qos = [offered_qos(plan)]
         topics = ((TOPIC_CLOCK,) if publish_clock else ()) + SAMPLE_TOPICS
         for topic in topics:
-            self._connections[topic] = self._writer.add_connection(
-                bag_topic(topic), TOPIC_TYPES[topic], typestore=self.store,
-                serialization_format='cdr', offered_qos_profiles=qos)
-            self.counts[bag_topic(topic)] = 0
+            self.bag.add_topic(bag_topic(topic), TOPIC_TYPES[topic], qos)
         if publish_clock:
             t = self.store.types
             clock = t['rosgraph_msgs/msg/Clock'](
@@ -164,19 +246,29 @@ class BagWriter:
         order = np.concatenate([np.full(len(s), k) for k, (s, _, _) in enumerate(batches)])
         rows = np.concatenate([np.arange(len(s)) for s, _, _ in batches])
         sequence = np.lexsort((order, stamps))
-        write = self._writer.write
-        connections = [self._connections[topic] for _, topic, _ in batches]
+        write = self.bag.write
+        topics = [bag_topic(topic) for _, topic, _ in batches]
         raws = [raw for _, _, raw in batches]
         for k, row, ns in zip(order[sequence].tolist(), rows[sequence].tolist(),
                               stamps[sequence].tolist()):
-            write(connections[k], ns, raws[k][row].tobytes())
-        for _, topic, raw in batches:
-            self.counts[bag_topic(topic)] += len(raw)
+            write(topics[k], ns, raws[k][row].tobytes())
         return len(sequence)
+
+    def flush(self) -> None:
+        """Put every message written so far into the file."""
+        self.bag.flush()
+
+    def set_custom_data(self, key: str, value: str) -> None:
+        """Set ``key`` of metadata.yaml's custom_data."""
+        self.bag.set_custom_data(key, value)
+
+    def abort(self) -> None:
+        """Close without metadata.yaml."""
+        self.bag.abort()
 
     def close(self) -> None:
         """Finish the bag: metadata.yaml and the storage's index."""
-        self._writer.close()
+        self.bag.close()
 
     def __enter__(self):
         return self

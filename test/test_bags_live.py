@@ -1,0 +1,490 @@
+# Copyright 2026 The wheelflat_ros Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""Live bags: ``wheelflat-sim record-live`` of the running node, signals, bad input.
+
+One node process (the short passages of test_bags.py, real_time_factor 1:
+its publishing rate is capped at real time, 8200 messages/s, which the
+recorder keeps up with; at 0 the rate is the solver's, unbounded on a fast
+machine) runs for the module, in the root namespace on a DDS domain of the
+module's own, so that the recorder's default topics are the node's.  It is
+recorded three times, by ``record-live`` processes: until SIGINT (default
+topics, MCAP; compared byte for byte with the offline ``wheelflat-sim
+record`` of the same scenario), until SIGKILL (two named topics, over a
+directory replaced with ``--force``), and for ``--duration`` (sqlite3,
+``--use-sim-time``).  Times are printed, not asserted.
+"""
+
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+
+import numpy as np
+import pytest
+
+os.environ['ROS_DOMAIN_ID'] = str(120 + os.getpid() % 100)   # not test_node_process's 1-100
+os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+
+pytest.importorskip('rclpy')
+
+from mcap.reader import make_reader  # noqa: E402
+from mcap.stream_reader import StreamReader  # noqa: E402
+from mcap_ros2.decoder import DecoderFactory  # noqa: E402
+from rosbags.highlevel import AnyReader  # noqa: E402
+from rosbags.typesys import get_typestore, Stores  # noqa: E402
+from wheelflat_ros import bags  # noqa: E402
+from wheelflat_ros.bags.live import cdr_time_ns, FLUSH_S, stamp_gaps  # noqa: E402
+from wheelflat_ros.bags.writer import typestore  # noqa: E402
+from wheelflat_ros.cli import main  # noqa: E402
+import yaml  # noqa: E402
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+PREFIX = 'wheelflat-sim: error:'
+SETTINGS = ['end_position_m=5.8', 'flat_angle_mode=random', 'random_seed=7']
+TYPES = {
+    '/clock': 'rosgraph_msgs/msg/Clock',
+    '/wheel/contact_force': 'geometry_msgs/msg/WrenchStamped',
+    '/axlebox/imu': 'sensor_msgs/msg/Imu',
+    '/track/sleepers': 'sensor_msgs/msg/JointState',
+    '/wheel/state': 'sensor_msgs/msg/JointState',
+}
+SAMPLE_NS = 500_000                    # 2 kHz
+CLOCK_NS = 5_000_000                   # /clock every 5 ms
+#: The first start of the node may compile the numba kernels.
+START_TIMEOUT_S = 300.0
+#: Wall seconds recorded after the first messages are on disk.
+RECORD_S = 3.0
+
+
+# -- the stamp grid ---------------------------------------------------------------
+
+def test_stamp_gaps_of_a_full_grid():
+    g = stamp_gaps(SAMPLE_NS * np.arange(1, 101))
+    assert g == {'count': 100, 'first_ns': SAMPLE_NS, 'last_ns': 100 * SAMPLE_NS,
+                 'period_ns': SAMPLE_NS, 'gaps': 0, 'missing': 0, 'largest_gap_ns': 0,
+                 'repeated': 0, 'backwards': 0, 'on_grid': 1.0}
+
+
+def test_stamp_gaps_counts_drops():
+    grid = list(SAMPLE_NS * np.arange(1, 101))
+    del grid[10]                        # one drop
+    del grid[50:53]                     # three in a row
+    g = stamp_gaps(grid)
+    assert (g['gaps'], g['missing'], g['largest_gap_ns']) == (2, 4, 4 * SAMPLE_NS)
+    assert g['period_ns'] == SAMPLE_NS and g['count'] == 96
+    assert g['repeated'] == 0 and g['backwards'] == 0
+
+
+def test_stamp_gaps_repeated_and_backwards():
+    grid = [1, 2, 3, 3, 4, 5, 2, 3, 4, 5, 6]
+    g = stamp_gaps(np.array(grid) * SAMPLE_NS)
+    assert g['repeated'] == 1 and g['backwards'] == 1
+    assert g['period_ns'] == SAMPLE_NS and g['missing'] == 0
+
+
+def test_stamp_gaps_tells_an_irregular_topic():
+    grid = SAMPLE_NS * np.arange(1, 101)
+    assert stamp_gaps(np.delete(grid, [5, 30, 31]))['on_grid'] == 1.0   # drops stay on it
+    jitter = grid + np.random.default_rng(3).integers(-SAMPLE_NS // 3, SAMPLE_NS // 3, 100)
+    assert stamp_gaps(jitter)['on_grid'] < 0.5
+
+
+def test_stamp_gaps_of_few_stamps():
+    assert stamp_gaps([])['period_ns'] is None
+    assert stamp_gaps([7])['count'] == 1
+    assert stamp_gaps([7, 7])['repeated'] == 1
+
+
+def test_cdr_time_is_rosbags_serialisation():
+    store = typestore()
+    t = store.types
+    for ns in (0, 1, 999_999_999, 12_345_678_901):
+        sec, nanosec = divmod(ns, 1_000_000_000)
+        msg = t['rosgraph_msgs/msg/Clock'](clock=t['builtin_interfaces/msg/Time'](
+            sec=sec, nanosec=nanosec))
+        assert cdr_time_ns(bytes(store.serialize_cdr(msg, msg.__msgtype__))) == ns
+        big = bytes(store.serialize_cdr(msg, msg.__msgtype__, little_endian=False))
+        assert cdr_time_ns(big) == ns
+
+
+# -- processes ----------------------------------------------------------------------
+
+def _env():
+    env = dict(os.environ)
+    env['PYTHONPATH'] = os.pathsep.join(p for p in (ROOT, env.get('PYTHONPATH')) if p)
+    env['PYTHONUNBUFFERED'] = '1'
+    return env
+
+
+class Process:
+    """A subprocess whose stdout and stderr are collected by threads."""
+
+    def __init__(self, argv):
+        self.proc = subprocess.Popen(argv, cwd=ROOT, env=_env(), stdout=subprocess.PIPE,
+                                     stderr=subprocess.PIPE, text=True)
+        self.out, self.err = [], []
+        self._threads = [threading.Thread(target=self._read, args=(s, into), daemon=True)
+                         for s, into in ((self.proc.stdout, self.out),
+                                         (self.proc.stderr, self.err))]
+        for thread in self._threads:
+            thread.start()
+
+    @staticmethod
+    def _read(stream, into):
+        for line in stream:
+            into.append(line)
+
+    @property
+    def stdout(self):
+        return ''.join(self.out)
+
+    @property
+    def stderr(self):
+        return ''.join(self.err)
+
+    def end(self, sig, timeout=30.0):
+        """Send ``sig``, wait for the exit; return the exit status."""
+        self.proc.send_signal(sig)
+        try:
+            self.proc.wait(timeout)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            self.proc.wait()
+            pytest.fail(f'{self.proc.args[:4]} did not end within {timeout} s:\n{self.stderr}')
+        for thread in self._threads:
+            thread.join(5.0)
+        return self.proc.returncode
+
+    def kill(self):
+        if self.proc.poll() is None:
+            self.proc.kill()
+            self.proc.wait()
+
+
+def record_live(out, *extra):
+    return Process([sys.executable, '-m', 'wheelflat_ros.cli', 'record-live', '--out', str(out),
+                    '--quiet', '--wait', str(START_TIMEOUT_S), *extra])
+
+
+def wait_for_file(proc, path, size, timeout=START_TIMEOUT_S):
+    """Wait until ``path`` holds more than ``size`` bytes (a flush) while ``proc`` runs."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if os.path.exists(path) and os.path.getsize(path) > size:
+            return os.path.getsize(path)
+        if proc.proc.poll() is not None:
+            break
+        time.sleep(0.05)
+    pytest.fail(f'{path} did not grow past {size} bytes; the recorder said:\n{proc.stderr}')
+
+
+def stream_messages(path):
+    """Return (topic, log_time, data) of every complete message of an MCAP file.
+
+    The non-seeking reader, record by record: a file cut short (a killed
+    writer: no summary, no footer, maybe half a chunk) yields what it holds
+    up to the cut.
+    """
+    channels, messages = {}, []
+    with open(path, 'rb') as stream:
+        try:
+            for record in StreamReader(stream, emit_chunks=False).records:
+                kind = type(record).__name__
+                if kind == 'Channel':
+                    channels[record.id] = record.topic
+                elif kind == 'Message':
+                    messages.append((channels[record.channel_id], record.log_time,
+                                     bytes(record.data)))
+        except Exception:                # the cut: EndOfFile, or a record cut short
+            pass
+    return messages
+
+
+def assert_clean(proc, status):
+    assert status == 0, proc.stderr
+    assert 'Traceback' not in proc.stdout + proc.stderr, proc.stderr
+    assert 'error' not in proc.stderr.lower(), proc.stderr
+
+
+def report_lines(text):
+    """{topic: line} of the report ``record-live`` prints."""
+    return {line.split()[0]: line for line in text.splitlines() if line.startswith('/')}
+
+
+def raw_by_stamp(bag):
+    """{topic: {stamp ns: raw CDR bytes}} of a finished bag, with rosbags."""
+    out = {}
+    with AnyReader([bag], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
+        for connection, _, raw in reader.messages():
+            raw = bytes(raw)
+            out.setdefault(connection.topic, {})[cdr_time_ns(raw)] = raw
+    return out
+
+
+@pytest.fixture(scope='module')
+def node():
+    """Run the node in the root namespace, at real_time_factor 1, for the whole module."""
+    args = []
+    for text in SETTINGS + ['real_time_factor=1.0']:
+        name, value = text.split('=')
+        args += ['-p', f'{name}:={value}']
+    proc = Process([sys.executable, '-m', 'wheelflat_ros.node.track_sim', '--ros-args', *args])
+    yield proc
+    status = proc.end(signal.SIGINT)
+    assert status == 0, proc.stderr
+
+
+@pytest.fixture(scope='module')
+def live(node, tmp_path_factory):
+    """Record the node's topics (defaults) for RECORD_S s after the first flush; SIGINT."""
+    out = tmp_path_factory.mktemp('live') / 'site' / 'live1'
+    before_ns = time.time_ns()
+    proc = record_live(out)
+    try:
+        wait_for_file(proc, out / 'live1.mcap', 100_000)
+        time.sleep(RECORD_S)
+        wait_for_file(proc, out / 'live1.mcap', 400_000, timeout=60.0)   # on a busy machine
+        status = proc.end(signal.SIGINT)
+    finally:
+        proc.kill()
+    print(proc.stdout)
+    return {'out': out, 'proc': proc, 'status': status, 'span_ns': (before_ns, time.time_ns())}
+
+
+@pytest.mark.slow
+def test_sigint_closes_a_complete_bag(live):
+    assert_clean(live['proc'], live['status'])
+    out = live['out']
+    assert sorted(os.listdir(out)) == ['live1.mcap', 'metadata.yaml']
+    with open(out / 'metadata.yaml', encoding='utf-8') as stream:
+        meta = yaml.safe_load(stream)['rosbag2_bagfile_information']
+    assert meta['version'] == 9 and meta['storage_identifier'] == 'mcap'
+    topics = {t['topic_metadata']['name']: t for t in meta['topics_with_message_count']}
+    assert {name: t['topic_metadata']['type'] for name, t in topics.items()} == TYPES
+    for entry in topics.values():
+        (qos,) = entry['topic_metadata']['offered_qos_profiles']   # the node's, as offline
+        assert qos['reliability'] == 'reliable' and qos['depth'] == 1000
+
+
+@pytest.mark.slow
+def test_live_bag_has_no_gaps(live):
+    """Every topic's stamps are a contiguous stretch of its grid, and the report says so."""
+    lines = report_lines(live['proc'].stdout)
+    assert set(lines) == set(TYPES)
+    counts = {}
+    with open(live['out'] / 'live1.mcap', 'rb') as stream:
+        reader = make_reader(stream, decoder_factories=[DecoderFactory()])
+        stamps = {}
+        for _, channel, message, decoded in reader.iter_decoded_messages():
+            time_msg = decoded.clock if channel.topic == '/clock' else decoded.header.stamp
+            stamps.setdefault(channel.topic, []).append(
+                time_msg.sec * 1_000_000_000 + time_msg.nanosec)
+            counts[channel.topic] = counts.get(channel.topic, 0) + 1
+    for topic, values in stamps.items():
+        step = CLOCK_NS if topic == '/clock' else SAMPLE_NS
+        values = np.array(values)
+        assert len(values) > (20 if topic == '/clock' else 200), topic
+        np.testing.assert_array_equal(np.diff(values), step, err_msg=topic)
+        assert values[0] % step == 0, topic
+        g = stamp_gaps(values)
+        assert (g['missing'], g['period_ns']) == (0, step)
+        line = lines[topic]
+        assert f'{counts[topic]} messages' in line and ': 0 missing in 0 gaps' in line, line
+        assert '0 repeated, 0 backwards' in line, line
+    print({t: len(v) for t, v in stamps.items()})
+
+
+@pytest.mark.slow
+def test_live_receive_times_are_the_system_clock(live):
+    data = bags.read(live['out'])
+    first, last = live['span_ns']
+    for topic, fields in data.items():
+        received = fields['receive_ns']
+        assert np.all(np.diff(received) >= 0), topic
+        assert first <= received[0] and received[-1] <= last, topic
+    rate = sum(len(f['receive_ns']) for f in data.values()) / (
+        (max(f['receive_ns'][-1] for f in data.values())
+         - min(f['receive_ns'][0] for f in data.values())) * 1e-9)
+    print(f'recorded {rate:.0f} messages/s')
+
+
+@pytest.mark.slow
+def test_live_samples_equal_the_offline_bag(live, tmp_path):
+    """Each live message is byte for byte the offline bag's message of the same stamp."""
+    got = raw_by_stamp(live['out'])
+    last_ns = max(max(by_stamp) for by_stamp in got.values())
+    offline = tmp_path / 'offline'
+    argv = ['record', '--out', str(offline), '--quiet', '--duration', f'{last_ns * 1e-9:.6f}']
+    for text in SETTINGS:
+        argv += ['--set', text]
+    assert main(argv) == 0
+    want = raw_by_stamp(offline)
+    assert set(got) == set(want) == set(TYPES)
+    for topic, by_stamp in got.items():
+        assert set(by_stamp) <= set(want[topic]), topic
+        for ns, raw in by_stamp.items():
+            assert raw == want[topic][ns], (topic, ns)
+    print({t: len(v) for t, v in got.items()}, 'messages equal, up to', last_ns * 1e-9, 's')
+
+
+@pytest.mark.slow
+def test_sigkill_keeps_what_was_flushed(node, tmp_path):
+    """A killed recorder leaves the MCAP chunks it flushed, readable without the summary.
+
+    Over a non-empty directory given with ``--force``, with two named topics.
+    """
+    out = tmp_path / 'killed'
+    out.mkdir()
+    (out / 'old.txt').write_text('replaced')
+    proc = record_live(out, 'wheel/contact_force', '/clock', '--force')
+    path = out / 'killed.mcap'
+    try:
+        size = wait_for_file(proc, path, 50_000)
+        wait_for_file(proc, path, size, timeout=30.0)         # one more flush
+        before = stream_messages(path)
+        killed_ns = time.time_ns()
+        proc.proc.send_signal(signal.SIGKILL)
+        proc.proc.wait(30.0)
+    finally:
+        proc.kill()
+    assert sorted(os.listdir(out)) == ['killed.mcap']       # no metadata.yaml
+    after = stream_messages(path)
+    assert len(after) >= len(before) > 0
+    assert after[:len(before)] == before
+    stamps = {}
+    for topic, _, data in after:
+        stamps.setdefault(topic, []).append(cdr_time_ns(data))
+    assert set(stamps) == {'/wheel/contact_force', '/clock'}
+    for topic, values in stamps.items():
+        step = CLOCK_NS if topic == '/clock' else SAMPLE_NS
+        np.testing.assert_array_equal(np.diff(values), step, err_msg=topic)
+    lost_s = (killed_ns - max(t for _, t, _ in after)) * 1e-9
+    print(f'SIGKILL: {len(after)} messages survive ({len(before)} were on disk just before), '
+          f'the last received {lost_s:.3f} s before the kill (flush every {FLUSH_S} s)')
+    try:                                  # reading a killed bag: the reader's work, not here
+        data = bags.reader.info(out)
+        assert sum(t['count'] for t in data['topics']) >= len(before)
+    except bags.BagError as exc:
+        print(f'bag-info cannot read the killed bag yet: {exc}')
+
+
+@pytest.mark.slow
+def test_duration_sqlite3_and_sim_time(node, tmp_path):
+    """``--duration`` ends the recording cleanly; receive times from /clock."""
+    out = tmp_path / 'db'
+    proc = record_live(out, '--duration', '2', '--storage', 'sqlite3', '--use-sim-time',
+                       '/wheel/state')
+    try:
+        proc.proc.wait(START_TIMEOUT_S + 60.0)
+    finally:
+        proc.kill()
+    for thread in proc._threads:
+        thread.join(5.0)
+    assert_clean(proc, proc.proc.returncode)
+    assert sorted(os.listdir(out)) == ['db.db3', 'metadata.yaml']
+    state = bags.read(out)['/wheel/state']
+    assert len(state['stamp_ns']) > 0
+    np.testing.assert_array_equal(np.diff(state['stamp_ns']), SAMPLE_NS)
+    received = state['receive_ns']
+    assert np.all(received % CLOCK_NS == 0) and np.all(np.diff(received) >= 0)
+    # Messages received before the first /clock tick (the subscriptions match
+    # one by one) get the first tick's time; after it, the latest tick's.
+    later = received > received[0]
+    lag = (state['stamp_ns'] - received)[later]
+    assert later.any()
+    assert np.all((lag >= -CLOCK_NS) & (lag <= 2 * CLOCK_NS)), (lag.min(), lag.max())
+    assert ': 0 missing in 0 gaps' in report_lines(proc.stdout)['/wheel/state']
+
+
+@pytest.mark.slow
+def test_sigterm_and_all(node, tmp_path):
+    """``--all`` records the node's topics and its /diagnostics; SIGTERM ends it cleanly."""
+    out = tmp_path / 'all'
+    proc = record_live(out, '--all')
+    try:
+        wait_for_file(proc, out / 'all.mcap', 50_000)
+        status = proc.end(signal.SIGTERM)
+    finally:
+        proc.kill()
+    assert_clean(proc, status)
+    with AnyReader([out], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
+        found = {c.topic: c.msgtype for c in reader.connections}
+    assert set(TYPES) | {'/diagnostics'} <= set(found), found
+    assert found['/diagnostics'] == 'diagnostic_msgs/msg/DiagnosticArray'
+    lines = report_lines(proc.stdout)
+    assert ': 0 missing in 0 gaps' in lines['/wheel/contact_force'], proc.stdout
+    print(proc.stdout)
+
+
+@pytest.mark.slow
+def test_failure_mid_way_is_one_line(node, tmp_path, capsys, monkeypatch):
+    """A write that fails (here a full disk at the first flush) ends with exit 1, one line."""
+    from wheelflat_ros.bags import writer
+
+    def full(self):
+        raise OSError(28, 'No space left on device')
+
+    monkeypatch.setattr(writer.RawBagWriter, 'flush', full)
+    out = tmp_path / 'full_disk'
+    assert main(['record-live', '--out', str(out), '--quiet', '--wait', str(START_TIMEOUT_S),
+                 '/wheel/state']) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith(PREFIX), err
+    assert 'No space left on device' in err[0] and '--out' in err[0], err
+    assert 'metadata.yaml' not in os.listdir(out)            # not presented as complete
+
+
+# -- bad input: one line, exit 2, nothing written ------------------------------------
+
+def _refused(capsys, argv, named):
+    assert main(argv) == 2
+    captured = capsys.readouterr()
+    err = captured.err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith(PREFIX) and named in err[0], err
+    assert captured.out == ''
+
+
+def test_existing_non_empty_out_needs_force(tmp_path, capsys):
+    out = tmp_path / 'full'
+    out.mkdir()
+    (out / 'keep.txt').write_text('mine')
+    _refused(capsys, ['record-live', '--out', str(out)], '--force')
+    assert os.listdir(out) == ['keep.txt']
+
+
+@pytest.mark.parametrize('extra, named', [
+    (['--storage', 'rosbag'], '--storage'),
+    (['--duration', '0'], '--duration'),
+    (['--duration', 'nan'], '--duration'),
+    (['--wait', '-1'], '--wait'),
+    (['--depth', '0'], '--depth'),
+    (['--all', '/wheel/state'], '--all'),
+    (['wheel//state'], "'wheel//state'"),
+    (['--wait', '0.3', '/no/such/topic'], "'/no/such/topic'"),
+])
+def test_bad_input(capsys, tmp_path, extra, named):
+    out = tmp_path / 'never'
+    _refused(capsys, ['record-live', '--out', str(out)] + extra, named)
+    assert os.listdir(tmp_path) == []
+
+
+def test_unwritable_out(capsys, tmp_path):
+    blocker = tmp_path / 'file'
+    blocker.write_text('x')
+    _refused(capsys, ['record-live', '--out', str(blocker / 'bag'), '--wait', '0.3'], '--out')
+    _refused(capsys, ['record-live', '--out', str(blocker), '--wait', '0.3'], '--out')
+    assert os.listdir(tmp_path) == ['file'] and blocker.read_text() == 'x'

@@ -1,0 +1,119 @@
+# Copyright 2026 The wheelflat_ros Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""Where a recording writes its bag, and the signals that end it early.
+
+A bag is written straight into its directory, as ``ros2 bag record`` does:
+the storage file grows as the recording goes (flushed chunk by chunk, so a
+killed recorder leaves what it had flushed), and metadata.yaml appears only
+when the bag is closed.  A bag without metadata.yaml is therefore visibly
+unfinished, for rosbag2 and for :mod:`.reader` alike.
+
+:class:`BagPlace` prepares the directory (an existing bag is kept aside
+under ``--force`` and put back if the new recording fails) and removes a
+failed recording.  :class:`StopSignals` turns SIGINT and SIGTERM into a
+flag that the recording loop reads between chunks, so a signal never cuts
+a message or the bag's index in half.
+"""
+
+import os
+import shutil
+import signal
+import tempfile
+from typing import Optional
+
+from ..cli import UsageError
+
+SIGNAL_STATUS = {signal.SIGINT: 130, signal.SIGTERM: 143}
+
+
+class BagPlace:
+    """The directory ``out`` (absolute, already checked writable) that a bag goes into.
+
+    ``force`` allows a non-empty ``out``: it is moved to a hidden sibling
+    ``.NAME.old-*`` when the recording starts, deleted by :meth:`keep`,
+    and put back by :meth:`discard`.  ``given`` is the path as the user
+    wrote it, for messages.
+    """
+
+    def __init__(self, out: str, given: str, force: bool):
+        self.out = out
+        self.given = given
+        self._aside: Optional[str] = None
+        if os.path.isdir(out) and os.listdir(out) and not force:
+            raise UsageError(f'--out {given!r}: exists and is not empty; give --force to '
+                             'replace it, or a new directory')
+        self._force = force
+
+    def prepare(self) -> None:
+        """Make room for the bag: ``out`` must not exist when rosbags opens it."""
+        parent = os.path.dirname(self.out)
+        os.makedirs(parent, exist_ok=True)
+        if os.path.isdir(self.out) and not os.path.islink(self.out):
+            if os.listdir(self.out):
+                self._aside = tempfile.mkdtemp(prefix=f'.{os.path.basename(self.out)}.old-',
+                                               dir=parent)
+                os.rename(self.out, os.path.join(self._aside, 'bag'))
+            else:
+                os.rmdir(self.out)
+
+    def keep(self) -> None:
+        """Drop the bag this one replaced (the recording is written)."""
+        if self._aside is not None:
+            shutil.rmtree(self._aside, ignore_errors=True)
+            self._aside = None
+
+    def discard(self) -> None:
+        """Remove what a failed recording wrote and put back what was there."""
+        if os.path.lexists(self.out):
+            shutil.rmtree(self.out, ignore_errors=True)
+        if self._aside is not None:
+            os.rename(os.path.join(self._aside, 'bag'), self.out)
+            shutil.rmtree(self._aside, ignore_errors=True)
+            self._aside = None
+
+
+class StopSignals:
+    """While active, SIGINT and SIGTERM set :attr:`received` instead of ending the process.
+
+    Use as a context manager; the previous handlers come back on exit.
+    """
+
+    def __init__(self):
+        self.received: Optional[int] = None
+        self._previous = {}
+
+    def _handle(self, signum, frame) -> None:
+        if self.received is None:
+            self.received = signum
+
+    @property
+    def status(self) -> int:
+        """Return the exit status for the signal received (128 + its number)."""
+        return SIGNAL_STATUS.get(self.received, 128 + int(self.received or 0))
+
+    @property
+    def name(self) -> str:
+        """Return what the received signal is called (SIGINT, SIGTERM), or '' if none came."""
+        return signal.Signals(self.received).name if self.received else ''
+
+    def __enter__(self):
+        for signum in SIGNAL_STATUS:
+            self._previous[signum] = signal.signal(signum, self._handle)
+        return self
+
+    def __exit__(self, *exc):
+        for signum, handler in self._previous.items():
+            signal.signal(signum, handler)
+        return False
