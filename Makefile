@@ -50,11 +50,15 @@ run: venv
 paper: venv
 	$(VENV)/bin/wheelflat-sim run --out results/paper
 
+# Two pytest-xdist workers (the machines have two cores); a file's tests
+# stay in one worker, so that its module fixtures are built once.
+PYTEST := $(PY) -m pytest -q -n 2 --dist loadfile
+
 test: venv
-	$(PY) -m pytest -q
+	$(PYTEST)
 
 test-quick: venv
-	$(PY) -m pytest -q -m "not slow"
+	$(PYTEST) -m "not slow"
 
 bench: venv
 	$(VENV)/bin/wheelflat-sim bench

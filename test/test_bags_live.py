@@ -17,8 +17,8 @@
 One node process (the short passages of test_bags.py, real_time_factor 1:
 its publishing rate is capped at real time, 8200 messages/s, which the
 recorder keeps up with; at 0 the rate is the solver's, unbounded on a fast
-machine) runs for the module, in the root namespace on a DDS domain of the
-module's own, so that the recorder's default topics are the node's.  It is
+machine) runs for the module, in the root namespace on the DDS domain of this
+test process (conftest.py), so that the recorder's default topics are the node's.  It is
 recorded three times, by ``record-live`` processes: until SIGINT (default
 topics, MCAP; compared byte for byte with the offline ``wheelflat-sim
 record`` of the same scenario), until SIGKILL (two named topics, over a
@@ -36,8 +36,7 @@ import time
 import numpy as np
 import pytest
 
-os.environ['ROS_DOMAIN_ID'] = str(120 + os.getpid() % 100)   # not test_node_process's 1-100
-os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+# conftest.py has set this process's own DDS domain (ROS_DOMAIN_ID).
 
 pytest.importorskip('rclpy')
 

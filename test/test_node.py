@@ -34,9 +34,7 @@ import time
 
 import pytest
 
-# A domain of our own, set before rclpy starts, keeps other DDS traffic out.
-os.environ['ROS_DOMAIN_ID'] = str(1 + os.getpid() % 100)
-os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+# conftest.py has set this process's own DDS domain (ROS_DOMAIN_ID).
 NS = f'/wheelflat_test_{os.getpid()}'
 
 rclpy = pytest.importorskip('rclpy')

@@ -33,8 +33,7 @@ import types
 
 import pytest
 
-os.environ['ROS_DOMAIN_ID'] = str(1 + os.getpid() % 100)
-os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+# conftest.py has set this process's own DDS domain (ROS_DOMAIN_ID).
 NS = f'/wheelflat_process_test_{os.getpid()}'
 
 rclpy = pytest.importorskip('rclpy')

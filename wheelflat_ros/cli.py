@@ -87,17 +87,42 @@ def resolve_params(params_file: Optional[str], assignments) -> Dict[str, Any]:
     return schema.resolve(values)
 
 
-def parse_duration(text: Optional[str]) -> Optional[float]:
-    """Return ``--duration`` in seconds (None: the whole passage), or raise UsageError."""
+def parse_seconds(option: str, text: Optional[str], default=None) -> Optional[float]:
+    """Return ``option``'s value, a finite number of seconds > 0 (``default`` if not given).
+
+    Raises UsageError naming the option and what it allows.
+    """
     if text is None:
-        return None
+        return default
     try:
         value = float(text)
     except ValueError:
         value = math.nan
     if not (math.isfinite(value) and value > 0.0):
-        raise UsageError(f'--duration: got {text!r}, allowed a finite number of seconds > 0')
+        raise UsageError(f'{option}: got {text!r}, allowed a finite number of seconds > 0')
     return value
+
+
+def parse_count(option: str, text: Optional[str], minimum: int, what: str = 'a whole number',
+                default=None) -> Optional[int]:
+    """Return ``option``'s value, a whole number >= ``minimum`` (``default`` if not given).
+
+    Raises UsageError naming the option and what it allows (``what`` >= minimum).
+    """
+    if text is None:
+        return default
+    try:
+        value = int(text)
+    except ValueError:
+        value = minimum - 1
+    if value < minimum:
+        raise UsageError(f'{option}: got {text!r}, allowed {what} >= {minimum}')
+    return value
+
+
+def parse_duration(text: Optional[str]) -> Optional[float]:
+    """Return ``--duration`` in seconds (None: the whole passage), or raise UsageError."""
+    return parse_seconds('--duration', text)
 
 
 OUT_ALLOWED = 'allowed a directory that can be written, or a new path where one can be made'

@@ -40,23 +40,10 @@ from .place import BagPlace, StopSignals
 from .writer import STORAGES
 
 
-def parse_passages(text):
-    """Return ``--passages`` as an int >= 1 (None if not given), or raise UsageError."""
-    if text is None:
-        return None
-    try:
-        value = int(text)
-    except ValueError:
-        value = 0
-    if value < 1:
-        raise UsageError(f'--passages: got {text!r}, allowed a whole number >= 1')
-    return value
-
-
 def record_command(args) -> int:
     """``wheelflat-sim record``: validate, run the passages, write the bag into DIR."""
     params = cli.resolve_params(args.params, args.set or [])
-    passages = parse_passages(args.passages)
+    passages = cli.parse_count('--passages', args.passages, 1)
     duration = cli.parse_duration(args.duration)
     out = cli.check_out_dir(args.out)
     place = BagPlace(out, args.out, args.force)

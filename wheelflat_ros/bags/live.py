@@ -177,20 +177,6 @@ def subscription_depth(plan) -> int:
     return max(qos_depth(plan), int(math.ceil(HOLD_S * plan.rate_hz)))
 
 
-def parse_positive(option: str, text: Optional[str], default=None, integer=False):
-    """Return ``option``'s value (a finite number > 0, or an int >= 1), or raise UsageError."""
-    if text is None:
-        return default
-    try:
-        value = int(text) if integer else float(text)
-    except ValueError:
-        value = math.nan
-    if not (math.isfinite(value) and value > 0):
-        allowed = 'a whole number >= 1' if integer else 'a finite number of seconds > 0'
-        raise UsageError(f'{option}: got {text!r}, allowed {allowed}')
-    return value
-
-
 def check_topic(name: str) -> str:
     """Return the topic ``name`` fully qualified (root namespace), or raise UsageError."""
     from rclpy.exceptions import InvalidTopicNameException
@@ -479,13 +465,13 @@ def check_domain_id() -> None:
 
 def record_live_command(args) -> int:
     """``wheelflat-sim record-live``: subscribe, record into DIR until a signal or --duration."""
-    duration = parse_positive('--duration', args.duration)
-    wait_s = parse_positive('--wait', args.wait, DEFAULT_WAIT_S)
+    duration = cli.parse_seconds('--duration', args.duration)
+    wait_s = cli.parse_seconds('--wait', args.wait, DEFAULT_WAIT_S)
     if args.all and args.topics:
         raise UsageError('give TOPICs or --all, not both')
     named = [check_topic(t) for t in (args.topics or default_topics())]
     named = list(dict.fromkeys(named))
-    depth = parse_positive('--depth', args.depth, None, integer=True)
+    depth = cli.parse_count('--depth', args.depth, 1)
     check_domain_id()
     place = BagPlace(cli.check_out_dir(args.out), args.out, args.force)
     with StopSignals() as signals:

@@ -238,20 +238,6 @@ def whole_series(samples: Samples):
         absent='not in the bag: /axlebox/imu is the axlebox (m_bg2) only')
 
 
-def parse_passage(text: Optional[str]) -> Optional[int]:
-    """Return ``--passage`` as an int >= 0 (None if not given), or raise UsageError."""
-    if text is None:
-        return None
-    try:
-        value = int(text)
-    except ValueError:
-        value = -1
-    if value < 0:
-        raise UsageError(f'--passage: got {text!r}, allowed a passage number >= 0 '
-                         "(/wheel/state's passage_index)")
-    return value
-
-
 def _figdir(args) -> Tuple[str, str]:
     """Return ``(absolute FIGDIR, how to name it in messages)``, checked writable."""
     given = args.out
@@ -327,7 +313,8 @@ def write_figures(out: str, plan) -> List[str]:
 def plot_command(args) -> int:
     """``wheelflat-sim plot``: check the bag and FIGDIR, read the bag, draw the figures."""
     from ..analysis.plots import FIGURES
-    passage = parse_passage(args.passage)
+    passage = cli.parse_count('--passage', args.passage, 0,
+                              "a passage number (/wheel/state's passage_index)")
     check_bag(args.bag)
     params = bag_params(args.bag)
     out, where = _figdir(args)
