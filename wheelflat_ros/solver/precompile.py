@@ -16,7 +16,7 @@
 
 ``python -m wheelflat_ros.solver.precompile`` builds the default model and
 takes a few steps, which compiles every kernel the node and the offline
-command use (some 35 s once; ``make`` does it when it sets up .venv), so
+command use (2–4 minutes once; ``make`` does it when it sets up .venv), so
 that their first start takes about a second.
 """
 
