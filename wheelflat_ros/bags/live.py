@@ -231,6 +231,23 @@ def bag_qos(infos) -> list:
 
 # -- the recorder ---------------------------------------------------------------------
 
+def take_raw(subscription):
+    """Return the next message queued on the raw ``subscription``: (CDR bytes, info), or None.
+
+    The one place that reaches under rclpy's public API: rclpy has no
+    public call that takes a queued message without an executor wake-up per
+    message, so this calls what the executor calls
+    (``Subscription.handle.take_message(msg_type, raw)``, rclpy 7 of Jazzy),
+    under the handle's context manager as the executor does.  ``info`` is
+    rmw's message info (``received_timestamp``, ``source_timestamp``, in ns).
+    test_bags_live.py::test_take_raw_is_what_the_executor_takes fails if
+    rclpy changes under it.
+    """
+    handle = subscription.handle
+    with handle:
+        return handle.take_message(subscription.msg_type, True)
+
+
 class _Topic:
     """One subscription: its name, type, counts and stamps."""
 
@@ -309,11 +326,8 @@ class LiveRecorder:
             self.writer.write(topic.name, recv, raw)
 
     def _drain(self, topic: _Topic) -> None:
-        sub = topic.sub
-        handle = sub.handle
         for _ in range(TAKE_MAX):
-            with handle:
-                taken = handle.take_message(sub.msg_type, True)
+            taken = take_raw(topic.sub)
             if taken is None:
                 return
             self._take(topic, taken[0], taken[1])
