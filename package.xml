@@ -34,6 +34,10 @@
   <exec_depend>python3-rosbags</exec_depend>
   <!-- bags/unfinished.py reads the MCAP file of a bag that was never closed -->
   <exec_depend>python3-mcap</exec_depend>
+  <!-- wheelflat_ros/sweep/: parameter sweeps on Dask distributed, the table in Parquet -->
+  <exec_depend>python3-dask</exec_depend>
+  <exec_depend>python3-distributed</exec_depend>
+  <exec_depend>python3-pyarrow</exec_depend>
   <!-- for the launch files in launch/ -->
   <exec_depend>launch</exec_depend>
   <exec_depend>launch_ros</exec_depend>

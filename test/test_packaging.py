@@ -46,6 +46,10 @@ PYTHON_DEPENDS = {
     'tqdm': ('python3-tqdm', 'tqdm'),
     'rosbags': ('python3-rosbags', 'rosbags'),
     'mcap': ('python3-mcap', 'mcap'),
+    # wheelflat_ros/sweep/: parameter sweeps on Dask, their table in Parquet
+    'dask': ('python3-dask', 'dask'),
+    'distributed': ('python3-distributed', 'distributed'),
+    'pyarrow': ('python3-pyarrow', 'pyarrow'),
 }
 
 

@@ -382,13 +382,19 @@ def add_plot(subparsers) -> None:
     register(subparsers)
 
 
+def add_sweep(subparsers) -> None:
+    """Register ``sweep`` (wheelflat_ros/sweep/command.py, parameter sweeps on Dask)."""
+    from .sweep.command import add_sweep as register
+    register(subparsers)
+
+
 # -- the subcommands -----------------------------------------------------------
 # Each subcommand is one function that takes argparse's subparsers object,
 # adds its parser and sets ``handler`` (parsed args -> exit status; raise
 # CommandError or ParameterError for a one-line error).  A new subcommand is
 # one more such function, here or in its own module, added to this tuple.
 SUBCOMMANDS = (add_run, add_params, add_profile, add_bench, add_record, add_bag_info, add_plot,
-               add_record_live)
+               add_record_live, add_sweep)
 
 
 def build_parser() -> argparse.ArgumentParser:

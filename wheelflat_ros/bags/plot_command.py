@@ -30,13 +30,18 @@ A bag is sampled (every k-th solver step, 2 kHz by default), so the
 figures hold the samples, not every step as ``run``'s do; the titles say
 so.  The bag has no bogie or car body acceleration: those panels of
 Fig. 12 are drawn empty with a note.  The figures are written into a
-temporary sibling of FIGDIR and moved in when all are written.
+temporary sibling of FIGDIR and moved in when all are written
+(:func:`place_figures`).
+
+A DIR that holds sweep.yaml is a sweep directory instead (``wheelflat-sim
+sweep``): :func:`plot_sweep` draws the figures of its table with
+:mod:`wheelflat_ros.analysis.sweep_plots`.
 """
 
 import os
 import shutil
 import tempfile
-from typing import Any, Dict, List, NamedTuple, Optional, Tuple
+from typing import Any, Callable, Dict, List, NamedTuple, Optional, Tuple
 
 import numpy as np
 
@@ -284,6 +289,24 @@ def _check_targets(out: str, where: str, names: List[str]) -> None:
 def write_figures(out: str, plan) -> List[str]:
     """Draw ``plan`` into a temporary sibling of ``out``, then move the files in."""
     from ..analysis import plots
+
+    def draw(tmp: str) -> List[str]:
+        names = []
+        for sub, series in plan:
+            folder = os.path.join(tmp, sub)
+            os.makedirs(folder, exist_ok=True)
+            for path in plots.draw_figures(series, folder):
+                names.append(os.path.relpath(path, tmp))
+        return names
+    return place_figures(out, draw)
+
+
+def place_figures(out: str, draw: Callable[[str], List[str]]) -> List[str]:
+    """Run ``draw(tmp)`` on a temporary sibling of ``out``, then move its files into ``out``.
+
+    ``draw`` returns the names (relative to tmp) of the files it wrote.
+    Nothing of ``out`` changes unless every file was drawn.
+    """
     parent = os.path.dirname(out)
     os.makedirs(parent, exist_ok=True)
     tmp = tempfile.mkdtemp(prefix=f'.{os.path.basename(out)}.tmp-', dir=parent)
@@ -291,12 +314,7 @@ def write_figures(out: str, plan) -> List[str]:
         umask = os.umask(0)
         os.umask(umask)
         os.chmod(tmp, 0o777 & ~umask)
-        names = []
-        for sub, series in plan:
-            folder = os.path.join(tmp, sub)
-            os.makedirs(folder, exist_ok=True)
-            for path in plots.draw_figures(series, folder):
-                names.append(os.path.relpath(path, tmp))
+        names = draw(tmp)
         if os.path.isdir(out):
             for name in names:
                 os.makedirs(os.path.dirname(os.path.join(out, name)), exist_ok=True)
@@ -310,9 +328,57 @@ def write_figures(out: str, plan) -> List[str]:
     return names
 
 
+def is_sweep(path: str) -> bool:
+    """Return whether ``path`` is a sweep directory (it holds sweep.yaml)."""
+    from ..analysis.sweep_plots import SWEEP_FILE
+    return os.path.isfile(os.path.join(path, SWEEP_FILE))
+
+
+def plot_sweep(args) -> int:
+    """``wheelflat-sim plot DIR`` on a sweep directory: the figures of its table."""
+    from ..analysis import sweep_plots as sp
+    if args.passage is not None or args.whole:
+        raise UsageError(f"{'--passage' if args.passage is not None else '--whole'}: for a "
+                         f'bag only; {args.bag!r} is a sweep directory')
+    where_dir = f'{args.bag!r}'
+    try:
+        meta, table = sp.read_sweep(args.bag)
+        data = sp.sweep_curves(table, meta['grid'], _passages(meta))
+    except sp.SweepError as exc:
+        raise UsageError(f'{where_dir}: {exc}') from None
+    out, where = _figdir(args)
+    _check_targets(out, where, list(sp.SWEEP_FIGURES))
+    name = os.path.basename(os.path.abspath(args.bag))
+    try:
+        names = place_figures(out, lambda tmp: [
+            os.path.relpath(p, tmp) for p in sp.draw_sweep_figures(data, name, tmp)])
+    except OSError as exc:
+        raise CommandError(f'{where}: cannot write the figures: '
+                           f'{exc.strerror or exc}') from None
+    print(f"{'cases':<24}{data.cases}: {data.cases - data.failed} ok, {data.failed} failed "
+          f'(left out); {data.ok_rows} ok row(s)')
+    lengths = sorted({c.flat_length_mm for c in data.curves})
+    print(f"{'curves':<24}{len(data.curves)}, flat lengths "
+          f"{', '.join(f'{x:g}' for x in lengths)} mm"
+          + (f"; mean and min-max over {', '.join(data.averaged)}" if data.averaged else ''))
+    if data.map_note:
+        print(f"{'note':<24}{data.map_note}")
+    shown = os.path.join(args.out if args.out is not None
+                         else os.path.join(args.bag, DEFAULT_SUBDIR), '')
+    print(f"{'written':<24}{shown}: {', '.join(names)}")
+    return 0
+
+
+def _passages(meta: Dict[str, Any]) -> int:
+    value = meta.get('passages', 1)
+    return value if isinstance(value, int) and not isinstance(value, bool) else 1
+
+
 def plot_command(args) -> int:
-    """``wheelflat-sim plot``: check the bag and FIGDIR, read the bag, draw the figures."""
+    """``wheelflat-sim plot``: a sweep's figures, or the bag's (check, read, draw)."""
     from ..analysis.plots import FIGURES
+    if is_sweep(args.bag):
+        return plot_sweep(args)
     passage = cli.parse_count('--passage', args.passage, 0,
                               "a passage number (/wheel/state's passage_index)")
     check_bag(args.bag)
@@ -364,9 +430,20 @@ and the spectra end at the samples' Nyquist frequency; it holds no bogie
 (m_bg3) or car body (m_bg4) acceleration, so those panels of Fig. 12 are
 empty with a note.  Each figure's title says where its data come from.
 
+A sweep directory (DIR holds sweep.yaml, made by `wheelflat-sim sweep`;
+docs/DATASETS.md): the figures of its table DIR/cases.parquet instead:
+sweep_peak_contact_force.png and sweep_peak_pad_force.png (the largest over
+all sleepers) against speed, one curve per flat length and per combination
+of the other swept values (the seeds, the entry angle and the passages of a
+case are averaged over: mean with a min-max band), and
+sweep_dynamic_factor.png, the map of peak / static contact force over speed
+x flat length, drawn only when both were swept with 2 values or more.
+Failed cases are left out and counted in the titles.
+
 FIGDIR (default DIR/figures, which `ros2 bag` ignores) gets the figures
 only when all are drawn; other files in it stay.  Bad input (DIR not a bag
-of the node's topics, an unknown passage, a FIGDIR that cannot be
+of the node's topics nor a sweep directory, a sweep without cases.parquet
+or without a case that is ok, an unknown passage, a FIGDIR that cannot be
 written): one line `wheelflat-sim: error: ...`, exit status 2, nothing
 written.
 """
@@ -376,9 +453,10 @@ def add_plot(subparsers) -> None:
     """Register ``plot``."""
     import argparse
     p = subparsers.add_parser(
-        'plot', help="draw the figures of `run` from a bag's samples",
+        'plot', help="draw the figures of `run` from a bag's samples, or a sweep's figures",
         description=HELP, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument('bag', metavar='DIR', help='bag directory (with metadata.yaml)')
+    p.add_argument('bag', metavar='DIR', help='bag directory (with metadata.yaml), or sweep '
+                   'directory (with sweep.yaml)')
     p.add_argument('--out', metavar='FIGDIR',
                    help=f'directory of the figures (default DIR/{DEFAULT_SUBDIR})')
     which = p.add_mutually_exclusive_group()

@@ -1,0 +1,189 @@
+# Copyright 2026 The wheelflat_ros Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""``wheelflat-sim sweep``: every combination of a grid, on Dask, into one directory.
+
+Everything is checked before a case runs: the grid and the base parameters
+(:mod:`.grid`, every combination resolved), the output directory, and, if
+DIR already holds a sweep, that it is this one (then the finished cases are
+skipped: a rerun resumes).  Bad input is one line and exit status 2 with
+nothing written.  Failed cases are recorded and counted (exit status 1);
+SIGINT cancels what has not run, rebuilds the table from what finished and
+exits with 130.  The table is rebuilt from the case directories at the end
+of every run.
+"""
+
+import os
+import sys
+import time
+
+from .. import cli
+from ..cli import CommandError, UsageError
+from ..schema import ParameterError
+from . import grid as grids
+from . import store
+from .engine import CONNECT_TIMEOUT_S, DaskEngine, EngineError, SerialEngine, warm_kernels
+
+EXIT_INTERRUPTED = 130
+
+
+def _check_dir(out: str, path: str, spec) -> store.SweepDir:
+    """Return the sweep directory, or raise UsageError if DIR holds something else."""
+    where = store.SweepDir(out)
+    if not os.path.isdir(out):
+        return where
+    try:
+        existing = where.read_spec()
+    except (OSError, ValueError) as exc:
+        raise UsageError(f'--out {path!r}: cannot read its {store.SPEC}: {exc}') from None
+    if existing is None:
+        if os.listdir(out):
+            raise UsageError(f'--out {path!r}: exists, is not empty and holds no sweep '
+                             f'(no {store.SPEC}); choose a new or empty directory')
+        return where
+    key = store.differs(spec, existing)
+    if key is not None:
+        raise UsageError(f'--out {path!r}: holds a different sweep ({store.SPEC}: another '
+                         f'{key}); rerun its own command to resume it, or choose a new DIR')
+    return where
+
+
+def _engine(args):
+    if args.scheduler:
+        return DaskEngine(address=args.scheduler, timeout_s=CONNECT_TIMEOUT_S)
+    workers = cli.parse_count('--workers', args.workers, 0, default=os.cpu_count() or 1)
+    return SerialEngine() if workers == 0 else DaskEngine(workers=workers)
+
+
+def sweep_command(args) -> int:
+    """``wheelflat-sim sweep``: validate, run the missing cases, rebuild the table."""
+    passages = cli.parse_count('--passages', args.passages, 1, default=1)
+    try:
+        base = cli.resolve_params(args.params, args.set or [])
+        grid = grids.parse_grid(args.grid or [])
+        cases = grids.expand(grid, base)
+    except ParameterError as exc:
+        raise UsageError(str(exc)) from None
+    out = cli.check_out_dir(args.out)
+    ids = [store.case_id(p, passages) for p in cases]
+    if len(set(ids)) != len(ids):
+        raise UsageError('--grid: two combinations give the same parameters')
+    fixed = {k: v for k, v in store.base_of(base).items() if k not in grid}
+    spec = store.describe(grid, fixed, passages, args.bags, len(cases))
+    where = _check_dir(out, args.out, spec)
+    engine = _engine(args)
+    quiet = args.quiet or not getattr(sys.stderr, 'isatty', lambda: False)()
+
+    def say(text):
+        print(f'{cli.PROG}: {text}', file=sys.stderr)
+
+    began = time.perf_counter()
+    done = where.finished()
+    todo = [(out, cid, params, passages, args.bags)
+            for cid, params in zip(ids, cases) if cid not in done]
+    skipped = len(cases) - len(todo)
+    if todo and not args.scheduler:
+        warm_kernels(todo[0][2], say)       # compile here once, before the workers start
+    try:
+        engine.__enter__()
+    except EngineError as exc:
+        if args.scheduler:
+            raise UsageError(f'--scheduler {args.scheduler!r}: cannot connect within '
+                             f'{CONNECT_TIMEOUT_S:g} s: {exc}') from None
+        raise CommandError(f'cannot start the Dask LocalCluster: {exc}') from None
+    counts = {'ok': 0, 'failed': 0, 'lost': 0, 'existed': 0}
+    interrupted = False
+    try:
+        where.create(spec)
+        where.clean()
+        print(f"{'cases':<24}{len(cases)}: {len(todo)} to run, {skipped} skipped "
+              f'(finished before), on {engine.description}')
+        sys.stdout.flush()
+        if todo and args.scheduler and engine.idle():
+            say(f'the scheduler at {args.scheduler} has no worker yet; the cases wait for one '
+                '(start `dask worker ADDRESS`)')
+        from tqdm import tqdm
+        bar = tqdm(total=len(todo), unit='case', desc='sweep', file=sys.stderr,
+                   disable=quiet, dynamic_ncols=True)
+        try:
+            for result in engine.run(todo):
+                counts[result['status']] = counts.get(result['status'], 0) + 1
+                if result['status'] == 'lost':
+                    bar.write(f"{cli.PROG}: case {result['case_id']} lost: {result['error']}",
+                              file=sys.stderr)
+                bar.update(1)
+        except KeyboardInterrupt:
+            interrupted = True
+            engine.cancel()
+        finally:
+            bar.close()
+    finally:
+        try:
+            engine.__exit__(None, None, None)
+        except KeyboardInterrupt:
+            interrupted = True
+    try:
+        table = store.write_table(out, list(grid))
+    except OSError as exc:
+        raise CommandError(f'--out {args.out!r}: cannot write the table: '
+                           f'{exc.strerror or exc}') from None
+    wall = time.perf_counter() - began
+    ran = counts['ok'] + counts['failed']
+    rate = 60.0 * ran / wall if wall > 0 else 0.0
+    print(f"{'cases run':<24}{ran} ({counts['ok']} ok, {counts['failed']} failed), "
+          f'{skipped} skipped' + (f", {counts['lost']} lost (rerun to retry)"
+                                  if counts['lost'] else ''))
+    print(f"{'wall time':<24}{wall:.2f} s, {rate:.1f} cases per minute")
+    print(f"{'written':<24}{os.path.join(args.out, '')}: {store.TABLE}, {store.CSV} "
+          f'({table.num_rows} rows)')
+    if interrupted:
+        finished = len(where.finished())
+        say(f'interrupted: {finished} of {len(cases)} cases finished, {len(cases) - finished} '
+            'not run; rerun the same command to resume')
+        return EXIT_INTERRUPTED
+    failed = store.failed_cases(table)
+    if failed or counts['lost']:
+        lost = f', {counts["lost"]} lost (rerun to retry)' if counts['lost'] else ''
+        raise CommandError(f'{failed + counts["lost"]} of {len(cases)} cases failed: '
+                           f'{failed} with their error.txt in '
+                           f'{os.path.join(args.out, store.CASES, "<case_id>", "")} (remove '
+                           f'such a directory to retry the case){lost}')
+    return 0
+
+
+def add_sweep(subparsers) -> None:
+    """Register ``sweep``."""
+    p = subparsers.add_parser(
+        'sweep', help='run every combination of a parameter grid on Dask into one directory',
+        description='Run every combination of the --grid values as one case (its '
+                    'summary.json as `run` writes it, with --bags its bag) on a Dask '
+                    'LocalCluster or at a Dask scheduler, into DIR, with the table of all '
+                    'cases DIR/cases.parquet and DIR/cases.csv.  A rerun of the same '
+                    'command skips the finished cases.')
+    p.add_argument('--grid', metavar='NAME=VALUES', action='append',
+                   help='a swept parameter: NAME=V1,V2,... or NAME=START:STOP:STEP '
+                        '(inclusive; repeatable, every combination is a case)')
+    cli.add_parameter_options(p)
+    p.add_argument('--passages', metavar='K', help='passages per case (default 1)')
+    p.add_argument('--bags', action='store_true',
+                   help='also write each case as a rosbag2 bag (as `record`)')
+    p.add_argument('--out', metavar='DIR', required=True, help='the sweep directory')
+    where = p.add_mutually_exclusive_group()
+    where.add_argument('--workers', metavar='N',
+                       help='worker processes of the embedded LocalCluster (default: the '
+                            'cores; 0: run the cases in this process, without Dask)')
+    where.add_argument('--scheduler', metavar='ADDRESS',
+                       help='run on the Dask scheduler at ADDRESS (tcp://HOST:PORT)')
+    p.add_argument('--quiet', action='store_true', help='no progress bar')
+    p.set_defaults(handler=sweep_command)
