@@ -38,6 +38,9 @@ EXIT_USAGE = 2
 SPIN_S = 0.05
 #: How long the main thread waits for the worker threads at shutdown [s].
 STOP_TIMEOUT_S = 0.3
+#: How much longer it waits, after ROS is shut down, for a solver thread still
+#: inside a model build [s] (see _shut_down).
+BUILD_GRACE_S = 3.0
 #: The signals that end the node.
 SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
@@ -141,18 +144,28 @@ def _shut_down(node, executor) -> None:
     """Leave the ROS graph and shut ROS down, in that order; the threads first.
 
     The publisher thread ends within its poll period; the solver thread at
-    the end of its chunk, or, while it loads the solver or compiles the
-    kernels, when that is done: it is a daemon thread that uses nothing of
-    ROS once stopped, so the process does not wait for it.
+    the end of its chunk, or, while it loads the solver or builds the model,
+    when that is done.  It is a daemon thread that uses nothing of ROS once
+    stopped: ROS is shut down without it, and then the process waits up to
+    BUILD_GRACE_S for a build to end (not for a first-start compile of
+    minutes, which it leaves to the interpreter's exit).
     """
     import rclpy
 
     began = time.monotonic()
-    node.stop(timeout=STOP_TIMEOUT_S)
+    stopped = node.stop(timeout=STOP_TIMEOUT_S)
     executor.remove_node(node)
     node.destroy_node()
     executor.shutdown(timeout_sec=max(0.0, STOP_TIMEOUT_S - (time.monotonic() - began)))
     rclpy.try_shutdown()
+    if not stopped:
+        # The solver thread is inside a model build (native code of numba,
+        # scipy, llvmlite without the GIL).  A daemon thread that takes the
+        # GIL back while the interpreter finalises is ended with pthread_exit,
+        # which aborts the process ("terminate called without an active
+        # exception") when its stack holds C++ frames.  So the node, already
+        # off the graph, gives the build a few seconds to end.
+        node.stop(timeout=BUILD_GRACE_S)
 
 
 def _fail(message: str) -> int:

@@ -159,6 +159,7 @@ class DaskEngine:
     def run(self, tasks: Iterable[Task]) -> Iterator[Dict]:
         """Submit every task and yield the results as they complete."""
         from distributed import as_completed
+        tasks = list(tasks)
         self.futures = [self.client.submit(self.runner, *task, pure=False) for task in tasks]
         ids = {f.key: task[1] for f, task in zip(self.futures, tasks)}
         for future in as_completed(self.futures):
