@@ -32,7 +32,7 @@ import os
 import shutil
 import sys
 import tempfile
-from typing import Any, Dict, Optional
+from typing import Any, Dict, List, Optional
 
 import yaml
 
@@ -196,11 +196,14 @@ def params_yaml(params: Dict[str, Any]) -> str:
     return head + yaml.safe_dump(body, sort_keys=False, default_flow_style=None)
 
 
-def write_outputs(out: str, result, summary: Dict[str, Any]) -> list:
-    """Write every output file into a temporary sibling of ``out``, then move them in."""
-    from .analysis.plots import write_plots
-    from .analysis.timeseries import FILE_NAME, write_timeseries
+def write_staged(out: str, write) -> List[str]:
+    """Run ``write(tmp)`` on a temporary sibling of ``out``, then move its files into ``out``.
 
+    ``write`` returns the names (relative to tmp) of the files it wrote.
+    Nothing of ``out`` changes unless every file was written: ``out`` is
+    created by renaming tmp, or, if it exists, gets the files one by one
+    (other files in it stay).  Used by ``run`` and ``plot``.
+    """
     parent = os.path.dirname(out)
     os.makedirs(parent, exist_ok=True)
     tmp = tempfile.mkdtemp(prefix=f'.{os.path.basename(out)}.tmp-', dir=parent)
@@ -208,6 +211,26 @@ def write_outputs(out: str, result, summary: Dict[str, Any]) -> list:
         umask = os.umask(0)
         os.umask(umask)
         os.chmod(tmp, 0o777 & ~umask)
+        names = write(tmp)
+        if os.path.isdir(out):
+            for name in names:
+                os.makedirs(os.path.dirname(os.path.join(out, name)), exist_ok=True)
+                os.replace(os.path.join(tmp, name), os.path.join(out, name))
+            shutil.rmtree(tmp, ignore_errors=True)
+        else:
+            os.rename(tmp, out)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return names
+
+
+def write_outputs(out: str, result, summary: Dict[str, Any]) -> list:
+    """Write every output file of ``run`` into ``out`` (:func:`write_staged`)."""
+    from .analysis.plots import write_plots
+    from .analysis.timeseries import FILE_NAME, write_timeseries
+
+    def write(tmp: str) -> List[str]:
         with open(os.path.join(tmp, 'summary.json'), 'w', encoding='utf-8') as stream:
             json.dump(summary, stream, indent=2, allow_nan=False)
             stream.write('\n')
@@ -215,17 +238,8 @@ def write_outputs(out: str, result, summary: Dict[str, Any]) -> list:
             stream.write(params_yaml(result.params))
         write_timeseries(result.record, os.path.join(tmp, FILE_NAME))
         write_plots(result.record, result.params, tmp)
-        names = sorted(os.listdir(tmp))
-        if os.path.isdir(out):
-            for name in names:
-                os.replace(os.path.join(tmp, name), os.path.join(out, name))
-            os.rmdir(tmp)
-        else:
-            os.rename(tmp, out)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
-    return names
+        return sorted(os.listdir(tmp))
+    return write_staged(out, write)
 
 
 def format_summary(s: Dict[str, Any]) -> str:

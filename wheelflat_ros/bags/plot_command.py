@@ -39,8 +39,6 @@ sweep``): :func:`plot_sweep` draws the figures of its table with
 """
 
 import os
-import shutil
-import tempfile
 from typing import Any, Callable, Dict, List, NamedTuple, Optional, Tuple
 
 import numpy as np
@@ -302,30 +300,12 @@ def write_figures(out: str, plan) -> List[str]:
 
 
 def place_figures(out: str, draw: Callable[[str], List[str]]) -> List[str]:
-    """Run ``draw(tmp)`` on a temporary sibling of ``out``, then move its files into ``out``.
+    """Run ``draw(tmp)`` on a temporary sibling of ``out``, then move its files in.
 
-    ``draw`` returns the names (relative to tmp) of the files it wrote.
-    Nothing of ``out`` changes unless every file was drawn.
+    :func:`wheelflat_ros.cli.write_staged`: nothing of ``out`` changes unless
+    every figure was drawn.
     """
-    parent = os.path.dirname(out)
-    os.makedirs(parent, exist_ok=True)
-    tmp = tempfile.mkdtemp(prefix=f'.{os.path.basename(out)}.tmp-', dir=parent)
-    try:
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o777 & ~umask)
-        names = draw(tmp)
-        if os.path.isdir(out):
-            for name in names:
-                os.makedirs(os.path.dirname(os.path.join(out, name)), exist_ok=True)
-                os.replace(os.path.join(tmp, name), os.path.join(out, name))
-            shutil.rmtree(tmp, ignore_errors=True)
-        else:
-            os.rename(tmp, out)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
-    return names
+    return cli.write_staged(out, draw)
 
 
 def is_sweep(path: str) -> bool:
