@@ -395,26 +395,33 @@ def test_unreachable_scheduler(tmp_path, capsys):
     assert not out.exists()
 
 
-def test_sigint_stops_and_keeps_the_finished_cases(tmp_path):
-    """SIGINT mid-way: exit 130, the table holds exactly the finished cases."""
+@pytest.mark.parametrize('sig, status', [(signal.SIGINT, 130), (signal.SIGTERM, 143)],
+                         ids=['SIGINT', 'SIGTERM'])
+def test_sigint_stops_and_keeps_the_finished_cases(tmp_path, sig, status):
+    """SIGINT or SIGTERM mid-way: exit 130/143, the table holds exactly the finished cases.
+
+    The command is started with SIGINT ignored, as a background job of a
+    script (or a pytest-xdist worker's child) is: its own handlers count.
+    """
     out = tmp_path / 'stopped'
     argv = [os.path.join(BIN, 'wheelflat-sim')] + _sweep_args(out, KILL_GRID, SETTINGS,
                                                               '--workers', '0')
     proc = subprocess.Popen(argv, env=_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True)
+                            text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))
     cases = out / 'cases'
     try:
         deadline = time.monotonic() + 120
         while not (cases.is_dir() and [n for n in os.listdir(cases) if n[0] != '.']):
             assert proc.poll() is None and time.monotonic() < deadline
             time.sleep(0.02)
-        proc.send_signal(signal.SIGINT)
+        proc.send_signal(sig)
         stdout, stderr = proc.communicate(timeout=60)
     finally:
         if proc.poll() is None:
             proc.kill()
             proc.wait()
-    assert proc.returncode == 130, stderr
+    assert proc.returncode == status, stderr
     assert stderr.strip().splitlines()[-1].startswith('wheelflat-sim: interrupted:')
     finished = sorted(os.listdir(cases))
     assert 1 <= len(finished) < 8 and not [n for n in finished if n[0] == '.']

@@ -87,16 +87,25 @@ class BagPlace:
 class StopSignals:
     """While active, SIGINT and SIGTERM set :attr:`received` instead of ending the process.
 
-    Use as a context manager; the previous handlers come back on exit.
+    With ``interrupt`` the first of them also raises KeyboardInterrupt in the
+    main thread (for a loop that blocks in a wait, as Dask's does); later
+    ones are only recorded, so the clean-up runs to its end.  The handlers
+    are installed explicitly because a process started with SIGINT ignored
+    (a background job of a script, a pytest-xdist worker's child) has no
+    KeyboardInterrupt otherwise.  Use as a context manager; the previous
+    handlers come back on exit.
     """
 
-    def __init__(self):
+    def __init__(self, interrupt: bool = False):
         self.received: Optional[int] = None
+        self._interrupt = interrupt
         self._previous = {}
 
     def _handle(self, signum, frame) -> None:
         if self.received is None:
             self.received = signum
+            if self._interrupt:
+                raise KeyboardInterrupt
 
     @property
     def status(self) -> int:

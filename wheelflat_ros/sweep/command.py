@@ -67,7 +67,19 @@ def _engine(args):
 
 
 def sweep_command(args) -> int:
-    """``wheelflat-sim sweep``: validate, run the missing cases, rebuild the table."""
+    """``wheelflat-sim sweep``: validate, run the missing cases, rebuild the table.
+
+    SIGINT and SIGTERM interrupt it (handlers of its own, so also where the
+    process was started with SIGINT ignored): the cases not done are
+    cancelled, the table is rebuilt, and the status is 130 or 143.
+    """
+    from ..bags.place import StopSignals
+    with StopSignals(interrupt=True) as stop:
+        status = _sweep(args)
+    return stop.status if status == EXIT_INTERRUPTED and stop.received else status
+
+
+def _sweep(args) -> int:
     passages = cli.parse_count('--passages', args.passages, 1, default=1)
     try:
         base = cli.resolve_params(args.params, args.set or [])
