@@ -19,8 +19,8 @@ Everything is checked before a case runs: the grid and the base parameters
 DIR already holds a sweep, that it is this one (then the finished cases are
 skipped: a rerun resumes).  Bad input is one line and exit status 2 with
 nothing written.  Failed cases are recorded and counted (exit status 1);
-SIGINT cancels what has not run, rebuilds the table from what finished and
-exits with 130.  The table is rebuilt from the case directories at the end
+SIGINT or SIGTERM cancels what has not run, rebuilds the table from what
+finished and exits with 130 or 143.  The table is rebuilt from the case directories at the end
 of every run.
 """
 
