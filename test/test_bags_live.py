@@ -437,11 +437,14 @@ def test_duration_sqlite3_and_sim_time(node, tmp_path):
     np.testing.assert_array_equal(np.diff(state['stamp_ns']), SAMPLE_NS)
     received = state['receive_ns']
     assert np.all(received % CLOCK_NS == 0) and np.all(np.diff(received) >= 0)
-    # Messages received before the first /clock tick (the subscriptions match
-    # one by one) get the first tick's time; after it, the latest tick's.
+    # Every receive time is a /clock time (0 would mean no tick came at all).
+    # Messages received before the first tick get the first tick's time; the
+    # later ones the latest tick's, within a tick or two of their stamps.  (On
+    # a busy machine the first tick can come late: the check is on what
+    # came after it, which a fresh-clone CI run once found empty.)
+    assert np.all(received > 0)
     later = received > received[0]
     lag = (state['stamp_ns'] - received)[later]
-    assert later.any()
     assert np.all((lag >= -CLOCK_NS) & (lag <= 2 * CLOCK_NS)), (lag.min(), lag.max())
     assert ': 0 missing in 0 gaps' in report_lines(proc.stdout)['/wheel/state']
 

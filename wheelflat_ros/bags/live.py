@@ -551,7 +551,8 @@ def _record(args, place, named, duration, wait_s, depth, stop) -> int:
         writer.set_custom_data('wheelflat_ros.receive_time',
                                '/clock' if args.use_sim_time else 'system clock')
         recorder = LiveRecorder(node, writer, depth, args.use_sim_time, store)
-        return _run(args, node, executor, writer, recorder, found, classes, duration, stop)
+        return _run(args, node, executor, writer, recorder, found, classes, duration, stop,
+                    wait_s)
     finally:
         if executor is not None:
             executor.shutdown(timeout_sec=0.5)
@@ -578,7 +579,29 @@ def _wait_for_all(node, wait_s, stop, own) -> Dict[str, tuple]:
     return _graph_topics(node, own, ())
 
 
-def _run(args, node, executor, writer, recorder, found, classes, duration, stop) -> int:
+def _wait_for_matches(recorder, wait_s: float, stop) -> None:
+    """Wait up to ``wait_s`` until every subscription has matched a publisher.
+
+    DDS matches a new subscription with the publishers one by one, which
+    takes a while on a busy machine; ``--duration`` (and, with
+    ``--use-sim-time``, the first /clock tick) counts from then.  A
+    subscription still unmatched (an incompatible QoS) gets a warning.
+    """
+    deadline = time.monotonic() + wait_s
+    while not stop():
+        unmatched = [t.name for t in recorder.topics.values()
+                     if t.sub.get_publisher_count() == 0]
+        if not unmatched:
+            return
+        if time.monotonic() >= deadline:
+            _warn(f"no publisher matched the subscription of {', '.join(unmatched)} within "
+                  f'{wait_s:g} s (--wait): an incompatible QoS?')
+            return
+        time.sleep(0.02)
+
+
+def _run(args, node, executor, writer, recorder, found, classes, duration, stop,
+         wait_s) -> int:
     """Subscribe, record until ``stop()`` or ``duration``, close the bag, report."""
     recorder.skipped.update(t for t in found if t not in classes)
     for topic, cls in classes.items():
@@ -586,6 +609,7 @@ def _run(args, node, executor, writer, recorder, found, classes, duration, stop)
     if args.use_sim_time and recorder.clock is None:
         cls = message_class('rosgraph_msgs/msg/Clock')
         recorder.add('/clock', 'rosgraph_msgs/msg/Clock', cls, record=False)
+    _wait_for_matches(recorder, wait_s, stop)
     quiet = args.quiet or not getattr(sys.stderr, 'isatty', lambda: False)()
     began = time.monotonic()
     flushed = progressed = discovered = began
