@@ -186,7 +186,7 @@ def main(argv=None) -> int:
           f'the whole process {bare_wall:.2f} s (imports, kernels from the cache, figures, '
           'timeseries.npz).')
     print('Overhead per case: W * wall / N against the bare run of a case; the wall '
-          'includes the start-up of the command and of the LocalCluster, the kernels\' '
+          "includes the start-up of the command and of the LocalCluster, the kernels' "
           'loading, the case files and the table: the last column.')
     return 0
 

@@ -290,7 +290,7 @@ def _reason(exc: BaseException) -> str:
 # -- the figures ------------------------------------------------------------------------------
 
 def _title(what: str, name: str, data: SweepData, averaged: str) -> str:
-    first = f"sweep {name!r}: {data.cases} cases, {data.failed} failed (left out)"
+    first = f'sweep {name!r}: {data.cases} cases, {data.failed} failed (left out)'
     if data.averaged:
         first += f"; {averaged.format(', '.join(data.averaged))}"
     return f'{what}\n{first}'

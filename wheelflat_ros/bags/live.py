@@ -416,7 +416,7 @@ def _graph_topics(node, own, skip) -> Dict[str, tuple]:
 def _recordable(store, topic: str, msgtype: str):
     """Return (rclpy class, None) or (None, the reason ``topic`` cannot be recorded)."""
     if msgtype not in store.fielddefs:
-        return None, (f'topic {topic!r} has type {msgtype!r}, which is not in ROS 2 Jazzy\'s '
+        return None, (f"topic {topic!r} has type {msgtype!r}, which is not in ROS 2 Jazzy's "
                       'typestore (rosbags)')
     cls = message_class(msgtype)
     if cls is None:
@@ -676,7 +676,7 @@ def add_record_live(subparsers) -> None:
                     'SIGTERM or --duration; then report the messages per topic and any '
                     'stamps missing from their grid.')
     p.add_argument('topics', metavar='TOPIC', nargs='*',
-                   help='topic to record (default: the node\'s /clock and sample topics); a '
+                   help="topic to record (default: the node's /clock and sample topics); a "
                         'relative name is taken in the root namespace')
     p.add_argument('--all', action='store_true',
                    help='record every topic with a publisher (hidden ones excepted, as '
@@ -691,7 +691,7 @@ def add_record_live(subparsers) -> None:
                    help=f'wait up to S seconds for the topics to appear (default '
                         f'{DEFAULT_WAIT_S:g})')
     p.add_argument('--depth', metavar='N',
-                   help='keep-last depth of the subscriptions (default 5 s of the node\'s '
+                   help="keep-last depth of the subscriptions (default 5 s of the node's "
                         'samples: 10000)')
     p.add_argument('--use-sim-time', action='store_true',
                    help='receive times from /clock (default: the system clock)')
