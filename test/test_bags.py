@@ -27,6 +27,8 @@ import numpy as np
 import pytest
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import get_typestore, Stores
+from bag_scenario import (PASSAGES, PREFIX, record_argv, reference_runs, SAMPLE_NS, SETTINGS,
+                          TYPES)
 from wheelflat_ros import bags, schema
 from wheelflat_ros.bags.cdr import BulkCdr
 from wheelflat_ros.bags.writer import _template, typestore
@@ -34,26 +36,8 @@ from wheelflat_ros.cli import main, resolve_params
 from wheelflat_ros.node import sampling
 import yaml
 
-PREFIX = 'wheelflat-sim: error:'
-SETTINGS = ['end_position_m=5.8', 'flat_angle_mode=random', 'random_seed=7']
-PASSAGES = 3
-TYPES = {
-    '/clock': 'rosgraph_msgs/msg/Clock',
-    '/wheel/contact_force': 'geometry_msgs/msg/WrenchStamped',
-    '/axlebox/imu': 'sensor_msgs/msg/Imu',
-    '/track/sleepers': 'sensor_msgs/msg/JointState',
-    '/wheel/state': 'sensor_msgs/msg/JointState',
-}
 FRAMES = {'/wheel/contact_force': 'wheel_contact', '/axlebox/imu': 'axlebox',
           '/track/sleepers': 'track', '/wheel/state': 'track'}
-SAMPLE_NS = 500_000                    # 2 kHz
-
-
-def _args(out, *extra):
-    argv = ['record', '--out', str(out), '--quiet', '--passages', str(PASSAGES)]
-    for text in SETTINGS:
-        argv += ['--set', text]
-    return argv + list(extra)
 
 
 @pytest.fixture(scope='module')
@@ -65,16 +49,14 @@ def params():
 def bag(tmp_path_factory):
     """Record the three passages once (MCAP)."""
     out = tmp_path_factory.mktemp('bags') / 'site' / 'run1'
-    assert main(_args(out)) == 0
+    assert main(record_argv(out)) == 0
     return out
 
 
 @pytest.fixture(scope='module')
 def reference(params):
     """``Simulation.run`` of the same passages, one after another on one Simulation."""
-    from wheelflat_ros.solver.simulation import Simulation
-    sim = Simulation(params)
-    return [sim.run() for _ in range(PASSAGES)]
+    return reference_runs(params)
 
 
 @pytest.fixture(scope='module')

@@ -32,6 +32,7 @@ import numpy as np
 import pytest
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import get_typestore, Stores
+from bag_scenario import PREFIX, SAMPLE_NS
 from wheelflat_ros import bags
 from wheelflat_ros.bags import unfinished
 from wheelflat_ros.bags.writer import RawBagWriter
@@ -40,8 +41,6 @@ from wheelflat_ros.solver.simulation import SolverError
 import yaml
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-PREFIX = 'wheelflat-sim: error:'
-SAMPLE_NS = 500_000                    # 2 kHz
 #: Long enough that a signal always comes mid-way (some 10 s of solver time).
 LONG = ['--duration', '3', '--quiet', '--set', 'flat_angle_mode=random']
 SAMPLE_TOPICS = ('/wheel/contact_force', '/axlebox/imu', '/track/sleepers', '/wheel/state')

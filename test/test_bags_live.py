@@ -45,6 +45,7 @@ from mcap.stream_reader import StreamReader  # noqa: E402
 from mcap_ros2.decoder import DecoderFactory  # noqa: E402
 from rosbags.highlevel import AnyReader  # noqa: E402
 from rosbags.typesys import get_typestore, Stores  # noqa: E402
+from bag_scenario import PREFIX, record_argv, SAMPLE_NS, SETTINGS, TYPES  # noqa: E402
 from wheelflat_ros import bags  # noqa: E402
 from wheelflat_ros.bags.live import cdr_time_ns, FLUSH_S, stamp_gaps  # noqa: E402
 from wheelflat_ros.bags.writer import typestore  # noqa: E402
@@ -52,16 +53,6 @@ from wheelflat_ros.cli import main  # noqa: E402
 import yaml  # noqa: E402
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-PREFIX = 'wheelflat-sim: error:'
-SETTINGS = ['end_position_m=5.8', 'flat_angle_mode=random', 'random_seed=7']
-TYPES = {
-    '/clock': 'rosgraph_msgs/msg/Clock',
-    '/wheel/contact_force': 'geometry_msgs/msg/WrenchStamped',
-    '/axlebox/imu': 'sensor_msgs/msg/Imu',
-    '/track/sleepers': 'sensor_msgs/msg/JointState',
-    '/wheel/state': 'sensor_msgs/msg/JointState',
-}
-SAMPLE_NS = 500_000                    # 2 kHz
 CLOCK_NS = 5_000_000                   # /clock every 5 ms
 #: The first start of the node may compile the numba kernels.
 START_TIMEOUT_S = 300.0
@@ -364,10 +355,7 @@ def test_live_samples_equal_the_offline_bag(live, tmp_path):
     got = raw_by_stamp(live['out'])
     last_ns = max(max(by_stamp) for by_stamp in got.values())
     offline = tmp_path / 'offline'
-    argv = ['record', '--out', str(offline), '--quiet', '--duration', f'{last_ns * 1e-9:.6f}']
-    for text in SETTINGS:
-        argv += ['--set', text]
-    assert main(argv) == 0
+    assert main(record_argv(offline, duration_s=last_ns * 1e-9)) == 0
     want = raw_by_stamp(offline)
     assert set(got) == set(want) == set(TYPES)
     for topic, by_stamp in got.items():

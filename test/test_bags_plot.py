@@ -29,14 +29,12 @@ import numpy as np
 import pytest
 from rosbags.rosbag2 import Writer
 from rosbags.typesys import get_typestore, Stores
+from bag_scenario import PASSAGES, PREFIX, record_argv, reference_runs, SETTINGS
 from wheelflat_ros import bags
 from wheelflat_ros.analysis import plots
 from wheelflat_ros.bags import plot_command
 from wheelflat_ros.cli import main, output_names, resolve_params
 
-PREFIX = 'wheelflat-sim: error:'
-SETTINGS = ['end_position_m=5.8', 'flat_angle_mode=random', 'random_seed=7']
-PASSAGES = 3
 FIGURES = ('fig10_contact_force.png', 'fig11_pad_forces.png', 'fig12_accelerations.png',
            'fig13_spectra.png')
 
@@ -50,19 +48,14 @@ def params():
 def bag(tmp_path_factory):
     """Record the three passages once (MCAP)."""
     out = tmp_path_factory.mktemp('plotbags') / 'run1'
-    argv = ['record', '--out', str(out), '--quiet', '--passages', str(PASSAGES)]
-    for text in SETTINGS:
-        argv += ['--set', text]
-    assert main(argv) == 0
+    assert main(record_argv(out)) == 0
     return out
 
 
 @pytest.fixture(scope='module')
 def reference(params):
     """``Simulation.run`` of the same passages, one after another on one Simulation."""
-    from wheelflat_ros.solver.simulation import Simulation
-    sim = Simulation(params)
-    return [sim.run() for _ in range(PASSAGES)]
+    return reference_runs(params)
 
 
 @pytest.fixture(scope='module')

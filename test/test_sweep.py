@@ -49,6 +49,14 @@ BIN = os.path.dirname(sys.executable)
 MACHINE_KEYS = ('wall_time_s',)
 
 
+def _wait_for_a_finished_case(proc, cases, timeout_s=120.0):
+    """Wait until the running sweep ``proc`` has finished a case into ``cases``."""
+    deadline = time.monotonic() + timeout_s
+    while not (cases.is_dir() and [n for n in os.listdir(cases) if n[0] != '.']):
+        assert proc.poll() is None and time.monotonic() < deadline
+        time.sleep(0.02)
+
+
 def _sweep_args(out, grid=GRID, settings=SETTINGS, *extra):
     argv = ['sweep', '--out', str(out), '--quiet']
     for text in grid:
@@ -235,10 +243,7 @@ def test_killed_sweep_resumes(tmp_path, capsys):
                             stderr=subprocess.DEVNULL)
     cases = out / 'cases'
     try:
-        deadline = time.monotonic() + 120
-        while not (cases.is_dir() and [n for n in os.listdir(cases) if n[0] != '.']):
-            assert proc.poll() is None and time.monotonic() < deadline
-            time.sleep(0.02)
+        _wait_for_a_finished_case(proc, cases)
     finally:
         proc.kill()
         proc.wait()
@@ -411,10 +416,7 @@ def test_sigint_stops_and_keeps_the_finished_cases(tmp_path, sig, status):
                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))
     cases = out / 'cases'
     try:
-        deadline = time.monotonic() + 120
-        while not (cases.is_dir() and [n for n in os.listdir(cases) if n[0] != '.']):
-            assert proc.poll() is None and time.monotonic() < deadline
-            time.sleep(0.02)
+        _wait_for_a_finished_case(proc, cases)
         proc.send_signal(sig)
         stdout, stderr = proc.communicate(timeout=60)
     finally:
