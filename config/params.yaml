@@ -6,9 +6,11 @@
     # -- scenario
     # Train speed V. [km/h]
     speed_kmh: 100.0
-    # Wheel position along the track at the start of a passage (sleeper 1 at 0 m; 5.435 m is sleeper 11). [m]
+    # Position of the wheel (of axle 1, the leading one, for the wagon) along the track at the start of a passage (sleeper 1 at 0 m; 5.435 m is sleeper 11; the wagon's default puts axle 4 on sleeper 6). [m]
+    # (vehicle_model wagon: 13.2175)
     start_position_m: 5.435
-    # Wheel position at which a passage ends (the default gives the paper's 0.56 s at 100 km/h). [m]
+    # Position of the wheel (of axle 1 for the wagon) at which a passage ends (the default gives the paper's 0.56 s at 100 km/h; the wagon's ends when axle 4 is where the wheel's passage ends). [m]
+    # (vehicle_model wagon: 31.4906)
     end_position_m: 20.9906
     # How the flat's angle at the start of a passage is chosen: 'fixed' uses flat_angle_deg, 'random' draws it uniformly from random_seed.
     flat_angle_mode: 'fixed'
@@ -27,7 +29,13 @@
     rounded_flat_length_mm: 100.0
     # Depth d of a rounded flat at its middle (flat_shape rounded). [mm]
     rounded_flat_depth_mm: 1.0
+    # Flat length of each wheel, axle 1 (leading) first, with the shape of flat_shape (the chord, or the arc of a rounded flat); 0 is a round wheel.  Empty: axle 1 has the flat of flat_length_mm (rounded_flat_length_mm), the others are round. [mm]
+    axle_flat_lengths_mm: []
+    # Flat angle of each wheel at the start of a passage (as flat_angle_deg), axle 1 first; empty: every wheel starts at flat_angle_deg (or its own random angle). [deg]
+    axle_flat_angles_deg: []
     # -- vehicle
+    # 'quarter': the paper's chain of four masses over one wheel (Appendix 2); 'wagon': the four-axle wagon over one rail (car body and two bogies in bounce and pitch, four wheel sets with their contact masses), built from the same per-wheel masses and springs.
+    vehicle_model: 'quarter'
     # Mass of the wheel in contact, m_bg1. [kg]
     contact_mass_kg: 110.0
     # Half the wheel set mass, m_bg2. [kg]
@@ -52,6 +60,17 @@
     contact_mass_damping_kns_m: 0.0
     # Gravitational acceleration g. [m/s^2]
     gravity_mps2: 9.81
+    # -- wagon
+    # Distance between the two axles of a bogie (the 18-100 bogie). [m]
+    bogie_wheelbase_m: 1.85
+    # Distance between the two bogie centres of the wagon. [m]
+    bogie_centre_distance_m: 8.65
+    # Pitch inertia of the half car body over one rail (mass 4 car_body_mass_kg). [kg m^2]
+    car_body_pitch_inertia_kgm2: 482000.0
+    # Pitch inertia of the half bogie frame over one rail (mass 2 bogie_mass_kg). [kg m^2]
+    bogie_pitch_inertia_kgm2: 760.0
+    # Distance of the car body's centre of gravity ahead of (+) or behind (-) the middle between the bogie centres: an off-centre load. [m]
+    car_body_load_offset_m: 0.0
     # -- wheel
     # Nominal wheel radius R_W0. [m]
     wheel_radius_m: 0.495
@@ -100,7 +119,8 @@
     # Height h of the running surface above the rail neutral axis (R65 rail), used only for the slip output (Eq. 63). [mm]
     rail_head_height_mm: 98.7
     # -- track
-    # Number of sleepers.
+    # Number of sleepers (the wagon needs a longer track, so that it stands on it whole at the start and end of a passage).
+    # (vehicle_model wagon: 64)
     n_sleepers: 41
     # Sleeper spacing L_p. [m]
     sleeper_spacing_m: 0.5435

@@ -65,10 +65,12 @@ def flat_angles(t, entry_rad=math.pi):
 def fake_result(record, dt=DT):
     """Wrap ``record`` in a RunResult with a stand-in model."""
     n_sleepers = record.pad_force.shape[1]
-    model = SimpleNamespace(n_dofs=123, n_sleepers=n_sleepers, flat_depth=2.5e-3,
+    model = SimpleNamespace(n_dofs=123, n_sleepers=n_sleepers, flat_depth=np.array([2.5e-3]),
+                            n_wheels=1,
                             psi=np.zeros(7), speed=27.0, spin=2.0 * math.pi / REVOLUTION_S,
                             nominal_radius=0.495)
     params = {'speed_kmh': 97.2, 'flat_shape': 'chord', 'flat_length_mm': 100.0,
+              'vehicle_model': 'quarter', 'axle_flat_lengths_mm': [],
               'rounded_flat_length_mm': 80.0, 'contact_model': 'distributed',
               'time_step_s': dt, 'instrumented_sleepers': [2, 3, 4]}
     return RunResult(params, model, record, STATIC_N, 0.25, record.n_samples, dt)

@@ -65,7 +65,8 @@ def test_bench_json_of_chosen_cases(capsys):
     assert [r['case'] for r in rows] == ['sleepers_41', 'sleepers_81']   # standard order
     for row in rows:
         assert tuple(row) == bench.JSON_KEYS
-        numbers = [row[k] for k in bench.JSON_KEYS if k != 'case']
+        assert row['vehicle_model'] == 'quarter'
+        numbers = [row[k] for k in bench.JSON_KEYS if k not in ('case', 'vehicle_model')]
         assert all(math.isfinite(v) and v > 0 for v in numbers), row
         assert row['dt_s'] == 2e-5 and row['contact_points'] == 1001
         assert row['rtf'] == pytest.approx(row['dt_s'] / (row['us_per_step'] * 1e-6))

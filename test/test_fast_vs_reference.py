@@ -33,10 +33,11 @@ def assert_matches_reference(fast, ref, rel=1e-6):
     a wrong Jacobian entry shows as 1e-3 or more.
     """
     np.testing.assert_allclose(fast.t, ref['t'], rtol=0, atol=1e-15)
-    for fast_series, ref_series in ((fast.contact_force, ref['contact_force']),
+    axle = fast.axle_number - 1
+    for fast_series, ref_series in ((fast.contact_force, ref['contact_force'][:, axle]),
                                     (fast.pad_force, ref['pad_force']),
                                     (fast.vehicle_acceleration,
-                                     ref['vehicle_acceleration'])):
+                                     ref['vehicle_acceleration'][:, axle])):
         assert fast_series.max() == pytest.approx(ref_series.max(), rel=rel)
         scale = np.abs(ref_series).max()
         np.testing.assert_allclose(fast_series, ref_series, atol=rel * scale)

@@ -32,8 +32,8 @@ import scipy.sparse.linalg as spla
 from wheelflat_ros import schema
 from wheelflat_ros.model.compiled import compile_model
 from wheelflat_ros.solver.fpenv import flush_subnormals, restore_fp_control, X86_64
-from wheelflat_ros.solver.newmark import (make_integrator, newmark_matrix, window_inverse,
-                                          window_set)
+from wheelflat_ros.solver.newmark import (make_integrator, make_work_window, newmark_matrix,
+                                          set_inverse, window_unknowns)
 from wheelflat_ros.solver.simulation import Simulation
 from wheelflat_ros.solver.substructure import solve, solve_work, substructure, track_partition
 
@@ -46,6 +46,9 @@ CASES = [
       'end_position_m': 0.7, 'instrumented_sleepers': [2]}, 5e-5, 1e-10),
     ({'elements_per_bay': 3, 'voided_sleepers': [5, 6], 'rail_rayleigh_alpha_per_s': 4.0,
       'rail_rayleigh_beta_s': 2e-5}, 5e-5, 1e-10),
+    # the wagon: four windows, the cross bands between them, voided pads between axles
+    ({'vehicle_model': 'wagon', 'elements_per_bay': 4, 'voided_sleepers': [20, 30]}, 1e-4,
+     1e-10),
 ]
 
 
@@ -87,7 +90,7 @@ def test_solve_from_the_wheel_on_equals_superlu(overrides, dt, tol):
             rhs[2 * j * epb:2 * j * epb + 2] = rng.standard_normal(2)
             rhs[2 * model.n_nodes + 4 * j:2 * model.n_nodes + 4 * j + 4] = \
                 rng.standard_normal(4)
-        rhs[model.first_vehicle:] = rng.standard_normal(4)
+        rhs[model.first_vehicle:] = rng.standard_normal(model.n_dofs - model.first_vehicle)
         out = np.full(model.n_dofs, np.nan)
         s_lo, s_hi = min(sleepers, default=n_bays + 1), max(sleepers, default=-1)
         solve(sub, rhs, out, solve_work(sub), lo, hi, s_lo, s_hi, 0, n_bays)
@@ -110,13 +113,19 @@ def test_tabulated_inverse_on_the_window_equals_the_dense_inverse(overrides, dt,
     model, integ, a = _setup(overrides, dt)
     inverse = np.linalg.inv(a.toarray())
     track = model.n_elements * model.element_length
-    for x in np.linspace(model.window_half, track - model.window_half, 7):
-        dofs, *_ = window_set(model, x)
-        g = np.full((dofs.size, dofs.size), np.nan)
-        window_inverse(integ.inv_band, integ.inv_void, integ.void_index, integ.inv_vehicle,
-                       model.first_vehicle, dofs, dofs.size, g)
+    win = make_work_window(model)
+    span = model.axle_offsets[-1]
+    for x in np.linspace(model.window_half + span, track - model.window_half, 7):
+        m = window_unknowns(model, x, win)
+        dofs = win.dofs[:m]
+        g = np.full((m, m), np.nan)
+        set_inverse(integ, model.first_vehicle, win, model.n_wheels, g)
         ref = inverse[np.ix_(dofs, dofs)]
         assert np.max(np.abs(g - ref)) <= tol * np.max(np.abs(ref)), x
+        if model.n_wheels > 1:      # the wheels' blocks are coupled, above the tolerance
+            first = slice(win.start[0], win.start[1])
+            second = slice(win.start[1], win.start[2])
+            assert np.max(np.abs(ref[first, second])) > 1e3 * tol * np.max(np.abs(ref))
 
 
 def test_a_bay_that_differs_is_refused():

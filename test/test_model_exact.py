@@ -228,7 +228,7 @@ def test_hertz_and_distributed_models_agree_on_a_round_wheel():
         sim = Simulation(params(flat_length_mm=0.0, contact_model=model))
         passage = sim.start_passage()
         u = passage.static_u
-        results[model] = u[sim.model.iq1]
+        results[model] = u[sim.model.contact_dofs[0]]
         assert passage.static_contact_force == pytest.approx(sim.model.vehicle_weight,
                                                              rel=1e-3)
     assert results['distributed'] == pytest.approx(results['hertz'], abs=0.5e-6)
@@ -326,7 +326,7 @@ def test_voided_sleeper_dynamics_match_the_reference():
     fast = sim.start_passage(math.pi).advance(800)
     closed = fast.pad_force[:, 12] > 0.0
     assert closed.any() and not closed.all()           # the gap closed
-    np.testing.assert_allclose(fast.contact_force, ref['contact_force'],
+    np.testing.assert_allclose(fast.contact_force, ref['contact_force'][:, 0],
                                atol=1e-6 * ref['contact_force'].max())
     np.testing.assert_allclose(fast.pad_force, ref['pad_force'],      # voided one too
                                atol=1e-6 * ref['pad_force'].max())

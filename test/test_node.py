@@ -262,7 +262,8 @@ def test_every_schema_parameter_is_described(running):
     kinds = {'float': ParameterType.PARAMETER_DOUBLE, 'int': ParameterType.PARAMETER_INTEGER,
              'bool': ParameterType.PARAMETER_BOOL, 'str': ParameterType.PARAMETER_STRING,
              'path': ParameterType.PARAMETER_STRING,
-             'int_list': ParameterType.PARAMETER_INTEGER_ARRAY}
+             'int_list': ParameterType.PARAMETER_INTEGER_ARRAY,
+             'float_list': ParameterType.PARAMETER_DOUBLE_ARRAY}
     for spec, desc in zip(schema.PARAMETERS, response.descriptors):
         assert desc.name == spec.name
         assert desc.type == kinds[spec.type], spec.name
@@ -271,7 +272,7 @@ def test_every_schema_parameter_is_described(running):
         if spec.unit:
             assert f'[{spec.unit}]' in desc.description, spec.name
         assert spec.allowed() in desc.additional_constraints
-        if spec.type == 'float':
+        if spec.type in ('float', 'float_list'):
             (rng,) = desc.floating_point_range
             assert (rng.from_value, rng.to_value, rng.step) == (spec.min, spec.max, 0.0)
         elif spec.type in ('int', 'int_list'):
@@ -284,11 +285,11 @@ def test_parameter_values_are_the_resolved_set(running):
     got_all = probe.get_typed(*[p.name for p in schema.PARAMETERS])
     expected = schema.resolve(OVERRIDES)
     for spec, got in zip(schema.PARAMETERS, got_all):
-        if spec.type == 'int_list' and not expected[spec.name]:
+        if spec.type in ('int_list', 'float_list') and not expected[spec.name]:
             # ROS has no typed empty array: an empty list is INTEGER_ARRAY, not set.
             assert got.type_ == Parameter.Type.NOT_SET, spec.name
             continue
-        value = list(got.value) if spec.type == 'int_list' else got.value
+        value = list(got.value) if spec.type in ('int_list', 'float_list') else got.value
         assert value == expected[spec.name], spec.name
     assert node.values == expected
 

@@ -67,8 +67,9 @@ def _expected(sim, passage):
     w, w_dot = (n * u[idx]).sum(1), (n * v[idx]).sum(1)
     slope, slope_dot = (dn * u[idx]).sum(1), (dn * v[idx]).sum(1)
     curvature = (ddn * u[idx]).sum(1)
-    pen = w - u[m.iq1] - geo.gap                                      # Eq. 32
-    rate = w_dot + (m.speed + geo.offset_rate) * slope - v[m.iq1] - geo.gap_rate
+    pen = w - u[m.contact_dofs[0]] - geo.gap                          # Eq. 32
+    rate = (w_dot + (m.speed + geo.offset_rate) * slope - v[m.contact_dofs[0]]
+            - geo.gap_rate)
     d = 1.0 + m.damping_factor * rate                                  # Eq. 40
     f = np.where((pen > 0) & (d > 0), geo.stiffness * pen * d, 0.0)    # Eq. 36, n = 1
     slip = (m.speed - m.spin * geo.radius * m.cos_psi

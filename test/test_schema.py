@@ -229,7 +229,8 @@ def test_names_are_unique_and_described():
     assert len(names) == len(set(names))
     for param in schema.PARAMETERS:
         assert param.description.strip(), param.name
-        assert param.type in ('float', 'int', 'bool', 'str', 'path', 'int_list'), param.name
+        assert param.type in ('float', 'int', 'bool', 'str', 'path', 'int_list',
+                              'float_list'), param.name
 
 
 # -- generated files ---------------------------------------------------------

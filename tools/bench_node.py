@@ -241,6 +241,8 @@ def main(argv=None):
                         help='wall seconds skipped after the first /clock (default 3)')
     parser.add_argument('--rates', default='1000,2000,5000,10000,25000,50000',
                         help='sample rates tried, rising (Hz, comma-separated)')
+    parser.add_argument('--base', default='',
+                        help="parameters of every run, e.g. 'vehicle_model:=wagon'")
     parser.add_argument('--light', default='time_step_s:=0.0001 contact_model:=hertz',
                         help='parameters of the lighter scenario for the rate search '
                              'when the solver cannot hold 1.0 with the defaults')
@@ -249,7 +251,12 @@ def main(argv=None):
     rows = []
     log_dir = tempfile.mkdtemp(prefix='bench_node_')
 
+    base_overrides = parse_light(args.base)
+
     def run(label, overrides):
+        overrides = dict(base_overrides, **overrides)
+        if base_overrides:
+            label = f'{label} ({args.base})'
         result = measure(overrides, args.duration, args.warmup, log_dir,
                          f"{label} at {overrides.get('sample_rate_hz', 2000.0):g} Hz")
         rows.append(row(label, float(overrides.get('sample_rate_hz', 2000.0)), result))
@@ -269,7 +276,7 @@ def main(argv=None):
         if not held(base) and base['solver_rtf'] < 1.0:
             scenario, extra = f'light ({args.light})', parse_light(args.light)
         limit = 1.0 / float(extra.get('time_step_s', base['time_step_s']))
-        rates = [r for r in (float(x) for x in args.rates.split(',')) if r <= limit]
+        rates = [r for r in (float(x) for x in args.rates.split(',') if x) if r <= limit]
         best = fail = None
         for rate in rates:
             result = run(scenario, dict(extra, real_time_factor=1.0, sample_rate_hz=rate))
@@ -283,7 +290,9 @@ def main(argv=None):
                 result = run(scenario, dict(extra, real_time_factor=1.0, sample_rate_hz=mid))
                 best = mid if held(result) else best
         print()
-        if best is None:
+        if not rates:
+            print('No sample rate search (--rates is empty).')
+        elif best is None:
             print(f'No sample rate held real_time_factor 1.0 ({scenario}).')
         else:
             more = ' (the highest tried)' if fail is None else ''

@@ -119,7 +119,7 @@ def main():
     advance = instrumented_advance()
     names = newmark.SECTIONS
     profile = sim.work.profile
-    out = np.zeros((args.steps, n_columns(sim.model.n_sleepers)))
+    out = np.zeros((args.steps, n_columns(sim.model.n_sleepers, sim.model.n_wheels)))
 
     def run():
         passage = sim.start_passage()

@@ -73,6 +73,15 @@ def standard_cases(quick: bool = False) -> List[Case]:
     for npts in (1001, 2001, 4001, 8001):
         cases.append(Case(f'contact_points_{npts}', dict(standard, contact_points=npts),
                           2000, repeats))
+    # the wagon over its default track at the default dt: axle 1's flat
+    # strikes 2 ms in, axle 3's (the same flat, 120 degrees later) 22 ms in
+    wagon = dict(impact, vehicle_model='wagon', axle_flat_lengths_mm=[100.0, 0.0, 100.0, 0.0],
+                 axle_flat_angles_deg=[impact['flat_angle_deg'], 180.0,
+                                       impact['flat_angle_deg'] + 0.02 * (100 / 3.6)
+                                       / 0.495 * 180 / math.pi, 180.0])
+    cases += [Case('wagon', wagon, 4000, repeats),
+              Case(f'wagon_{rate / 1000:g}kHz_samples', wagon, 4000, repeats,
+                   round(1.0 / (rate * lookup('time_step_s').default)))]
     return cases
 
 
@@ -97,7 +106,8 @@ def run_case(case: Case) -> Dict:
         wall += elapsed
         per_step.append(elapsed / max(done, 1) * 1e6)
     median = statistics.median(per_step)
-    return {'case': case.name, 'us_per_step': median, 'us_per_step_min': min(per_step),
+    return {'case': case.name, 'vehicle_model': sim.params['vehicle_model'],
+            'us_per_step': median, 'us_per_step_min': min(per_step),
             'us_per_step_max': max(per_step), 'rtf': dt / (median * 1e-6),
             'n_dofs': sim.model.n_dofs, 'contact_points': int(sim.model.psi.shape[0]),
             'dt_s': dt, 'wall_s': wall, 'steps': case.steps, 'repeats': case.repeats}
@@ -159,7 +169,8 @@ HEADER = (f"{'case':<22} {'us/step':>8} {'min':>8} {'max':>8} {'rtf':>7} {'dofs'
 
 
 #: The keys of a ``--json`` line.
-JSON_KEYS = ('case', 'us_per_step', 'rtf', 'n_dofs', 'contact_points', 'dt_s', 'wall_s')
+JSON_KEYS = ('case', 'vehicle_model', 'us_per_step', 'rtf', 'n_dofs', 'contact_points', 'dt_s',
+             'wall_s')
 
 
 def bench_command(args) -> int:

@@ -44,7 +44,8 @@ class Parameter:
     """One entry of the schema."""
 
     name: str
-    type: str            # 'float', 'int', 'bool', 'str' (one of choices), 'path', 'int_list'
+    # type: 'float', 'int', 'bool', 'str' (one of choices), 'path', 'int_list', 'float_list'
+    type: str
     default: Any
     unit: str
     description: str
@@ -54,6 +55,7 @@ class Parameter:
     max: Optional[float] = None
     choices: Optional[Tuple[str, ...]] = None
     exclusive_min: bool = False   # ``min`` itself not allowed
+    wagon_default: Any = None     # the default under vehicle_model wagon, if it differs
 
     def allowed(self) -> str:
         """Describe the allowed values in words, for error messages."""
@@ -67,6 +69,8 @@ class Parameter:
         rng = f'{lo}{_fmt(self.min)}, {_fmt(self.max)}]'
         if self.type == 'int_list':
             return f'a list of integers in {rng}'
+        if self.type == 'float_list':
+            return f'a list of finite numbers in {rng}' + (f' {self.unit}' if self.unit else '')
         kind = 'an integer' if self.type == 'int' else 'a finite number'
         return f'{kind} in {rng}' + (f' {self.unit}' if self.unit else '')
 
@@ -98,7 +102,21 @@ class Parameter:
             if len(set(out)) != len(out):
                 raise ParameterError(f'{where}: got {value!r}, entries must not repeat')
             return sorted(out)
+        if self.type == 'float_list':
+            if isinstance(value, str):
+                value = _parse_float_list(value, where, self)
+            if not isinstance(value, (list, tuple)):
+                raise ParameterError(
+                    f'{where}: got {value!r}, allowed {self.allowed()}')
+            return [self._number(v, where, integer=False) for v in value]
         return self._number(value, where, integer=(self.type == 'int'))
+
+    def default_for(self, vehicle_model: str) -> Any:
+        """Return the default under ``vehicle_model`` (a fresh list for a list)."""
+        value = self.default
+        if vehicle_model == 'wagon' and self.wagon_default is not None:
+            value = self.wagon_default
+        return list(value) if isinstance(value, list) else value
 
     def _number(self, value: Any, where: str, integer: bool):
         if isinstance(value, str):
@@ -144,6 +162,16 @@ def _parse_int_list(text: str, where: str, p: 'Parameter') -> List[int]:
         raise ParameterError(f'{where}: got {text!r}, allowed {p.allowed()}') from None
 
 
+def _parse_float_list(text: str, where: str, p: 'Parameter') -> List[float]:
+    text = text.strip().strip('[]')
+    if not text:
+        return []
+    try:
+        return [float(t) for t in text.split(',')]
+    except ValueError:
+        raise ParameterError(f'{where}: got {text!r}, allowed {p.allowed()}') from None
+
+
 def _p(name, type_, default, unit, description, group, live=True, **kw):
     return Parameter(name, type_, default, unit, description, group, live, **kw)
 
@@ -157,11 +185,15 @@ PARAMETERS: Tuple[Parameter, ...] = (
     _p('speed_kmh', 'float', 100.0, 'km/h', 'Train speed V.', 'scenario',
        min=0.0, max=300.0, exclusive_min=True),
     _p('start_position_m', 'float', 5.435, 'm',
-       'Wheel position along the track at the start of a passage '
-       '(sleeper 1 at 0 m; 5.435 m is sleeper 11).', 'scenario', min=0.0, max=1e4),
+       'Position of the wheel (of axle 1, the leading one, for the wagon) along the track '
+       'at the start of a passage (sleeper 1 at 0 m; 5.435 m is sleeper 11; the '
+       "wagon's default puts axle 4 on sleeper 6).", 'scenario', min=0.0, max=1e4,
+       wagon_default=13.2175),
     _p('end_position_m', 'float', 20.9906, 'm',
-       'Wheel position at which a passage ends (the default gives the '
-       "paper's 0.56 s at 100 km/h).", 'scenario', min=0.0, max=1e4),
+       'Position of the wheel (of axle 1 for the wagon) at which a passage ends (the '
+       "default gives the paper's 0.56 s at 100 km/h; the wagon's ends when axle 4 is "
+       "where the wheel's passage ends).", 'scenario', min=0.0, max=1e4,
+       wagon_default=31.4906),
     _p('flat_angle_mode', 'str', 'fixed', '',
        "How the flat's angle at the start of a passage is chosen: 'fixed' uses "
        "flat_angle_deg, 'random' draws it uniformly from random_seed.",
@@ -190,7 +222,22 @@ PARAMETERS: Tuple[Parameter, ...] = (
     _p('rounded_flat_depth_mm', 'float', 1.0, 'mm',
        'Depth d of a rounded flat at its middle (flat_shape rounded).', 'flat',
        min=0.0, max=10.0),
+    _p('axle_flat_lengths_mm', 'float_list', [], 'mm',
+       'Flat length of each wheel, axle 1 (leading) first, with the shape of flat_shape '
+       '(the chord, or the arc of a rounded flat); 0 is a round wheel.  Empty: axle 1 '
+       'has the flat of flat_length_mm (rounded_flat_length_mm), the others are round.',
+       'flat', min=0.0, max=400.0),
+    _p('axle_flat_angles_deg', 'float_list', [], 'deg',
+       'Flat angle of each wheel at the start of a passage (as flat_angle_deg), axle 1 '
+       'first; empty: every wheel starts at flat_angle_deg (or its own random angle).',
+       'flat', min=0.0, max=360.0),
     # -- vehicle (Appendix 2) ----------------------------------------------
+    _p('vehicle_model', 'str', 'quarter', '',
+       "'quarter': the paper's chain of four masses over one wheel (Appendix 2); "
+       "'wagon': the four-axle wagon over one rail (car body and two bogies in bounce "
+       'and pitch, four wheel sets with their contact masses), built from the same '
+       'per-wheel masses and springs.', 'vehicle', live=False,
+       choices=('quarter', 'wagon')),
     _p('contact_mass_kg', 'float', 110.0, 'kg', 'Mass of the wheel in contact, m_bg1.',
        'vehicle', min=0.0, max=1e4, exclusive_min=True),
     _p('wheelset_mass_kg', 'float', 640.0, 'kg', 'Half the wheel set mass, m_bg2.',
@@ -221,6 +268,23 @@ PARAMETERS: Tuple[Parameter, ...] = (
        min=0.0, max=1e5),
     _p('gravity_mps2', 'float', 9.81, 'm/s^2', 'Gravitational acceleration g.',
        'vehicle', min=0.0, max=20.0, exclusive_min=True),
+    # -- wagon (vehicle_model wagon) --------------------------------------------
+    _p('bogie_wheelbase_m', 'float', 1.85, 'm',
+       'Distance between the two axles of a bogie (the 18-100 bogie).', 'wagon',
+       live=False, min=0.5, max=5.0),
+    _p('bogie_centre_distance_m', 'float', 8.65, 'm',
+       'Distance between the two bogie centres of the wagon.', 'wagon', live=False,
+       min=1.0, max=100.0),
+    _p('car_body_pitch_inertia_kgm2', 'float', 4.82e5, 'kg m^2',
+       'Pitch inertia of the half car body over one rail (mass 4 car_body_mass_kg).',
+       'wagon', live=False, min=0.0, max=1e9, exclusive_min=True),
+    _p('bogie_pitch_inertia_kgm2', 'float', 760.0, 'kg m^2',
+       'Pitch inertia of the half bogie frame over one rail (mass 2 bogie_mass_kg).',
+       'wagon', live=False, min=0.0, max=1e7, exclusive_min=True),
+    _p('car_body_load_offset_m', 'float', 0.0, 'm',
+       "Distance of the car body's centre of gravity ahead of (+) or behind (-) the "
+       'middle between the bogie centres: an off-centre load.', 'wagon', live=False,
+       min=-50.0, max=50.0),
     # -- wheel ----------------------------------------------------------------
     _p('wheel_radius_m', 'float', 0.495, 'm', 'Nominal wheel radius R_W0.', 'wheel',
        min=0.1, max=1.5),
@@ -284,8 +348,9 @@ PARAMETERS: Tuple[Parameter, ...] = (
        'Height h of the running surface above the rail neutral axis (R65 rail), '
        'used only for the slip output (Eq. 63).', 'rail', min=0.0, max=500.0),
     # -- track (Eqs. 15-23, Appendix 1) ----------------------------------------
-    _p('n_sleepers', 'int', 41, '', 'Number of sleepers.', 'track', live=False,
-       min=3, max=2001),
+    _p('n_sleepers', 'int', 41, '', 'Number of sleepers (the wagon needs a longer '
+       'track, so that it stands on it whole at the start and end of a passage).',
+       'track', live=False, min=3, max=2001, wagon_default=64),
     _p('sleeper_spacing_m', 'float', 0.5435, 'm', 'Sleeper spacing L_p.', 'track',
        live=False, min=0.1, max=2.0),
     _p('elements_per_bay', 'int', 10, '', 'Rail beam elements between two sleepers.',
@@ -422,10 +487,15 @@ PARAMETERS: Tuple[Parameter, ...] = (
 BY_NAME: Dict[str, Parameter] = {p.name: p for p in PARAMETERS}
 
 
-def defaults() -> Dict[str, Any]:
-    """Return a fresh dict of every parameter at its default."""
-    return {p.name: (list(p.default) if isinstance(p.default, list) else p.default)
-            for p in PARAMETERS}
+def defaults(vehicle_model: str = 'quarter') -> Dict[str, Any]:
+    """Return a fresh dict of every parameter at its default under ``vehicle_model``."""
+    values = {p.name: p.default_for(vehicle_model) for p in PARAMETERS}
+    values['vehicle_model'] = vehicle_model
+    return values
+
+
+#: The parameters whose default depends on vehicle_model.
+VEHICLE_DEFAULTS = tuple(p.name for p in PARAMETERS if p.wagon_default is not None)
 
 
 def lookup(name: str) -> Parameter:
@@ -445,9 +515,58 @@ def flat_length_m(values: Mapping[str, Any]) -> float:
     return 1e-3 * values['flat_length_mm']
 
 
+def axle_count(values: Mapping[str, Any]) -> int:
+    """Return the number of wheels of the vehicle model: 1 (quarter) or 4 (wagon)."""
+    return 4 if values['vehicle_model'] == 'wagon' else 1
+
+
+def axle_offsets_m(values: Mapping[str, Any]) -> List[float]:
+    """Distance of each axle behind axle 1, the leading one [m]."""
+    if values['vehicle_model'] != 'wagon':
+        return [0.0]
+    a, b = values['bogie_wheelbase_m'], values['bogie_centre_distance_m']
+    return [0.0, a, b, a + b]
+
+
+def axle_flat_lengths_m(values: Mapping[str, Any]) -> List[float]:
+    """Length of each wheel's flat, axle 1 first [m] (0: a round wheel)."""
+    given = values['axle_flat_lengths_mm']
+    if given:
+        return [1e-3 * v for v in given]
+    return [flat_length_m(values)] + [0.0] * (axle_count(values) - 1)
+
+
+def axle_flat_angles_deg(values: Mapping[str, Any]) -> List[float]:
+    """Return the fixed flat angle of each wheel at the start of a passage [deg]."""
+    given = values['axle_flat_angles_deg']
+    return list(given) if given else [values['flat_angle_deg']] * axle_count(values)
+
+
 def contact_window_half_width_m(values: Mapping[str, Any]) -> float:
-    """Half-width of the contact window: half the flat plus the margin [m]."""
-    return 0.5 * flat_length_m(values) + 1e-3 * values['contact_margin_mm']
+    """Half-width of the contact window: half the longest flat plus the margin [m]."""
+    return 0.5 * max(axle_flat_lengths_m(values)) + 1e-3 * values['contact_margin_mm']
+
+
+def _check_axles(values: Mapping[str, Any]) -> None:
+    """Check the per-axle lists and the wagon's geometry against the vehicle model."""
+    n = axle_count(values)
+    for name in ('axle_flat_lengths_mm', 'axle_flat_angles_deg'):
+        if values[name] and len(values[name]) != n:
+            raise ParameterError(
+                f'parameter {name!r}: got {len(values[name])} entries, allowed {n} '
+                f"(one per axle of vehicle_model {values['vehicle_model']}) or none")
+    if n > 1:
+        window = 2e3 * contact_window_half_width_m(values)
+        if 1e3 * values['bogie_wheelbase_m'] <= window + 2e3 * values['sleeper_spacing_m'] \
+                / values['elements_per_bay']:
+            raise ParameterError(
+                f"parameter 'bogie_wheelbase_m': got {values['bogie_wheelbase_m']:g}, the "
+                f'contact windows ({window:g} mm wide) of two axles must not overlap')
+        if values['bogie_centre_distance_m'] <= values['bogie_wheelbase_m']:
+            raise ParameterError(
+                f"parameter 'bogie_centre_distance_m': got "
+                f"{values['bogie_centre_distance_m']:g}, must exceed bogie_wheelbase_m "
+                f"({values['bogie_wheelbase_m']:g} m): the bogies would overlap")
 
 
 #: Defects placed at one point of the track: (depth, length, position) names.
@@ -480,22 +599,26 @@ def _check_irregularities(values: Mapping[str, Any], track_length: float) -> Non
             f"{values['wheel_polygon_amplitude_mm']:g}, allowed 1..60 for a polygonal "
             'wheel (or set the amplitude to 0)')
     if values['flat_shape'] == 'rounded':
-        length = values['rounded_flat_length_mm']
+        flats = [v for v in values['axle_flat_lengths_mm'] if v > 0.0]
+        length = min(flats) if flats else values['rounded_flat_length_mm']
+        source = 'axle_flat_lengths_mm' if flats else 'rounded_flat_length_mm'
         if values['rounded_flat_depth_mm'] >= 0.25 * length:
             raise ParameterError(
                 f"parameter 'rounded_flat_depth_mm': got {values['rounded_flat_depth_mm']:g}, "
-                f'must be below a quarter of rounded_flat_length_mm ({0.25 * length:g} mm)')
+                f'must be below a quarter of {source} ({0.25 * length:g} mm)')
 
 
 def check_consistency(values: Mapping[str, Any]) -> None:
     """Check the combinations of parameters that single ranges cannot express."""
-    length_m = flat_length_m(values)
     radius = values['wheel_radius_m']
+    given = values['axle_flat_lengths_mm']
+    length_m = max(axle_flat_lengths_m(values)) if given else flat_length_m(values)
     if length_m >= 2.0 * radius * math.sin(math.radians(30.0)):
-        name = ('rounded_flat_length_mm' if values['flat_shape'] == 'rounded'
-                else 'flat_length_mm')
+        name = ('axle_flat_lengths_mm' if given else 'rounded_flat_length_mm'
+                if values['flat_shape'] == 'rounded' else 'flat_length_mm')
+        shown = 1e3 * length_m
         raise ParameterError(
-            f'parameter {name!r}: got {values[name]:g}, a flat '
+            f'parameter {name!r}: got {shown:g}, a flat '
             f'on a wheel of radius {radius:g} m must be shorter than '
             f'{2e3 * radius * math.sin(math.radians(30.0)):g} mm '
             '(a chord of at most 60 degrees)')
@@ -508,13 +631,16 @@ def check_consistency(values: Mapping[str, Any]) -> None:
             f'{2 * half_window_mm:g} mm contact window needs at least {need} points '
             '(spacing at most 0.5 mm)')
     track_length = (values['n_sleepers'] - 1) * values['sleeper_spacing_m']
-    lo = half_window_mm * 1e-3
-    hi = track_length - lo
+    _check_axles(values)
+    span = max(axle_offsets_m(values))
+    lo = half_window_mm * 1e-3 + span
+    hi = track_length - half_window_mm * 1e-3
+    behind = (f' and {span:g} m behind it for the last axle' if span else '')
     for name in ('start_position_m', 'end_position_m'):
         if not lo <= values[name] <= hi:
             raise ParameterError(
                 f'parameter {name!r}: got {values[name]:g}, allowed [{lo:g}, {hi:g}] m '
-                f'(the contact window must stay on the {track_length:g} m track)')
+                f'(the contact window must stay on the {track_length:g} m track{behind})')
     step_m = values['speed_kmh'] / 3.6 * values['time_step_s']
     if values['end_position_m'] < values['start_position_m'] + step_m:
         raise ParameterError(
@@ -542,7 +668,17 @@ def resolve(overrides: Mapping[str, Any], base: Optional[Mapping[str, Any]] = No
     Returns the complete, validated and consistent parameter set; raises
     ParameterError naming the first bad input.
     """
-    values = dict(base) if base is not None else defaults()
+    vehicle = BY_NAME['vehicle_model']
+    if base is None:
+        model = vehicle.validate(overrides.get('vehicle_model', vehicle.default))
+        values = defaults(model)
+    else:
+        values = dict(base)
+        model = vehicle.validate(overrides.get('vehicle_model', values['vehicle_model']))
+        before = values['vehicle_model']
+        for name in VEHICLE_DEFAULTS:      # untouched defaults follow the vehicle
+            if name not in overrides and values[name] == BY_NAME[name].default_for(before):
+                values[name] = BY_NAME[name].default_for(model)
     for name, value in overrides.items():
         values[name] = lookup(name).validate(value)
     check_consistency(values)
@@ -628,24 +764,34 @@ def to_yaml() -> str:
             lines.append(f'    # -- {group}')
         unit = f' [{p.unit}]' if p.unit else ''
         lines.append(f'    # {p.description}{unit}')
+        if p.wagon_default is not None:
+            lines.append(f"    # (vehicle_model wagon: {_yaml_value(p, 'wagon')})")
         lines.append(f'    {p.name}: {_yaml_value(p)}')
     return '\n'.join(lines) + '\n'
 
 
-def _yaml_value(p: Parameter) -> str:
+def _yaml_value(p: Parameter, vehicle_model: str = 'quarter') -> str:
+    """Return the default of ``p`` under ``vehicle_model`` as YAML text."""
+    value = p.default_for(vehicle_model)
     if p.type == 'bool':
-        return 'true' if p.default else 'false'
+        return 'true' if value else 'false'
     if p.type in ('str', 'path'):
-        return f"'{p.default}'"
+        return f"'{value}'"
     if p.type == 'int_list':
-        return '[' + ', '.join(str(v) for v in p.default) + ']'
+        return '[' + ', '.join(str(v) for v in value) + ']'
+    if p.type == 'float_list':
+        return '[' + ', '.join(_yaml_float(v) for v in value) + ']'
     if p.type == 'float':
-        text = repr(float(p.default))
-        if 'e' in text and '.' not in text:     # YAML 1.1 floats need a '.'
-            mantissa, exponent = text.split('e')
-            text = f'{mantissa}.0e{exponent}'
-        return text
-    return str(p.default)
+        return _yaml_float(value)
+    return str(value)
+
+
+def _yaml_float(value: float) -> str:
+    text = repr(float(value))
+    if 'e' in text and '.' not in text:     # YAML 1.1 floats need a '.'
+        mantissa, exponent = text.split('e')
+        text = f'{mantissa}.0e{exponent}'
+    return text
 
 
 def to_markdown_table() -> str:
@@ -654,7 +800,10 @@ def to_markdown_table() -> str:
             '| --- | --- | --- | --- | --- | --- | --- |']
     for p in PARAMETERS:
         allowed = p.allowed().replace('|', '\\|')
-        rows.append(f'| `{p.name}` | {p.type} | {p.unit} | `{_yaml_value(p)}` | '
+        default = f'`{_yaml_value(p)}`'
+        if p.wagon_default is not None:
+            default += f" (wagon: `{_yaml_value(p, 'wagon')}`)"
+        rows.append(f'| `{p.name}` | {p.type} | {p.unit} | {default} | '
                     f"{allowed} | {'yes' if p.live else 'no'} | {p.description} |")
     return '\n'.join(rows) + '\n'
 

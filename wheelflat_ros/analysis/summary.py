@@ -91,38 +91,74 @@ def _per_sleeper(values_n: Sequence[float]) -> Dict[str, float]:
     return {str(j + 1): _kn(v) for j, v in enumerate(values_n)}
 
 
-def summarize(result) -> Dict[str, Any]:
-    """Return the summary of a run as a dict of plain JSON values."""
-    rec, model, p = result.record, result.model, result.params
-    if rec.n_samples == 0:
-        raise ValueError('the run recorded no time step')
+def wheel_summary(rec, model, wheel: int, static_n: float, params) -> Dict[str, Any]:
+    """Return the contact and axlebox numbers of one wheel (``rec``: its axle's record)."""
     t, force = rec.t, rec.contact_force
-    dt = float(result.dt_s)
-    static = float(result.static_contact_force)
     i_peak = int(np.argmax(force))
+    given = params['axle_flat_lengths_mm']
+    length_mm = float(given[wheel]) if given else (
+        float(flat_length_m(params)) * 1e3 if wheel == 0 else 0.0)
     impacts = impact_indices(t, force, rec.flat_angle, 2.0 * math.pi / model.spin,
-                             IMPACT_FACTOR * static)
-    pads = rec.pad_force
-    pad_row, pad_col = np.unravel_index(int(np.argmax(pads)), pads.shape)
+                             IMPACT_FACTOR * static_n) if length_mm > 0.0 else []
     axlebox = rec.vehicle_acceleration[:, 1]
-    body = rec.vehicle_acceleration[:, 3]
-    f_hz, f_amp = spectrum_peak(force, dt, PEAK_MIN_HZ)
-    a_hz, a_amp = spectrum_peak(axlebox, dt, PEAK_MIN_HZ)
     return {
-        # scenario
-        'speed_kmh': float(p['speed_kmh']),
-        'flat_shape': str(p['flat_shape']),
-        'flat_length_mm': float(flat_length_m(p)) * 1e3,
-        'flat_depth_mm': float(model.flat_depth) * 1e3,
-        'contact_model': str(p['contact_model']),
-        'n_sleepers': int(model.n_sleepers),
-        # contact force
-        'static_contact_force_kN': _kn(static),
+        'axle': wheel + 1,
+        'flat_length_mm': length_mm,
+        'flat_depth_mm': float(model.flat_depth[wheel]) * 1e3,
+        'static_contact_force_kN': _kn(static_n),
         'peak_contact_force_kN': _kn(force[i_peak]),
         't_peak_contact_force_s': _time(t[i_peak]),
         'impact_times_s': [_time(t[k]) for k in impacts],
         'impact_forces_kN': [_kn(force[k]) for k in impacts],
         'contact_loss_intervals_s': contact_loss_intervals(t, force),
+        'peak_axlebox_accel_mps2': float(np.max(np.abs(axlebox))),
+    }
+
+
+def summarize(result) -> Dict[str, Any]:
+    """Return the summary of a run as a dict of plain JSON values.
+
+    The contact keys at the top level are those of the wheel with the largest
+    contact force (``largest_impact_axle``, 1-based; the quarter model's only
+    wheel); ``axles`` has every wheel's, axle 1 first.
+    """
+    rec, model, p = result.record, result.model, result.params
+    if rec.n_samples == 0:
+        raise ValueError('the run recorded no time step')
+    statics = result.static_contact_forces
+    if statics is None:
+        statics = np.full(model.n_wheels, float(result.static_contact_force))
+    wheels = [wheel_summary(rec.axle(w + 1), model, w, statics[w], p)
+              for w in range(model.n_wheels)]
+    largest = max(range(model.n_wheels), key=lambda w: wheels[w]['peak_contact_force_kN'])
+    top = rec.axle(largest + 1)
+    t, force = top.t, top.contact_force
+    dt = float(result.dt_s)
+    pads = rec.pad_force
+    pad_row, pad_col = np.unravel_index(int(np.argmax(pads)), pads.shape)
+    axlebox = top.vehicle_acceleration[:, 1]
+    body = top.vehicle_acceleration[:, 3]
+    f_hz, f_amp = spectrum_peak(force, dt, PEAK_MIN_HZ)
+    a_hz, a_amp = spectrum_peak(axlebox, dt, PEAK_MIN_HZ)
+    head = wheels[largest]
+    return {
+        # scenario
+        'speed_kmh': float(p['speed_kmh']),
+        'vehicle_model': str(p['vehicle_model']),
+        'flat_shape': str(p['flat_shape']),
+        'flat_length_mm': head['flat_length_mm'],
+        'flat_depth_mm': head['flat_depth_mm'],
+        'contact_model': str(p['contact_model']),
+        'n_sleepers': int(model.n_sleepers),
+        # contact force (of the largest impact's wheel)
+        'largest_impact_axle': largest + 1,
+        'static_contact_force_kN': head['static_contact_force_kN'],
+        'peak_contact_force_kN': head['peak_contact_force_kN'],
+        't_peak_contact_force_s': head['t_peak_contact_force_s'],
+        'impact_times_s': head['impact_times_s'],
+        'impact_forces_kN': head['impact_forces_kN'],
+        'contact_loss_intervals_s': head['contact_loss_intervals_s'],
+        'axles': wheels,
         # rail pads
         'peak_pad_force_kN': _per_sleeper(pads.max(axis=0)),
         'peak_sleeper': int(pad_col) + 1,

@@ -26,14 +26,25 @@ from typing import Tuple
 
 import numpy as np
 
-from ..solver.record import CHANNELS, Record
+from ..solver.record import channel_layout, CHANNELS, n_columns, Record
 
 FILE_NAME = 'timeseries.npz'
 
 
 def write_timeseries(record: Record, path: str) -> None:
-    """Write ``record`` to the compressed file ``path`` (.npz)."""
-    arrays = {name: np.ascontiguousarray(getattr(record, name)) for name, *_ in CHANNELS}
+    """Write ``record`` to the compressed file ``path`` (.npz).
+
+    A channel of every wheel (width 'W' or 'V' in solver.record) has a wheel
+    axis after the time axis when there are several wheels, axle 1 first:
+    (n, wheels) and (n, wheels, 4); with one wheel, (n,) and (n, 4).
+    """
+    axles = record.axles()
+    arrays = {}
+    for ch in CHANNELS:
+        if ch.width in ('W', 'V') and len(axles) > 1:
+            arrays[ch.name] = np.stack([getattr(a, ch.name) for a in axles], axis=1)
+        else:
+            arrays[ch.name] = np.ascontiguousarray(getattr(record, ch.name))
     n_sleepers = record.pad_force.shape[1]
     arrays['sleeper_numbers'] = np.arange(1, n_sleepers + 1, dtype=np.int64)
     with open(path, 'wb') as stream:
@@ -50,5 +61,17 @@ def read_timeseries(path: str) -> Tuple[Record, np.ndarray]:
         if missing or 'sleeper_numbers' not in data.files:
             raise ValueError(f'{path}: not a wheelflat_ros time series (missing '
                              f"{', '.join(missing or ['sleeper_numbers'])})")
-        record = Record(**{name: data[name] for name, *_ in CHANNELS})
-        return record, data['sleeper_numbers']
+        if data['contact_force'].ndim == 1:
+            record = Record(**{name: data[name] for name, *_ in CHANNELS})
+            return record, data['sleeper_numbers']
+        n, n_wheels = data['contact_force'].shape
+        n_sleepers = data['sleeper_numbers'].shape[0]
+        rows = np.empty((n, n_columns(n_sleepers, n_wheels)))
+        for w in range(n_wheels):
+            layout = channel_layout(n_sleepers, n_wheels, w)
+            for ch in CHANNELS:
+                value = data[ch.name]
+                if ch.width in ('W', 'V'):
+                    value = value[:, w]
+                rows[:, layout[ch.name]] = value.reshape(n, -1)
+        return Record.from_rows(rows, n_sleepers, n_wheels), data['sleeper_numbers']

@@ -68,7 +68,8 @@ def record_command(args) -> int:
         with StopSignals() as stop:
             place.prepare()
             writer = BagWriter(out, plan, sim.params['instrumented_sleepers'],
-                               storage=args.storage, publish_clock=sim.params['publish_clock'])
+                               storage=args.storage, publish_clock=sim.params['publish_clock'],
+                               n_wheels=sim.model.n_wheels)
             with open(os.path.join(out, 'params.yaml'), 'w', encoding='utf-8') as stream:
                 stream.write(cli.params_yaml(sim.params))
             for chunk in passage_chunks(sim, plan, passages=passages, duration_s=duration):

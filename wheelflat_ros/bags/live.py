@@ -15,7 +15,9 @@
 """``wheelflat-sim record-live``: record a running ROS graph into a rosbag2 bag.
 
 The command subscribes, in a process of its own, to the node's topics
-(``/clock`` and the sample topics, in the root namespace), to the topics
+(``/clock`` and the sample topics, in the root namespace; for a wagon node,
+whose ``axle_k/...`` topics appear in the graph, those of every axle:
+:func:`default_topics`), to the topics
 named, or to every topic of the graph (``--all``), with raw subscriptions
 (rclpy hands over the CDR bytes, nothing is decoded), and writes the
 messages into DIR with :class:`.writer.RawBagWriter` as they come, as
@@ -145,11 +147,27 @@ def has_stamp(store, msgtype: str) -> bool:
 
 # -- input ------------------------------------------------------------------------
 
-def default_topics() -> List[str]:
-    """Return the node's topics as they are in the root namespace: /clock and the samples."""
-    from ..node.sampling import SAMPLE_TOPICS, TOPIC_CLOCK
+def default_topics(n_wheels: int = 1) -> List[str]:
+    """Return the node's topics in the root namespace: /clock and the samples of ``n_wheels``."""
+    from ..node.sampling import sample_topics, TOPIC_CLOCK
     from .writer import bag_topic
-    return [TOPIC_CLOCK] + [bag_topic(t) for t in SAMPLE_TOPICS]
+    return [TOPIC_CLOCK] + [bag_topic(t) for t in sample_topics(n_wheels)]
+
+
+def node_wheels(graph_topics) -> int:
+    """Return the wheels of the node whose topics include ``graph_topics``' (1 without axle_k/).
+
+    The largest axle k of which one of the node's per-axle topics
+    (``/axle_k/contact_force``, ...) is in ``graph_topics``.
+    """
+    from ..node.sampling import axle_topics, MAX_WHEELS
+    from .writer import bag_topic
+    graph = set(graph_topics)
+    wheels = 1
+    for k in range(2, MAX_WHEELS + 1):
+        if any(bag_topic(t) in graph for t in axle_topics(k)):
+            wheels = k
+    return wheels
 
 
 def default_plan():
@@ -296,9 +314,9 @@ class LiveRecorder:
                          durability=DurabilityPolicy.VOLATILE)
         topic = _Topic(name, msgtype, has_stamp(self.store, msgtype), record)
         if record:
-            from ..node.sampling import TOPIC_TYPES
+            from ..node.sampling import MAX_WHEELS, topic_types
             from .writer import bag_topic, offered_qos
-            node_types = {bag_topic(t): ty for t, ty in TOPIC_TYPES.items()}
+            node_types = {bag_topic(t): ty for t, ty in topic_types(MAX_WHEELS).items()}
             offered = ([offered_qos(default_plan())] if node_types.get(name) == msgtype
                        else bag_qos(publishers))
             self.writer.add_topic(name, msgtype, offered)
@@ -523,6 +541,10 @@ def _record(args, place, named, duration, wait_s, depth, stop) -> int:
             found = _wait_for_all(node, wait_s, stop, own)
         else:
             found = _wait_for_topics(node, named, wait_s, stop, own)
+            if not args.topics:          # the node's topics: those of its axles too
+                wheels = _wait_for_axles(node, stop, own)
+                if wheels > 1:
+                    found = _wait_for_topics(node, default_topics(wheels), wait_s, stop, own)
         classes = {}
         for topic, (msgtype, _) in sorted(found.items()):
             cls, reason = _recordable(store, topic, msgtype)
@@ -559,6 +581,22 @@ def _record(args, place, named, duration, wait_s, depth, stop) -> int:
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown(context=context)
+
+
+def _wait_for_axles(node, stop, own, settle_s: float = 0.5) -> int:
+    """Return :func:`node_wheels` of the graph, looking ``settle_s`` for axle_k/ topics.
+
+    Called once the node's axle-1 topics have publishers: DDS may announce
+    the node's other publishers a little later, so an axle_k topic seen
+    within ``settle_s`` counts (a wagon node then has all of them).
+    """
+    deadline = time.monotonic() + settle_s
+    while True:
+        wheels = node_wheels(t for t, _ in node.get_topic_names_and_types()
+                             if _publishers(node, t, own))
+        if wheels > 1 or stop() or time.monotonic() >= deadline:
+            return wheels
+        time.sleep(0.05)
 
 
 def _wait_for_all(node, wait_s, stop, own) -> Dict[str, tuple]:
@@ -676,8 +714,9 @@ def add_record_live(subparsers) -> None:
                     'SIGTERM or --duration; then report the messages per topic and any '
                     'stamps missing from their grid.')
     p.add_argument('topics', metavar='TOPIC', nargs='*',
-                   help="topic to record (default: the node's /clock and sample topics); a "
-                        'relative name is taken in the root namespace')
+                   help="topic to record (default: the node's /clock and sample topics, "
+                        "with a wagon's axle_k/ topics); a relative name is taken in the "
+                        'root namespace')
     p.add_argument('--all', action='store_true',
                    help='record every topic with a publisher (hidden ones excepted, as '
                         'ros2 bag), also those that appear later')

@@ -64,7 +64,8 @@ def passage_chunks(sim, plan: SamplingPlan, passages: Optional[int] = None,
     step, start_ns, index, done_total = 1, 0, 0, 0
     while (count is None or index < count) and done_total < budget:
         passage = sim.start_passage()
-        info = passage_info(index, start_ns, params, sim.model, passage.flat_angle_rad)
+        info = passage_info(index, start_ns, params, sim.model, passage.flat_angle_rad,
+                            passage.flat_angles_rad)
         first_step = step
         last_t = 0.0
         while not passage.done and done_total < budget:

@@ -34,8 +34,8 @@ import numpy as np
 
 from .. import __version__
 from ..node.sampling import (
-    Chunk, constant_fields, qos_depth, SAMPLE_TOPICS, SamplingPlan, STAMP_FIELD, TOPIC_CLOCK,
-    topic_fields, TOPIC_TYPES)
+    Chunk, constant_fields, MAX_WHEELS, qos_depth, sample_topics, SamplingPlan, STAMP_FIELD,
+    TOPIC_CLOCK, topic_fields, topic_types)
 from .cdr import BulkCdr
 
 #: Storage plugins by the name ``--storage`` takes.
@@ -73,7 +73,7 @@ def _template(store, topic: str, constants: Dict[str, object], widths: Dict[str,
     time = t['builtin_interfaces/msg/Time'](sec=0, nanosec=0)
     header = t['std_msgs/msg/Header'](stamp=time, frame_id=constants['header.frame_id'])
     vec = t['geometry_msgs/msg/Vector3']
-    msgtype = TOPIC_TYPES[topic]
+    msgtype = topic_types(MAX_WHEELS)[topic]
     if msgtype == 'geometry_msgs/msg/WrenchStamped':
         wrench = t['geometry_msgs/msg/Wrench'](force=vec(x=0.0, y=0.0, z=0.0),
                                                torque=vec(x=0.0, y=0.0, z=0.0))
@@ -195,12 +195,14 @@ def flush_storage(writer) -> None:
 class BagWriter:
     """Write a bag of the node's topics at ``path`` (which must not exist yet).
 
-    Use as a context manager, or call :meth:`close`: rosbags writes
-    metadata.yaml (and MCAP's summary) on close.
+    The topics are those the node publishes for a vehicle of ``n_wheels``
+    wheels (:func:`~wheelflat_ros.node.sampling.sample_topics`).  Use as a
+    context manager, or call :meth:`close`: rosbags writes metadata.yaml
+    (and MCAP's summary) on close.
     """
 
     def __init__(self, path, plan: SamplingPlan, instrumented: Sequence[int],
-                 storage: str = 'mcap', publish_clock: bool = True):
+                 storage: str = 'mcap', publish_clock: bool = True, n_wheels: int = 1):
         self.bag = RawBagWriter(path, storage)
         self.store = self.bag.store
         self.storage = storage
@@ -208,12 +210,15 @@ class BagWriter:
         self._plan = plan
         self._instrumented = list(instrumented)
         self._publish_clock = publish_clock
+        self._n_wheels = n_wheels
+        self._sample_topics = sample_topics(n_wheels)
+        self._types = topic_types(n_wheels)
         self._layouts: Dict[str, BulkCdr] = {}
         self.bag.set_custom_data('wheelflat_ros.sample_rate_hz', f'{plan.rate_hz:.12g}')
         qos = [offered_qos(plan)]
-        topics = ((TOPIC_CLOCK,) if publish_clock else ()) + SAMPLE_TOPICS
+        topics = ((TOPIC_CLOCK,) if publish_clock else ()) + self._sample_topics
         for topic in topics:
-            self.bag.add_topic(bag_topic(topic), TOPIC_TYPES[topic], qos)
+            self.bag.add_topic(bag_topic(topic), self._types[topic], qos)
         if publish_clock:
             t = self.store.types
             clock = t['rosgraph_msgs/msg/Clock'](
@@ -224,7 +229,7 @@ class BagWriter:
         layout = self._layouts.get(topic)
         if layout is None:
             widths = _widths(fields)
-            constants = constant_fields(self._instrumented)[topic]
+            constants = constant_fields(self._instrumented, self._n_wheels)[topic]
             template = _template(self.store, topic, constants, widths)
             layout = self._layouts[topic] = BulkCdr(self.store, template, STAMP_FIELD, widths)
         return layout
@@ -237,7 +242,7 @@ class BagWriter:
                             self._layouts[TOPIC_CLOCK].pack(chunk.clock, {})))
         if chunk.n_samples:
             fields = topic_fields(chunk)
-            for topic in SAMPLE_TOPICS:
+            for topic in self._sample_topics:
                 raw = self._layout(topic, fields[topic]).pack(chunk.stamps, fields[topic])
                 batches.append((chunk.stamps, topic, raw))
         if not batches:

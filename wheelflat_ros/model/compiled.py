@@ -72,7 +72,10 @@ class Model(NamedTuple):
     poly_dn: np.ndarray
     poly_nn: np.ndarray
     poly_ndn: np.ndarray
-    iq1: int                     # global index of m_bg1
+    n_wheels: int
+    contact_dofs: np.ndarray     # (W,) global index of each wheel's contact mass m_bg1
+    axle_offsets: np.ndarray     # (W,) distance of each axle behind axle 1, m
+    chain: np.ndarray            # (W, 4, n_vehicle): m_bg1..m_bg4 of each wheel (vehicle.py)
     first_vehicle: int
     # the linear part of Eq. 68
     mass: Csr
@@ -93,11 +96,12 @@ class Model(NamedTuple):
     void_sleeper: np.ndarray
     # the rail's running surface: its unevenness Delta Z (rail_surface.py)
     surface: RailSurface
-    # wheel and contact
-    table: np.ndarray            # polar radius r(theta), uniform grid
-    dips: np.ndarray             # smallest R0 - r per coarse arc (wheel.dip_table)
-    flat_zone: float             # |theta| beyond which r departs from R0 by <= ripple
-    ripple: float                # largest |r - R0| outside the flat's zone, m
+    # the wheels (one profile table per distinct wheel) and the contact
+    tables: np.ndarray           # (tables, TABLE_SIZE + 1) polar radius r(theta), uniform grid
+    dips: np.ndarray             # (tables, cells + 1) smallest R0 - r per arc (wheel.dip_table)
+    wheel_table: np.ndarray      # (W,) the table of each wheel
+    flat_zone: np.ndarray        # (W,) |theta| beyond which r departs from R0 by <= ripple
+    ripple: np.ndarray           # (W,) largest |r - R0| outside the flat's zone, m
     nominal_radius: float
     psi: np.ndarray              # directions of the window points
     sin_psi: np.ndarray
@@ -114,16 +118,17 @@ class Model(NamedTuple):
     head_height: float
     mu: float
     slip_scale: float
-    flat_depth: float
+    flat_depth: np.ndarray       # (W,) depth of each wheel's flat, m (0: round)
 
 
-def compile_model(p, rail_profile=None) -> Model:
+def compile_model(p, rail_profile=None, vehicle=None) -> Model:
     """Assemble and tabulate everything for the validated parameters ``p``.
 
     ``rail_profile`` is the measured unevenness that ``p['rail_profile_csv']``
-    names, read once by the caller (irregularity.read_profile_csv).
+    names, read once by the caller (irregularity.read_profile_csv);
+    ``vehicle`` replaces the vehicle of ``p['vehicle_model']`` (model.vehicle).
     """
-    asm = assemble(p)
+    asm = assemble(p, vehicle)
     lay: Layout = asm.layout
     radius = p['wheel_radius_m']
     e_ekv = equivalent_modulus(p['rail_youngs_modulus_gpa'] * 1e9, p['rail_poisson_ratio'],
@@ -147,14 +152,18 @@ def compile_model(p, rail_profile=None) -> Model:
     pad_sleeper = np.array([lay.sleeper(j) for j in range(lay.n_sleepers)], dtype=np.int64)
     speed = p['speed_kmh'] / 3.6
     e = p['restitution_coefficient']
-    wheel = wheel_profile(p)
+    wheels, wheel_table = wheel_profiles(p, asm.vehicle.contact_mass.size)
     poly = shape_polynomials(lay.element_length)
+    vehicle = asm.vehicle
     return Model(
         n_dofs=lay.n_dofs, n_nodes=lay.n_nodes, n_elements=lay.n_elements,
         n_sleepers=lay.n_sleepers, elements_per_bay=lay.elements_per_bay,
         first_sleeper=lay.first_sleeper_dof, element_length=lay.element_length,
         poly_n=poly[0], poly_dn=poly[1], poly_nn=poly[2], poly_ndn=poly[3],
-        iq1=lay.vehicle(0), first_vehicle=lay.first_vehicle_dof,
+        n_wheels=int(vehicle.contact_mass.size),
+        contact_dofs=lay.first_vehicle_dof + vehicle.contact_mass,
+        axle_offsets=vehicle.axle_offsets.copy(), chain=vehicle.chain,
+        first_vehicle=lay.first_vehicle_dof,
         mass=to_csr(asm.mass), damping=to_csr(asm.damping), stiffness=to_csr(asm.stiffness),
         rail_element_mass=asm.rail_element_mass,
         point_mass=asm.point_mass, load=asm.gravity_load,
@@ -164,12 +173,39 @@ def compile_model(p, rail_profile=None) -> Model:
         void_gap=p['void_gap_mm'] * 1e-3,
         void_rail=pad_rail[voided == 1].copy(), void_sleeper=pad_sleeper[voided == 1].copy(),
         surface=rail_surface(p, rail_profile),
-        table=wheel.table, dips=dip_table(wheel.table, radius), flat_zone=wheel.zone,
-        ripple=wheel.ripple,
+        tables=np.stack([w.table for w in wheels]),
+        dips=np.stack([dip_table(w.table, radius) for w in wheels]),
+        wheel_table=wheel_table,
+        flat_zone=np.array([wheels[i].zone for i in wheel_table]),
+        ripple=np.array([wheels[i].ripple for i in wheel_table]),
         nominal_radius=radius, psi=psi, sin_psi=np.sin(psi), cos_psi=np.cos(psi),
         window_half=half, spacing=spacing, kappa=e_ekv / math.sqrt(2.0),
         hertz_coef=4.0 / 3.0 * e_ekv if hertz else 0.0, exponent=exponent, e_ekv=e_ekv,
         damping_factor=0.75 * (1.0 - e * e) / p['max_penetration_rate_mps'],
         speed=speed, spin=speed / radius,
         head_height=p['rail_head_height_mm'] * 1e-3, mu=p['friction_coefficient'],
-        slip_scale=p['friction_slip_scale'], flat_depth=wheel.depth)
+        slip_scale=p['friction_slip_scale'],
+        flat_depth=np.array([wheels[i].depth for i in wheel_table]))
+
+
+def wheel_profiles(p, count):
+    """Tabulate each distinct wheel of ``p`` once; return (profiles, table of each wheel).
+
+    Wheel k has the flat of axle_flat_lengths_mm[k] (empty: axle 1 that of
+    flat_length_mm or rounded_flat_length_mm, the others none) with the shape
+    parameters of ``p`` (and the polygon, on every wheel); equal wheels share
+    one table.
+    """
+    given = p['axle_flat_lengths_mm']
+    lengths = list(given) if given else [None] + [0.0] * (count - 1)
+    distinct = list(dict.fromkeys(lengths))
+    profiles = []
+    for length in distinct:
+        if length is None:                  # the flat of flat_length_mm as it is
+            one = p
+        elif length == 0.0:
+            one = dict(p, flat_shape='chord', flat_length_mm=0.0)
+        else:
+            one = dict(p, flat_length_mm=length, rounded_flat_length_mm=length)
+        profiles.append(wheel_profile(one))
+    return profiles, np.array([distinct.index(v) for v in lengths], dtype=np.int64)

@@ -90,8 +90,8 @@ def new_window_geometry(n_points):
 
 
 @numba.njit(cache=True, nogil=True, fastmath={'contract'}, inline='always')
-def window_geometry(model, geo, screen, x_centre, beta, spin, k_lo, k_hi):
-    """Wheel and rail surfaces over the window at flat angle ``beta``; contact stiffnesses.
+def window_geometry(model, wheel, geo, screen, x_centre, beta, spin, k_lo, k_hi):
+    """Wheel ``wheel``'s and the rail's surfaces over its window at flat angle ``beta``.
 
     Fills ``geo`` (a WindowGeometry) per window point: the horizontal offset
     and gap of the wheel surface (Eq. 32) and their rates (beta decreases
@@ -115,7 +115,9 @@ def window_geometry(model, geo, screen, x_centre, beta, spin, k_lo, k_hi):
     those only.
     """
     psi, sin_psi, cos_psi = model.psi, model.sin_psi, model.cos_psi
-    nominal_radius, table, dips = model.nominal_radius, model.table, model.dips
+    nominal_radius = model.nominal_radius
+    table = model.tables[model.wheel_table[wheel]]
+    dips = model.dips[model.wheel_table[wheel]]
     offset, offset_rate, gap, gap_rate = geo.offset, geo.offset_rate, geo.gap, geo.gap_rate
     radius, stiffness, candidates = geo.radius, geo.stiffness, geo.candidates
     surface = model.surface
@@ -128,7 +130,7 @@ def window_geometry(model, geo, screen, x_centre, beta, spin, k_lo, k_hi):
     cubic = (0.0, 0.0, 0.0, 0.0)
     top = lift = tilt = 0.0
     if uneven:                              # Delta Z(x_c + s) <= min(top, lift + tilt s)
-        top, lift, tilt = window_trend(model, x_centre)
+        top, lift, tilt = window_trend(model, wheel, x_centre)
         tilt *= nominal_radius
     count = 0
     for kk in range(g_lo, g_hi + 1):
@@ -174,7 +176,7 @@ def window_geometry(model, geo, screen, x_centre, beta, spin, k_lo, k_hi):
 
 
 @numba.njit(cache=True, nogil=True, inline='always')
-def window_trend(model, x_centre):
+def window_trend(model, wheel, x_centre):
     """Bound Delta Z over the window: Delta Z(x_c + s) <= min(top, lift + tilt s).
 
     From rail_surface.surface_bounds, with the line widened for the
@@ -186,7 +188,7 @@ def window_trend(model, x_centre):
         return 0.0, 0.0, 0.0
     top, value, tilt, excess = surface_bounds(model.surface, x_centre,
                                               model.window_half + model.spacing)
-    return top, value + excess + abs(tilt) * (model.ripple + model.spacing), tilt
+    return top, value + excess + abs(tilt) * (model.ripple[wheel] + model.spacing), tilt
 
 
 #: The largest radius R of Eq. 39 the single-point Hertz law is given, in
@@ -212,15 +214,15 @@ def hertz_radius(surface, wheel_radius, x):
     return 1.0 / max(inverse, 1.0 / (HERTZ_CONFORMITY_LIMIT * wheel_radius))
 
 
-def full_window(model, x_centre, beta, spin=0.0):
-    """Return (geometry, number of candidates) of every window point, unscreened.
+def full_window(model, x_centre, beta, spin=0.0, wheel=0):
+    """Return (geometry, number of candidates) of every point of ``wheel``'s window, unscreened.
 
     The slow paths (statics, the reference integrator, the checks) look at
     the whole window; the step kernel screens it (``candidate_range``).
     """
     n = model.psi.shape[0]
     geo = new_window_geometry(n)
-    return geo, window_geometry(model, geo, math.inf, x_centre, beta, spin, 0, n - 1)
+    return geo, window_geometry(model, wheel, geo, math.inf, x_centre, beta, spin, 0, n - 1)
 
 
 @numba.njit(cache=True, nogil=True, inline='always')

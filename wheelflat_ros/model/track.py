@@ -18,14 +18,16 @@ Unknowns, all vertical and positive upwards (rotations in rad):
 
 * rail: node i has ``w = 2 i`` and ``theta = 2 i + 1`` (free ends);
 * sleeper j (0-based): ``sleeper = R + 4 j``, ballast masses 1..3 follow;
-* vehicle: m_bg1..m_bg4 are the last four unknowns.
+* vehicle: its unknowns come last (model.vehicle: m_bg1..m_bg4 for the
+  quarter model, the wagon's fourteen for the wagon).
 
 Per sleeper the vertical chain of Eqs. 15-19 is rail -(k_pad, c_pad)-
 sleeper -(k_s01, c_s01)- ballast 1 -(k_s12)- ballast 2 -(k_s23)- ballast 3
 -(k_s34)- ground; neighbouring sleepers are coupled by the shear elements
 k_s11, k_s22, k_s33 (and dampers) between equal ballast layers (Appendix 1).
-The vehicle is the chain of Appendix 2.  Pads of voided sleepers are left
-out here: they are unilateral and enter as nonlinear forces.
+The vehicle is the chain of Appendix 2 or the wagon (model.vehicle).  Pads
+of voided sleepers are left out here: they are unilateral and enter as
+nonlinear forces.
 """
 
 from typing import NamedTuple
@@ -34,6 +36,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from .rail import element_matrices
+from .vehicle import Vehicle, vehicle_of
 
 
 class Layout(NamedTuple):
@@ -61,7 +64,7 @@ class Layout(NamedTuple):
         return self.first_sleeper_dof + 4 * j + layer
 
     def vehicle(self, i):
-        """Global index of vehicle mass m_bg(i+1), i = 0..3."""
+        """Global index of the vehicle's unknown i (model.vehicle)."""
         return self.first_vehicle_dof + i
 
     def sleeper_node(self, j):
@@ -69,15 +72,15 @@ class Layout(NamedTuple):
         return j * self.elements_per_bay
 
 
-def make_layout(p):
-    """Unknown numbering for the parameter set ``p``."""
+def make_layout(p, n_vehicle=4):
+    """Unknown numbering for the parameter set ``p`` and a vehicle of ``n_vehicle`` unknowns."""
     n_el = (p['n_sleepers'] - 1) * p['elements_per_bay']
     n_nodes = n_el + 1
     first_sleeper = 2 * n_nodes
     first_vehicle = first_sleeper + 4 * p['n_sleepers']
     return Layout(n_nodes, n_el, p['n_sleepers'], p['elements_per_bay'],
                   p['sleeper_spacing_m'] / p['elements_per_bay'],
-                  first_sleeper, first_vehicle, first_vehicle + 4)
+                  first_sleeper, first_vehicle, first_vehicle + n_vehicle)
 
 
 class _Triplets:
@@ -103,6 +106,11 @@ class _Triplets:
             self.cols += [j, j, i]
             self.vals += [value, -value, -value]
 
+    def diag_at(self, i, j, value):
+        self.rows.append(i)
+        self.cols.append(j)
+        self.vals.append(value)
+
     def diag(self, i, value):
         self.rows.append(i)
         self.cols.append(i)
@@ -123,14 +131,16 @@ class Assembled(NamedTuple):
     damping: sp.csr_matrix
     stiffness: sp.csr_matrix
     gravity_load: np.ndarray     # F(t) of Eq. 68: weights, N
-    vehicle_weight: float        # total weight of m_bg1..m_bg4, N
+    vehicle_weight: float        # total weight of the vehicle, N
     rail_element_mass: np.ndarray   # M_e of Eq. 8, the same for every element
     point_mass: np.ndarray       # the lumped masses (sleepers, ballast, vehicle), kg
+    vehicle: Vehicle             # the vehicle in its own unknowns (model.vehicle)
 
 
-def assemble(p):
-    """Assemble M, C, K and the weight vector for the parameter set ``p``."""
-    lay = make_layout(p)
+def assemble(p, vehicle=None):
+    """Assemble M, C, K and the weight vector for ``p`` (and ``vehicle``: vehicle_of(p))."""
+    vehicle = vehicle_of(p) if vehicle is None else vehicle
+    lay = make_layout(p, vehicle.mass.shape[0])
     mass, damp, stiff = _Triplets(), _Triplets(), _Triplets()
     g = p['gravity_mps2']
     load = np.zeros(lay.n_dofs)
@@ -182,19 +192,16 @@ def assemble(p):
                 damp.link(lay.ballast(j, layer), lay.ballast(j + 1, layer),
                           c['c_' + name])
 
-    # vehicle: Appendix 2 (Eqs. A.2.1-A.2.4)
-    masses = vehicle_masses(p)
-    v = [lay.vehicle(i) for i in range(4)]
-    for i in range(4):
-        mass.diag(v[i], masses[i])
-        load[v[i]] -= masses[i] * g
-    stiff.link(v[0], v[1], p['wheelset_stiffness_mn_m'] * 1e6)
-    stiff.link(v[1], v[2], p['bogie_stiffness_mn_m'] * 1e6)
-    stiff.link(v[2], v[3], p['car_body_stiffness_mn_m'] * 1e6)
-    damp.link(v[0], v[1], (p['wheelset_damping_kns_m']
-                           + p['contact_mass_damping_kns_m']) * 1e3)
-    damp.link(v[1], v[2], p['bogie_damping_kns_m'] * 1e3)
-    damp.link(v[2], v[3], p['car_body_damping_kns_m'] * 1e3)
+    # vehicle: Appendix 2 (Eqs. A.2.1-A.2.4), or the wagon (model.vehicle)
+    f = lay.first_vehicle_dof
+    for i in range(vehicle.mass.shape[0]):
+        mass.diag(f + i, vehicle.mass[i, i])
+        load[f + i] += vehicle.load[i]
+        for j in range(vehicle.mass.shape[0]):
+            if vehicle.stiffness[i, j] != 0.0:
+                stiff.diag_at(f + i, f + j, vehicle.stiffness[i, j])
+            if vehicle.damping[i, j] != 0.0:
+                damp.diag_at(f + i, f + j, vehicle.damping[i, j])
 
     n = lay.n_dofs
     point_mass = np.zeros(n)
@@ -202,26 +209,4 @@ def assemble(p):
         if dof >= lay.first_sleeper_dof:
             point_mass[dof] += mass.vals[i]
     return Assembled(lay, mass.csr(n), damp.csr(n), stiff.csr(n), load,
-                     float(sum(masses) * g), me, point_mass)
-
-
-def vehicle_masses(p):
-    """m_bg1..m_bg4 in kg."""
-    return np.array([p['contact_mass_kg'], p['wheelset_mass_kg'], p['bogie_mass_kg'],
-                     p['car_body_mass_kg']])
-
-
-def vehicle_static_offsets(p):
-    """Return the static q_bg2..4 minus q_bg1 when the vehicle rests on its wheel.
-
-    Each spring of the chain carries the weight of the masses above it:
-    q_bg(i+1) = q_bg(i) - g * sum(m_bg(i+1..4)) / k_bg(i,i+1).
-    """
-    m = vehicle_masses(p)
-    g = p['gravity_mps2']
-    k = np.array([p['wheelset_stiffness_mn_m'], p['bogie_stiffness_mn_m'],
-                  p['car_body_stiffness_mn_m']]) * 1e6
-    offsets = np.zeros(4)
-    for i in range(3):
-        offsets[i + 1] = offsets[i] - g * m[i + 1:].sum() / k[i]
-    return offsets
+                     vehicle.weight, me, point_mass, vehicle)

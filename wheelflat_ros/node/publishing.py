@@ -35,13 +35,16 @@ from sensor_msgs.msg import Imu, JointState
 from .sampling import (  # noqa: F401  (re-exported for the node and its tests)
     CHUNK_FIELDS, CHUNK_S, CLOCK_PERIOD_S, Chunk, constant_fields, FRAME_AXLEBOX,
     FRAME_CONTACT, FRAME_TRACK, make_chunk, passage_info, PassageInfo, picked_channels, qos_depth,
-    RECORD_CHANNELS, resolve_path, SAMPLE_TOPICS, sampling_plan, SamplingPlan,
+    RECORD_CHANNELS, resolve_path, SAMPLE_TOPICS, sample_topics, sampling_plan, SamplingPlan,
     sleeper_names, TOPIC_CLOCK, TOPIC_CONTACT, TOPIC_DIAGNOSTICS, TOPIC_IMU, TOPIC_SLEEPERS,
-    TOPIC_STATE, TOPIC_TYPES, topic_fields, WHEEL_STATE_NAMES)
+    TOPIC_STATE, TOPIC_TYPES, topic_fields, topic_types, WHEEL_STATE_NAMES)
 
-#: rclpy message class of each sample topic.
+#: rclpy message class of each sample topic of one wheel.
 MESSAGE_CLASSES = {TOPIC_CONTACT: WrenchStamped, TOPIC_IMU: Imu,
                    TOPIC_SLEEPERS: JointState, TOPIC_STATE: JointState}
+#: rclpy message class of each message type of the sample topics.
+TYPE_CLASSES = {'geometry_msgs/msg/WrenchStamped': WrenchStamped, 'sensor_msgs/msg/Imu': Imu,
+                'sensor_msgs/msg/JointState': JointState}
 
 
 def publisher_qos(plan: SamplingPlan) -> QoSProfile:
@@ -62,18 +65,20 @@ class TopicPublishers:
 
     The messages are filled from :func:`.sampling.constant_fields` once and
     from :func:`.sampling.topic_fields` per sample, the mapping the bag
-    writer uses too.
+    writer uses too; the topics are :func:`.sampling.sample_topics` of
+    ``n_wheels``.
     """
 
     def __init__(self, node, plan: SamplingPlan, instrumented: Sequence[int],
-                 publish_clock: bool):
+                 publish_clock: bool, n_wheels: int = 1):
         qos = publisher_qos(plan)
         self.clock = node.create_publisher(Clock, TOPIC_CLOCK, qos) if publish_clock else None
         self._clock = Clock()
-        constants = constant_fields(instrumented)
-        self._topics = []           # (topic, publisher, message) in SAMPLE_TOPICS order
-        for topic in SAMPLE_TOPICS:
-            cls = MESSAGE_CLASSES[topic]
+        constants = constant_fields(instrumented, n_wheels)
+        types = topic_types(n_wheels)
+        self._topics = []           # (topic, publisher, message) in sample_topics order
+        for topic in sample_topics(n_wheels):
+            cls = TYPE_CLASSES[types[topic]]
             msg = cls()
             for path, value in constants[topic].items():
                 parent, name = resolve_path(msg, path)
@@ -103,7 +108,7 @@ class TopicPublishers:
         self._chunk = chunk
 
     def publish_sample(self, chunk: Chunk, i: int) -> None:
-        """Publish sample ``i`` of ``chunk`` on the four sample topics."""
+        """Publish sample ``i`` of ``chunk`` on every sample topic."""
         if chunk is not self._chunk:
             self._prepare(chunk)
         ns = chunk.stamps[i]

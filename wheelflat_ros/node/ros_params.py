@@ -44,6 +44,7 @@ ROS_TYPES = {
     'str': RosParameter.Type.STRING,
     'path': RosParameter.Type.STRING,
     'int_list': RosParameter.Type.INTEGER_ARRAY,
+    'float_list': RosParameter.Type.DOUBLE_ARRAY,
 }
 
 #: Parameters that rclpy itself declares or accepts; not the schema's business.
@@ -66,7 +67,8 @@ def descriptor(spec: schema.Parameter) -> ParameterDescriptor:
         description=f'{spec.description}{unit}',
         additional_constraints=f'allowed: {spec.allowed()}; {when}',
         read_only=not spec.live)
-    if spec.type == 'float':
+    if spec.type in ('float', 'float_list'):
+        # For float_list the range is that of every entry.
         low = -sys.float_info.max if spec.min is None else float(spec.min)
         high = sys.float_info.max if spec.max is None else float(spec.max)
         desc.floating_point_range = [FloatingPointRange(from_value=low, to_value=high,
@@ -90,6 +92,8 @@ ACCEPTED_TYPES = {
     'path': (RosParameter.Type.STRING,),
     'int_list': (RosParameter.Type.INTEGER_ARRAY, RosParameter.Type.NOT_SET,
                  RosParameter.Type.BYTE_ARRAY),
+    'float_list': (RosParameter.Type.DOUBLE_ARRAY, RosParameter.Type.INTEGER_ARRAY,
+                   RosParameter.Type.NOT_SET, RosParameter.Type.BYTE_ARRAY),
 }
 
 
@@ -100,7 +104,8 @@ def type_reason(spec: schema.Parameter, param: RosParameter) -> Optional[str]:
             kind == RosParameter.Type.BYTE_ARRAY and len(param.value)):
         return None
     declared = ROS_TYPES[spec.type].name
-    also = '; an INTEGER is converted' if spec.type == 'float' else ''
+    also = {'float': '; an INTEGER is converted',
+            'float_list': '; an INTEGER_ARRAY is converted'}.get(spec.type, '')
     return (f'parameter {spec.name!r}: got {param.value!r} of type {kind.name}, allowed '
             f'{spec.allowed()} (type {declared}{also})')
 
@@ -119,11 +124,13 @@ def to_python(spec: schema.Parameter, param: RosParameter) -> Any:
     if reason is not None:
         raise ParameterError(reason)
     value = param.value
-    if spec.type == 'int_list':
+    if spec.type in ('int_list', 'float_list'):
         if param.type_ == RosParameter.Type.NOT_SET:
             return []
-        if isinstance(value, (array.array, tuple, list)):
-            return list(value)
+        if isinstance(value, (array.array, tuple, list, bytes)):
+            value = list(value)
+        if spec.type == 'float_list' and isinstance(value, list):
+            return [float(v) for v in value]      # ROS's rule: integers may be converted
         return value
     if isinstance(value, array.array):
         return list(value)
@@ -139,6 +146,8 @@ def to_ros(spec: schema.Parameter, value: Any) -> RosParameter:
         value = int(value)
     elif spec.type == 'int_list':
         value = [int(v) for v in value]
+    elif spec.type == 'float_list':
+        value = [float(v) for v in value]
     return RosParameter(spec.name, kind, value)
 
 
@@ -148,8 +157,8 @@ def declaration(spec: schema.Parameter, value: Any) -> Tuple[str, Any, Parameter
     An empty int_list is declared by type (INTEGER_ARRAY, no value): rclpy
     would infer BYTE_ARRAY from an empty list.
     """
-    if spec.type == 'int_list' and not value:
-        return spec.name, RosParameter.Type.INTEGER_ARRAY, descriptor(spec)
+    if spec.type in ('int_list', 'float_list') and not value:
+        return spec.name, ROS_TYPES[spec.type], descriptor(spec)
     return spec.name, to_ros(spec, value).value, descriptor(spec)
 
 
@@ -161,14 +170,16 @@ def read_only_reason(spec: schema.Parameter) -> str:
 
 
 def startup_values(resolved: Mapping[str, RosParameter],
-                   source: Callable[[str], str] = lambda name: 'parameter override'
-                   ) -> Dict[str, Any]:
+                   source: Callable[[str], str] = lambda name: 'parameter override',
+                   given: Optional[Sequence[str]] = None) -> Dict[str, Any]:
     """Validate the start-up values of the schema parameters (as rclpy resolved them).
 
     ``resolved`` holds the value of every schema parameter, from the params
     files and ``-p`` or the default; ``source(name)`` names where a value came
     from, for the message of the ParameterError raised for a value of the
-    wrong type, a bad value or an inconsistent combination.
+    wrong type, a bad value or an inconsistent combination.  ``given`` names
+    the parameters set by the user (None: all): the others take the default
+    of the chosen vehicle_model (schema.resolve).
     """
     raw = {}
     for name, param in resolved.items():
@@ -177,6 +188,8 @@ def startup_values(resolved: Mapping[str, RosParameter],
             raw[name] = spec.validate(to_python(spec, param))
         except ParameterError as exc:
             raise ParameterError(f'{source(name)}: {exc}') from None
+    if given is not None:
+        raw = {name: value for name, value in raw.items() if name in given}
     try:
         return schema.resolve(raw)
     except ParameterError as exc:

@@ -33,7 +33,14 @@ unit-preserving, into standard messages.
 This module imports no ROS package: the node (:mod:`.publishing`) and the
 bag writer (:mod:`wheelflat_ros.bags`, which runs where rclpy is not
 installed) share its one mapping from a sample to message fields,
-:func:`topic_fields` and :func:`constant_fields`.
+:func:`topic_fields` and :func:`constant_fields`, and the topic set
+:func:`sample_topics`.
+
+Axles: the quarter model has one wheel, the wagon four (axle 1 leading).
+The topics without an axle number (``wheel/contact_force``, ``axlebox/imu``,
+``wheel/state``) carry axle 1; axles 2.. get ``axle_k/contact_force``,
+``axle_k/imu`` and ``axle_k/state`` (:func:`axle_topics`), so a quarter
+model's topics are the same whatever the vehicle model.
 """
 
 import math
@@ -59,6 +66,16 @@ TOPIC_DIAGNOSTICS = '/diagnostics'
 FRAME_CONTACT = 'wheel_contact'
 FRAME_AXLEBOX = 'axlebox'
 FRAME_TRACK = 'track'
+
+#: Per-axle topics of axle k >= 2 (``str.format(k=k)``), those of axle 1 beside them.
+AXLE_TOPIC_FORMATS = (('axle_{k}/contact_force', TOPIC_CONTACT),
+                      ('axle_{k}/imu', TOPIC_IMU),
+                      ('axle_{k}/state', TOPIC_STATE))
+#: Frames of axle k >= 2 (``str.format(k=k)``).
+FRAME_CONTACT_AXLE = FRAME_CONTACT + '_{k}'
+FRAME_AXLEBOX_AXLE = FRAME_AXLEBOX + '_{k}'
+#: Most wheels a vehicle model has (the wagon's four axles).
+MAX_WHEELS = 4
 
 #: Names of ``wheel/state`` (JointState): every value is in ``position``.
 WHEEL_STATE_NAMES = (
@@ -123,13 +140,23 @@ class PassageInfo(NamedTuple):
     flat_entry_angle: float  # rad
     rtf: float               # real_time_factor to hold while publishing it
     scenario: str            # one line for /diagnostics
+    flat_entry_angles: tuple = ()  # rad, every wheel's, axle 1 first (empty: one wheel)
+
+    def entry_angle(self, axle: int) -> float:
+        """Return the flat entry angle of ``axle`` (1-based) [rad]."""
+        if axle == 1 or not self.flat_entry_angles:
+            return self.flat_entry_angle
+        return self.flat_entry_angles[axle - 1]
 
 
 #: The record's channels (:data:`wheelflat_ros.solver.record.CHANNELS`), each
 #: a field of a :class:`Chunk` under the same name: ``(name, width)`` with
-#: width 1, 'S' (one column per sleeper: only the instrumented ones are kept)
-#: or 'V' (one column per vehicle mass).
+#: width 1, 'W' (one per wheel: axle 1's), 'S' (one column per sleeper: only
+#: the instrumented ones are kept) or 'V' (one column per vehicle mass of
+#: axle 1's chain).
 RECORD_CHANNELS = tuple((name, width) for name, width, _, _ in CHANNELS)
+#: The channels of one wheel (width 'W' or 'V'): per axle in ``Chunk.axles``.
+WHEEL_CHANNELS = tuple(name for name, width in RECORD_CHANNELS if width in ('W', 'V'))
 #: The node's own fields of a chunk, besides the record's channels.
 CHUNK_FIELDS = (
     'info',             # PassageInfo
@@ -140,6 +167,7 @@ CHUNK_FIELDS = (
     'solver_wall_s',    # wall time the solver took for them
     'newton_sum',       # Newton-Raphson iterations summed over the recorded steps
     'newton_max',       # and their maximum
+    'axles',            # per axle 2..n: {wheel channel: column} (empty for one wheel)
 )
 
 
@@ -148,8 +176,10 @@ class Chunk:
 
     Holds, for every sample, each channel of the solver's record under the
     record's own name (``t``, ``contact_force``, ... ``pad_force``: lists for
-    the scalar channels, arrays with one row per sample for the others),
-    and the node's own fields :data:`CHUNK_FIELDS`.
+    the scalar channels, arrays with one row per sample for the others; the
+    wheel channels are axle 1's), and the node's own fields
+    :data:`CHUNK_FIELDS`; ``axles`` holds the wheel channels
+    (:data:`WHEEL_CHANNELS`) of axles 2.. in the same form.
     """
 
     __slots__ = CHUNK_FIELDS + tuple(name for name, _ in RECORD_CHANNELS)
@@ -164,12 +194,18 @@ class Chunk:
         return len(self.stamps)
 
 
-def passage_info(index: int, start_ns: int, params, model, flat_angle_rad: float) -> PassageInfo:
-    """Return the :class:`PassageInfo` of passage ``index`` of a model built from ``params``."""
+def passage_info(index: int, start_ns: int, params, model, flat_angle_rad: float,
+                 flat_angles_rad: Sequence[float] = ()) -> PassageInfo:
+    """Return the :class:`PassageInfo` of passage ``index`` of a model built from ``params``.
+
+    ``flat_angle_rad`` is axle 1's flat entry angle, ``flat_angles_rad``
+    every wheel's, axle 1 first (the passage's ``flat_angles_rad``).
+    """
     return PassageInfo(
         index=index, start_ns=start_ns, speed_mps=model.speed, spin_rad_s=model.spin,
         gravity_mps2=params['gravity_mps2'], flat_entry_angle=flat_angle_rad,
-        rtf=params['real_time_factor'], scenario=scenario_line(index, params, flat_angle_rad))
+        rtf=params['real_time_factor'], scenario=scenario_line(index, params, flat_angle_rad),
+        flat_entry_angles=tuple(float(a) for a in flat_angles_rad))
 
 
 def scenario_line(index: int, p, angle_rad: float) -> str:
@@ -184,18 +220,32 @@ def scenario_line(index: int, p, angle_rad: float) -> str:
 def picked_channels(record, pick, sleepers: Sequence[int]) -> dict:
     """Return every channel of ``record`` at the rows ``pick``, by channel name.
 
-    Scalar channels become lists (fast to index while publishing), the
-    per-sleeper ones keep the ``sleepers`` columns only.
+    Scalar channels (width 1 and 'W') become lists (fast to index while
+    publishing), the per-sleeper ones keep the ``sleepers`` columns only.
+    The wheel channels are axle 1's; ``axles`` holds those of axles 2..
+    (:meth:`Record.axle <wheelflat_ros.solver.record.Record.axle>`), one
+    dict per axle.
     """
     out = {}
     for name, width in RECORD_CHANNELS:
         column = getattr(record, name)[pick]
-        if width == 1:
+        if width in (1, 'W'):
             out[name] = column.tolist()
         elif width == 'S':
             out[name] = np.ascontiguousarray(column[:, sleepers])
         else:
             out[name] = np.ascontiguousarray(column)
+    out['axles'] = tuple(_wheel_channels(record.axle(k), pick)
+                         for k in range(2, record.n_wheels + 1))
+    return out
+
+
+def _wheel_channels(record, pick) -> Dict[str, object]:
+    """Return the wheel channels of ``record`` at the rows ``pick``, as :func:`picked_channels`."""
+    out = {}
+    for name in WHEEL_CHANNELS:
+        column = getattr(record, name)[pick]
+        out[name] = column.tolist() if column.ndim == 1 else np.ascontiguousarray(column)
     return out
 
 
@@ -230,7 +280,8 @@ def sleeper_names(instrumented: Sequence[int]) -> List[str]:
     return [f'sleeper_{j:02d}' for j in instrumented]
 
 
-#: Message type of each topic (ROS 2 names, as rosbag2 and ``ros2 topic`` show them).
+#: Message type of each topic of one wheel (ROS 2 names, as rosbag2 and
+#: ``ros2 topic`` show them); :func:`topic_types` adds those of more axles.
 TOPIC_TYPES = {
     TOPIC_CONTACT: 'geometry_msgs/msg/WrenchStamped',
     TOPIC_IMU: 'sensor_msgs/msg/Imu',
@@ -238,8 +289,53 @@ TOPIC_TYPES = {
     TOPIC_STATE: 'sensor_msgs/msg/JointState',
     TOPIC_CLOCK: 'rosgraph_msgs/msg/Clock',
 }
-#: The sample topics, in the order the node publishes a sample's messages.
+#: The sample topics of one wheel, in the order the node publishes a sample's messages.
 SAMPLE_TOPICS = (TOPIC_CONTACT, TOPIC_IMU, TOPIC_SLEEPERS, TOPIC_STATE)
+
+
+def axle_topics(axle: int) -> Dict[str, str]:
+    """Return the topics of ``axle`` (1-based), each with the topic of axle 1 it mirrors.
+
+    Axle 1's are ``wheel/contact_force``, ``axlebox/imu`` and ``wheel/state``
+    themselves; axle k >= 2 has ``axle_k/contact_force``, ``axle_k/imu`` and
+    ``axle_k/state``.
+    """
+    if axle == 1:
+        return {base: base for _, base in AXLE_TOPIC_FORMATS}
+    return {fmt.format(k=axle): base for fmt, base in AXLE_TOPIC_FORMATS}
+
+
+def sample_topics(n_wheels: int = 1) -> tuple:
+    """Return the sample topics of a vehicle of ``n_wheels`` wheels, in publishing order.
+
+    :data:`SAMPLE_TOPICS` (axle 1 and the sleepers), then the topics of axles
+    2..n_wheels (:func:`axle_topics`), axle by axle.
+    """
+    if not 1 <= n_wheels <= MAX_WHEELS:
+        raise ValueError(f'{n_wheels} wheels, allowed 1..{MAX_WHEELS}')
+    out = list(SAMPLE_TOPICS)
+    for k in range(2, n_wheels + 1):
+        out.extend(axle_topics(k))
+    return tuple(out)
+
+
+def base_topic(topic: str) -> str:
+    """Return the topic of axle 1 (or the topic itself) whose messages ``topic`` mirrors."""
+    for k in range(2, MAX_WHEELS + 1):
+        base = axle_topics(k).get(topic)
+        if base is not None:
+            return base
+    return topic
+
+
+def topic_types(n_wheels: int = 1) -> Dict[str, str]:
+    """Return the message type of /clock and of every sample topic of ``n_wheels`` wheels."""
+    out = dict(TOPIC_TYPES)
+    for topic in sample_topics(n_wheels)[len(SAMPLE_TOPICS):]:
+        out[topic] = TOPIC_TYPES[base_topic(topic)]
+    return out
+
+
 #: Where each sample topic's stamp goes (``/clock``'s is ``clock``).
 STAMP_FIELD = 'header.stamp'
 
@@ -249,17 +345,34 @@ def qos_depth(plan: SamplingPlan) -> int:
     return max(1000, 2 * plan.samples_per_chunk)
 
 
-def constant_fields(instrumented: Sequence[int]) -> Dict[str, Dict[str, object]]:
-    """Return, per sample topic, the fields every message of a run shares (by dotted path)."""
+def constant_fields(instrumented: Sequence[int],
+                    n_wheels: int = 1) -> Dict[str, Dict[str, object]]:
+    """Return, per sample topic, the fields every message of a run shares (by dotted path).
+
+    Axle k >= 2's topics are axle 1's with the frames ``wheel_contact_k``
+    and ``axlebox_k``.
+    """
     no_orientation = [0.0] * 9
     no_orientation[0] = -1.0                      # REP 145: no orientation estimate
-    return {
+    out = {
         TOPIC_CONTACT: {'header.frame_id': FRAME_CONTACT},
         TOPIC_IMU: {'header.frame_id': FRAME_AXLEBOX,
                     'orientation_covariance': no_orientation},
         TOPIC_SLEEPERS: {'header.frame_id': FRAME_TRACK, 'name': sleeper_names(instrumented)},
         TOPIC_STATE: {'header.frame_id': FRAME_TRACK, 'name': list(WHEEL_STATE_NAMES)},
     }
+    frames = {TOPIC_CONTACT: FRAME_CONTACT_AXLE, TOPIC_IMU: FRAME_AXLEBOX_AXLE}
+    for k in range(2, n_wheels + 1):
+        for topic, base in axle_topics(k).items():
+            fields = dict(out[base])
+            if base in frames:
+                fields['header.frame_id'] = frames[base].format(k=k)
+            if 'name' in fields:
+                fields['name'] = list(fields['name'])
+            if 'orientation_covariance' in fields:
+                fields['orientation_covariance'] = list(no_orientation)
+            out[topic] = fields
+    return out
 
 
 def topic_fields(chunk: Chunk) -> Dict[str, Dict[str, np.ndarray]]:
@@ -269,33 +382,46 @@ def topic_fields(chunk: Chunk) -> Dict[str, Dict[str, np.ndarray]]:
     sample of ``chunk``: 1-D for a float64 field, 2-D for a float64 sequence.
     Every other field is :func:`constant_fields` or 0; the stamp is the
     sample's (``chunk.stamps``).  Units are the record's (docs/NODE.md).
+    The topics are those of :func:`sample_topics` for the chunk's wheels.
     """
+    axle_1 = {name: getattr(chunk, name) for name in WHEEL_CHANNELS}
+    out = _wheel_fields(chunk, axle_1, 1)
+    out[TOPIC_SLEEPERS] = {
+        'position': np.asarray(chunk.sleeper_displacement, dtype=np.float64),
+        'velocity': np.asarray(chunk.sleeper_velocity, dtype=np.float64),
+        'effort': np.asarray(chunk.pad_force, dtype=np.float64)}
+    out = {topic: out[topic] for topic in SAMPLE_TOPICS}      # publishing order
+    for k, wheel in enumerate(chunk.axles, start=2):
+        fields = _wheel_fields(chunk, wheel, k)
+        for topic, base in axle_topics(k).items():
+            out[topic] = fields[base]
+    return out
+
+
+def _wheel_fields(chunk: Chunk, wheel, axle: int) -> Dict[str, Dict[str, np.ndarray]]:
+    """Return the fields of axle 1's per-wheel topics from ``wheel``, the channels of ``axle``."""
     info = chunk.info
     n = chunk.n_samples
-    penetration = np.asarray(chunk.max_penetration, dtype=np.float64)
+    penetration = np.asarray(wheel['max_penetration'], dtype=np.float64)
     state = np.column_stack((
-        chunk.wheel_position, np.full(n, info.speed_mps), chunk.flat_angle,
-        np.full(n, info.flat_entry_angle), penetration,
-        (penetration > 0.0).astype(np.float64), chunk.contact_length,
-        chunk.rail_displacement_at_contact, np.full(n, float(info.index)), chunk.t,
+        wheel['wheel_position'], np.full(n, info.speed_mps), wheel['flat_angle'],
+        np.full(n, info.entry_angle(axle)), penetration,
+        (penetration > 0.0).astype(np.float64), wheel['contact_length'],
+        wheel['rail_displacement_at_contact'], np.full(n, float(info.index)), chunk.t,
         np.asarray(chunk.newton_iterations, dtype=np.float64),
-        chunk.rail_irregularity)) if n else np.empty((0, len(WHEEL_STATE_NAMES)))
-    vehicle = np.asarray(chunk.vehicle_acceleration, dtype=np.float64).reshape(n, -1)
+        wheel['rail_irregularity'])) if n else np.empty((0, len(WHEEL_STATE_NAMES)))
+    vehicle = np.asarray(wheel['vehicle_acceleration'], dtype=np.float64).reshape(n, -1)
     return {
         TOPIC_CONTACT: {
-            'wrench.force.x': np.asarray(chunk.friction_force, dtype=np.float64),
-            'wrench.force.z': np.asarray(chunk.contact_force, dtype=np.float64),
-            'wrench.torque.y': np.asarray(chunk.friction_torque, dtype=np.float64)},
+            'wrench.force.x': np.asarray(wheel['friction_force'], dtype=np.float64),
+            'wrench.force.z': np.asarray(wheel['contact_force'], dtype=np.float64),
+            'wrench.torque.y': np.asarray(wheel['friction_torque'], dtype=np.float64)},
         TOPIC_IMU: {
             # REP 145: an accelerometer at rest reads +g upwards; the record's
             # acceleration is relative to the static equilibrium.
-            # vehicle_acceleration[:, 1] is m_bg2, the axlebox.
+            # vehicle_acceleration[:, 1] is m_bg2, the axlebox (of this wheel's chain).
             'linear_acceleration.z': vehicle[:, 1] + info.gravity_mps2,
             'angular_velocity.y': np.full(n, info.spin_rad_s)},
-        TOPIC_SLEEPERS: {
-            'position': np.asarray(chunk.sleeper_displacement, dtype=np.float64),
-            'velocity': np.asarray(chunk.sleeper_velocity, dtype=np.float64),
-            'effort': np.asarray(chunk.pad_force, dtype=np.float64)},
         TOPIC_STATE: {'position': np.asarray(state, dtype=np.float64)},
     }
 

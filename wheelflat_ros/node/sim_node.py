@@ -141,7 +141,8 @@ class TrackSimNode(Node):
         self._columns = [j - 1 for j in values['instrumented_sleepers']]
         self._topics = publishing.TopicPublishers(self, self.plan,
                                                   values['instrumented_sleepers'],
-                                                  values['publish_clock'])
+                                                  values['publish_clock'],
+                                                  schema.axle_count(values))
         self._diagnostics = self.create_publisher(DiagnosticArray,
                                                   publishing.TOPIC_DIAGNOSTICS, 10)
         self._queue: 'queue.Queue[publishing.Chunk]' = queue.Queue(maxsize=QUEUE_CHUNKS)
@@ -177,7 +178,7 @@ class TrackSimNode(Node):
             resolved[spec.name] = self.declare_parameter(spec.name, default, untyped)
             self.undeclare_parameter(spec.name)
         values = ros_params.startup_values(
-            resolved, lambda name: given.get(name, 'parameter override'))
+            resolved, lambda name: given.get(name, 'parameter override'), given)
         self.declare_parameters('', [ros_params.declaration(spec, values[spec.name])
                                      for spec in schema.PARAMETERS], ignore_override=True)
         self._warn_unmatched_files(argv, kwargs, given)
@@ -362,7 +363,8 @@ class TrackSimNode(Node):
 
     def _passage_info(self, cursor: '_Cursor', passage) -> publishing.PassageInfo:
         return publishing.passage_info(cursor.index, cursor.start_ns, cursor.active,
-                                       cursor.sim.model, passage.flat_angle_rad)
+                                       cursor.sim.model, passage.flat_angle_rad,
+                                       passage.flat_angles_rad)
 
     def _run_passage(self, cursor: '_Cursor', passage) -> None:
         """Run ``passage`` chunk by chunk onto the queue; a solver error ends it."""

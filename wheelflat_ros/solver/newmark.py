@@ -19,8 +19,9 @@ With beta = 1/4, gamma = 1/2 the step equation (Eq. 71) is
     A u_{n+1} = b_n + F_nl(u_{n+1}),   A = K + gamma/(beta dt) C + 1/(beta dt^2) M,
 
 where ``b_n`` collects the weights and the Newmark predictor terms.  The
-nonlinear forces act only on a small set S of unknowns: the rail unknowns
-under the contact window, m_bg1, and the pads of voided sleepers.  Since A
+nonlinear forces act only on a small set S of unknowns: per wheel, the rail
+unknowns under its contact window and its contact mass m_bg1, and the pads
+of voided sleepers.  Since A
 is constant (factored once by substructures: solver.substructure), the
 step is solved by condensation:
 
@@ -29,17 +30,30 @@ step is solved by condensation:
 so Newton-Raphson iterates on the few unknowns u_S only, with the exact
 Jacobian I - A^-1[S, S] dF_nl/du_S (this is Eq. 71 restricted to S).  The
 entries of A^-1[S, S] are tabulated once (a band about the rail's diagonal,
-the voided pads' columns and the vehicle's block: memory linear in the
-track's length), and the full update is a second solve whose right-hand
-side, the converged forces, is zero behind the wheel.  Every step ends
-with a residual check; a step that does not converge stops the kernel
-with a status the caller turns into an error.
+the voided pads' columns, the vehicle's block and, for several wheels, a
+band about each distance between two axles: memory linear in the track's
+length), and the full update is a second solve whose right-hand side, the
+converged forces, is zero behind the last wheel.  Every step ends with a
+residual check; a step that does not converge stops the kernel with a
+status the caller turns into an error.
+
+With several wheels, S is made of one block per wheel (its window's rail
+unknowns, its contact mass and the voided pads nearest to it), and every
+block has its own Newton matrix I - G_ww J_w: the contact of one wheel
+does not depend on another's unknowns, so J is block-diagonal, and the
+blocks are coupled through G's off-diagonal blocks (the rail and the
+vehicle between the wheels).  The residual is that of the whole set, with
+every block of G, so a converged step solves the coupled Eq. 71; the
+block-diagonal Newton matrix only makes the iteration converge linearly
+at the rate of that coupling, which is small: A^-1 decays within a
+fraction of a metre at these time steps (docs/MODEL.md).  One wheel is
+one block: exactly the single-window step.
 
 The pieces, as MuJoCo splits them: the compiled model (model.compiled) and
 the :class:`Integrator` (the factor of A and its tables) are constant; the
 :class:`State` is what a passage advances; the :class:`StepWork` holds the
-scratch arrays, allocated once, with one :class:`Window` (the contact
-window's geometry and its Newton block).  ``advance`` is a sequence of
+scratch arrays, allocated once, with the :class:`Windows` (each wheel's
+contact window, its geometry and its Newton block).  ``advance`` is a sequence of
 named steps, each an inlined helper; ``section`` marks where each begins
 (a no-op here: tools/profile_step.py compiles a copy that reads the cycle
 counter there).
@@ -56,14 +70,13 @@ from .record import (COL_CONTACT_FORCE, COL_CONTACT_LENGTH, COL_FLAT_ANGLE,
                      COL_FRICTION_FORCE, COL_FRICTION_TORQUE, COL_MAX_PENETRATION,
                      COL_NEWTON_ITERATIONS, COL_RAIL_DISPLACEMENT, COL_RAIL_IRREGULARITY, COL_T,
                      COL_VEHICLE_ACCELERATION, COL_VEHICLE_DISPLACEMENT, COL_VEHICLE_VELOCITY,
-                     COL_WHEEL_POSITION, FIXED_COLUMNS, N_VEHICLE, SLEEPER_DISPLACEMENT,
-                     SLEEPER_PAD_FORCE, SLEEPER_VELOCITY)
+                     COL_WHEEL_POSITION, N_VEHICLE, SLEEPER_DISPLACEMENT, SLEEPER_PAD_FORCE,
+                     SLEEPER_VELOCITY, STEP_COLUMNS, WHEEL_COLUMNS)
 from .substructure import solve, solve_work, SolveWork, substructure, Substructure, \
     track_partition
 from ..model.compiled import Csr, Model, to_scipy
-from ..model.contact import (candidate_range, friction_outputs, new_window_geometry,
-                             nonlinear_forces, pad_force, rail_reach, window_geometry,
-                             window_trend, WindowGeometry)
+from ..model.contact import (candidate_range, friction_outputs, nonlinear_forces, pad_force,
+                             rail_reach, window_geometry, window_trend, WindowGeometry)
 from ..model.rail import rail_displacement_at
 from ..model.rail_surface import unevenness_at
 
@@ -115,7 +128,10 @@ class Integrator(NamedTuple):
     inv_band: np.ndarray     # (rail unknowns, 2 h + 1): A^-1[g, g - h + k] on the rail
     inv_void: np.ndarray     # (voided pads' unknowns, n): their columns of A^-1
     void_index: np.ndarray   # global unknown -> row of inv_void, or -1
-    inv_vehicle: np.ndarray  # (4, 4): the vehicle's block of A^-1
+    inv_vehicle: np.ndarray  # (n_v, n_v): the vehicle's block of A^-1
+    inv_cross: np.ndarray    # (pairs, rail unknowns, 2 h + 1): A^-1[g, g - D_p - h + k]
+    cross_shift: np.ndarray  # (pairs,) D_p: rail unknowns between the axles of pair p
+    pair_of: np.ndarray      # (W, W) the pair of two wheels, -1 on the diagonal
     damping: Ell             # C by rows, for the right-hand side
 
 
@@ -126,25 +142,40 @@ class State(NamedTuple):
     v: np.ndarray
     a: np.ndarray
     f_nl: np.ndarray         # nonlinear forces of the last step (warm start)
-    clock: np.ndarray        # [t, x_start, beta_start, steps]
+    clock: np.ndarray        # [t, x_start (axle 1), beta_start (axle 1), steps]
     status: np.ndarray       # [code, t, residual, iterations]
+    beta_start: np.ndarray   # (W,) each wheel's flat angle at the start
 
 
-class Window(NamedTuple):
-    """One contact window: its set S, the wheel geometry over it and its Newton block.
+class Windows(NamedTuple):
+    """The wheels' contact windows and the nonlinear set S they make.
 
-    The arrays are sized for the largest S (``window_capacity``); a step
-    uses the first m entries.  A second wheel would be a second Window.
+    S is one block per wheel, axle 1 first: the rail unknowns under its
+    window, its contact mass (local index ``n_rail[w]``), then the unknowns
+    of the voided pads nearest to it (the rail's, if outside the window, and
+    the sleeper's).  The arrays of S are sized for the largest S
+    (``set_capacity``), those of a block for the largest block; a step uses
+    the first entries.  The geometry arrays have a row per wheel.
     """
 
-    geo: WindowGeometry
+    offset: np.ndarray       # (W, NP) WindowGeometry's arrays, a row per wheel
+    offset_rate: np.ndarray
+    gap: np.ndarray
+    gap_rate: np.ndarray
+    radius: np.ndarray
+    stiffness: np.ndarray
+    candidates: np.ndarray   # (W, NP) int64
+    start: np.ndarray        # (W + 1,) block w is S[start[w]:start[w + 1]]
+    node_first: np.ndarray   # (W,) first rail node under window w
+    n_rail: np.ndarray       # (W,) rail unknowns of block w
+    n_void: np.ndarray       # (W,) voided pads in block w
+    void_r: np.ndarray       # (W, voided pads) local index of each pad's rail unknown
+    void_s: np.ndarray       # and of its sleeper
     dofs: np.ndarray         # S as global unknowns
     dofs_prev: np.ndarray    # S of the last step: where f_nl is nonzero
-    void_r: np.ndarray       # local index of each voided pad's rail unknown
-    void_s: np.ndarray       # and of its sleeper
-    g: np.ndarray            # (m, m) A^-1[S, S]
-    jac: np.ndarray          # (m, m) dF_nl/du_S
-    newton: np.ndarray       # (m, m) I - A^-1[S, S] dF_nl/du_S
+    g: np.ndarray            # (M, M) A^-1[S, S]
+    jac: np.ndarray          # (W, m, m) dF_nl/du of each block
+    newton: np.ndarray       # (W, m, m) I - A^-1[S_w, S_w] dF_nl/du_w
     u_s: np.ndarray          # the Newton iterate u_S
     v_s: np.ndarray          # its Newmark velocity
     lin_s: np.ndarray        # (A^-1 b_n)_S
@@ -153,12 +184,25 @@ class Window(NamedTuple):
     force: np.ndarray        # F_nl(u_S)
     resid: np.ndarray        # minus the residual of Eq. 71 on S
     delta: np.ndarray        # the Newton correction
+    screen: np.ndarray       # (W,) reach bound of each window's screening
+    stale: np.ndarray        # (W,) int64: 1 where the geometry must be computed again
+    n_cand: np.ndarray       # (W,) candidates of each window
+    contact: np.ndarray      # (W, 3) contact force, largest penetration, points touching
+    friction: np.ndarray     # (W, 2) friction force and torque (recorded steps)
+    beta: np.ndarray         # (W,) each wheel's flat angle at this step
+
+
+@numba.njit(cache=True, nogil=True, inline='always')
+def wheel_geometry(win, w):
+    """Return the WindowGeometry of wheel w: views on its rows."""
+    return WindowGeometry(win.offset[w], win.offset_rate[w], win.gap[w], win.gap_rate[w],
+                          win.radius[w], win.stiffness[w], win.candidates[w])
 
 
 class StepWork(NamedTuple):
     """Scratch of ``advance``, allocated once per simulation (``make_work``)."""
 
-    window: Window
+    window: Windows
     u_lin: np.ndarray        # A^-1 b_n
     rhs: np.ndarray          # b_n
     pvec: np.ndarray         # a1 u + a2 v + a3 a: the mass's predictor terms
@@ -201,8 +245,31 @@ def window_rail_unknowns(model):
 
 @numba.njit(cache=True, nogil=True)
 def window_capacity(model):
-    """Largest number of unknowns the nonlinear set S can have."""
+    """Largest number of unknowns one block of the nonlinear set S can have."""
     return min(window_rail_unknowns(model) + 1 + 2 * model.void_rail.shape[0], model.n_dofs)
+
+
+@numba.njit(cache=True, nogil=True)
+def set_capacity(model):
+    """Largest number of unknowns the nonlinear set S can have."""
+    return min(model.n_wheels * (window_rail_unknowns(model) + 1)
+               + 2 * model.void_rail.shape[0], model.n_dofs)
+
+
+def axle_pairs(model: Model):
+    """Return (pair of each two wheels, (W, W); rail unknowns between their axles, D_p).
+
+    Pair p joins wheels w < w' (w ahead); D_p = 2 round(offset distance / element length).
+    """
+    n = model.n_wheels
+    pair_of = np.full((n, n), -1, dtype=np.int64)
+    shifts = []
+    for w in range(n):
+        for v in range(w + 1, n):
+            pair_of[w, v] = pair_of[v, w] = len(shifts)
+            distance = model.axle_offsets[v] - model.axle_offsets[w]
+            shifts.append(2 * int(round(distance / model.element_length)))
+    return pair_of, np.array(shifts, dtype=np.int64)
 
 
 def make_integrator(model: Model, dt: float, tolerance: float,
@@ -213,7 +280,9 @@ def make_integrator(model: Model, dt: float, tolerance: float,
     n_rail = 2 * model.n_nodes
     half = min(window_rail_unknowns(model), n_rail - 1)    # S's rail pairs lie within it
     band = np.zeros((n_rail, 2 * half + 1))
-    _inverse_band(sub, n, half, model.elements_per_bay, band)
+    pair_of, shifts = axle_pairs(model)
+    cross = np.zeros((shifts.size, n_rail, 2 * half + 1))
+    _inverse_band(sub, n, half, model.elements_per_bay, band, cross, shifts)
     voided = np.unique(np.concatenate([model.void_rail, model.void_sleeper]))
     inv_void = np.zeros((voided.size, n))
     work = solve_work(sub)
@@ -229,38 +298,57 @@ def make_integrator(model: Model, dt: float, tolerance: float,
         a3=1.0 / (2.0 * BETA) - 1.0, a4=GAMMA / (BETA * dt), a5=GAMMA / BETA - 1.0,
         a6=dt * (GAMMA / (2.0 * BETA) - 1.0), tolerance=tolerance,
         max_iterations=max_iterations, sub=sub, inv_band=band, inv_void=inv_void,
-        void_index=void_index, inv_vehicle=sub.vehicle_inv, damping=by_rows(model.damping))
+        void_index=void_index, inv_vehicle=sub.vehicle_inv, inv_cross=cross,
+        cross_shift=shifts, pair_of=pair_of, damping=by_rows(model.damping))
 
 
 def make_work(model: Model, integ: Integrator) -> StepWork:
     """Allocate the scratch arrays of ``advance`` once."""
-    n = model.n_dofs
-    max_m = window_capacity(model)
+    return StepWork(make_work_window(model), *[np.zeros(model.n_dofs) for _ in range(6)],
+                    solve=solve_work(integ.sub),
+                    profile=np.zeros((3, SEC_OUTSIDE + 1), dtype=np.int64))
+
+
+def make_work_window(model: Model) -> Windows:
+    """Allocate the Windows of ``model``'s wheels."""
+    n_w = model.n_wheels
+    cap = set_capacity(model)
+    block = window_capacity(model)
     n_void = model.void_rail.shape[0]
+    n_pts = model.psi.shape[0]
 
     def vectors(count, size, dtype=float):
         return [np.zeros(size, dtype=dtype) for _ in range(count)]
 
-    window = Window(new_window_geometry(model.psi.shape[0]),
-                    *vectors(2, max_m, np.int64), *vectors(2, n_void, np.int64),
-                    *[np.zeros((max_m, max_m)) for _ in range(3)], *vectors(8, max_m))
-    return StepWork(window, *vectors(6, n), solve=solve_work(integ.sub),
-                    profile=np.zeros((3, SEC_OUTSIDE + 1), dtype=np.int64))
+    window = Windows(*[np.zeros((n_w, n_pts)) for _ in range(6)],
+                     np.zeros((n_w, n_pts), dtype=np.int64),
+                     np.zeros(n_w + 1, dtype=np.int64), *vectors(3, n_w, np.int64),
+                     *[np.zeros((n_w, n_void), dtype=np.int64) for _ in range(2)],
+                     *vectors(2, cap, np.int64), np.zeros((cap, cap)),
+                     *[np.zeros((n_w, block, block)) for _ in range(2)], *vectors(8, cap),
+                     np.zeros(n_w), np.ones(n_w, dtype=np.int64), np.zeros(n_w, dtype=np.int64),
+                     np.zeros((n_w, 3)), np.zeros((n_w, 2)), np.zeros(n_w))
+    return window
 
 
 @numba.njit(cache=True, nogil=True)
-def _inverse_band(sub, n, half, epb, band):
-    """Fill ``band[g, k] = A^-1[g, g - half + k]`` for the rail unknowns g.
+def _inverse_band(sub, n, half, epb, band, cross, shifts):
+    """Fill ``band[g, k] = A^-1[g, g - half + k]`` for the rail unknowns g, and ``cross``.
 
-    Column g is the response to a unit load at g; only ``half`` unknowns on
-    either side are kept, so each solve writes just the sleepers around g:
-    the whole band costs time linear in the track's length.
+    ``cross[p, g, k] = A^-1[g, g - shifts[p] - half + k]``: the band about
+    the distance between the axles of pair p.  Column g is the response to
+    a unit load at g; only the unknowns the bands need are kept, so each
+    solve writes just the sleepers around g: the whole band costs time
+    linear in the track's length.
     """
     n_rail = band.shape[0]
     work = solve_work(sub)
     unit = np.zeros(n)
     out = np.zeros(n)
-    reach = half // (2 * epb) + 2           # sleepers on either side that cover the band
+    widest = 0
+    for p in range(shifts.shape[0]):
+        widest = max(widest, shifts[p])
+    reach = (half + widest) // (2 * epb) + 2    # sleepers on either side that cover the bands
     for g in range(n_rail):
         node = g // 2
         bay = min(node // epb, sub.n_bays - 1)
@@ -278,21 +366,27 @@ def _inverse_band(sub, n, half, epb, band):
             h = g - half + k
             if 0 <= h < n_rail:
                 band[g, k] = out[h]
+            for p in range(shifts.shape[0]):
+                h = g - shifts[p] - half + k
+                if 0 <= h < n_rail:
+                    cross[p, g, k] = out[h]
 
 
 @numba.njit(cache=True, nogil=True, inline='always')
-def window_inverse(inv_band, inv_void, void_index, inv_vehicle, first_vehicle, dofs, m, g):
-    """Fill g[:m, :m] with A^-1[S, S] for the nonlinear set S = dofs[:m].
+def window_inverse(inv_band, inv_void, void_index, inv_vehicle, first_vehicle, dofs, lo, hi,
+                   g):
+    """Fill g[lo:hi, lo:hi] with A^-1[S_w, S_w] for one block S_w = dofs[lo:hi] of S.
 
     The tables are an Integrator's.  Track and vehicle are not coupled in A,
     so their mixed entries are zero; rail pairs in one window lie within the
-    tabulated band.
+    tabulated band.  (The tables are passed as arrays: a helper called per
+    entry with the Integrator costs a reference count per array in it.)
     """
     half = (inv_band.shape[1] - 1) // 2
-    for i in range(m):
+    for i in range(lo, hi):
         gi = dofs[i]
         ki = void_index[gi]
-        for j in range(m):
+        for j in range(lo, hi):
             gj = dofs[j]
             kj = void_index[gj]
             if kj >= 0:
@@ -308,12 +402,64 @@ def window_inverse(inv_band, inv_void, void_index, inv_vehicle, first_vehicle, d
                 g[i, j] = inv_band[gi, gj - gi + half]
 
 
-def new_state(model: Model, u, x_start: float, beta_start: float) -> State:
-    """Make a state at rest in displacement ``u`` (zero accelerations: equilibrium)."""
+@numba.njit(cache=True, nogil=True, inline='always')
+def cross_inverse(integ, first_vehicle, win, wa, wb, g):
+    """Fill the blocks of A^-1[S, S] between wheel wa and wheel wb behind it, both ways.
+
+    Rail pairs come from the band about the axles' distance (``inv_cross``),
+    one row's entries in a row of it; a voided pad's from its column of A^-1;
+    the contact masses' from the vehicle's block; rail and vehicle are not
+    coupled.  A^-1 is symmetric, so the block below is the one above, mirrored.
+    """
+    dofs = win.dofs
+    pair = integ.pair_of[wa, wb]
+    cross = integ.inv_cross[pair]
+    inv_void, void_index, inv_vehicle = integ.inv_void, integ.void_index, integ.inv_vehicle
+    offset = integ.cross_shift[pair] + (cross.shape[1] - 1) // 2
+    a_lo, a_hi = win.start[wa], win.start[wa + 1]
+    b_lo, b_hi = win.start[wb], win.start[wb + 1]
+    a_rail = a_lo + win.n_rail[wa]
+    b_rail = b_lo + win.n_rail[wb]
+    for i in range(a_lo, a_hi):
+        gi = dofs[i]
+        ki = void_index[gi]
+        for j in range(b_lo, b_hi):
+            gj = dofs[j]
+            kj = void_index[gj]
+            if i < a_rail and j < b_rail:
+                g[i, j] = cross[gi, gj - gi + offset]
+            elif kj >= 0:
+                g[i, j] = inv_void[kj, gi]
+            elif ki >= 0:
+                g[i, j] = inv_void[ki, gj]
+            elif gi >= first_vehicle and gj >= first_vehicle:
+                g[i, j] = inv_vehicle[gi - first_vehicle, gj - first_vehicle]
+            else:
+                g[i, j] = 0.0
+            g[j, i] = g[i, j]
+
+
+@numba.njit(cache=True, nogil=True, inline='always')
+def set_inverse(integ, first_vehicle, win, n_wheels, g):
+    """Fill g[:M, :M] with A^-1[S, S] for the nonlinear set S in ``win``, block by block."""
+    for w in range(n_wheels):
+        window_inverse(integ.inv_band, integ.inv_void, integ.void_index, integ.inv_vehicle,
+                       first_vehicle, win.dofs, win.start[w], win.start[w + 1], g)
+        for v in range(w + 1, n_wheels):
+            cross_inverse(integ, first_vehicle, win, w, v, g)
+
+
+def new_state(model: Model, u, x_start: float, beta_start) -> State:
+    """Make a state at rest in displacement ``u`` (zero accelerations: equilibrium).
+
+    ``x_start`` is axle 1's position, ``beta_start`` each wheel's flat angle
+    (one number: every wheel's).
+    """
     n = model.n_dofs
+    betas = np.broadcast_to(np.asarray(beta_start, dtype=float), (model.n_wheels,)).copy()
     return State(u=np.array(u, dtype=float), v=np.zeros(n), a=np.zeros(n),
-                 f_nl=np.zeros(n), clock=np.array([0.0, x_start, beta_start, 0.0]),
-                 status=np.zeros(4))
+                 f_nl=np.zeros(n), clock=np.array([0.0, x_start, betas[0], 0.0]),
+                 status=np.zeros(4), beta_start=betas)
 
 
 @numba.njit(cache=True, nogil=True, fastmath={'contract'}, inline='always')
@@ -388,46 +534,97 @@ def _solve_dense(a, b, x):
 
 
 @numba.njit(cache=True, nogil=True, inline='always')
-def window_unknowns(model, x_centre, dofs, void_r, void_s):
-    """Fill ``dofs`` with the nonlinear set S at wheel position ``x_centre``.
+def nearest_wheel(model, x_lead, g):
+    """Return the wheel nearest to the rail unknown g (its node's x), axle 1 at ``x_lead``."""
+    x = (g // 2) * model.element_length
+    best = 0
+    for w in range(1, model.n_wheels):
+        if abs(x - x_lead + model.axle_offsets[w]) < abs(x - x_lead + model.axle_offsets[best]):
+            best = w
+    return best
 
-    Also fills the local rail and sleeper index of each voided pad.  Returns
-    (m, first rail node, local index of m_bg1 = the number of rail unknowns).
+
+@numba.njit(cache=True, nogil=True, inline='always')
+def window_unknowns(model, x_lead, win):
+    """Fill ``win``'s blocks and ``win.dofs`` with the nonlinear set S, axle 1 at ``x_lead``.
+
+    Block w: the rail unknowns under wheel w's window, its contact mass, then
+    each voided pad nearest to it (its rail unknown if outside the window,
+    its sleeper); ``win.void_r``, ``win.void_s`` get their local indices.
+    Returns M, the size of S.
     """
     le = model.element_length
-    e_lo = min(max(int((x_centre - model.window_half) / le), 0), model.n_elements - 1)
-    e_hi = min(max(int((x_centre + model.window_half) / le), 0), model.n_elements - 1)
-    node_first = e_lo
-    n_rail = 2 * (e_hi + 2 - e_lo)
-    for i in range(n_rail):
-        dofs[i] = 2 * node_first + i
-    iq1 = n_rail
-    dofs[iq1] = model.iq1
-    m = n_rail + 1
-    for p in range(model.void_rail.shape[0]):
-        g = model.void_rail[p]
-        if 2 * node_first <= g < 2 * node_first + n_rail:
-            void_r[p] = g - 2 * node_first
-        else:
-            dofs[m] = g
-            void_r[p] = m
+    dofs = win.dofs
+    pos = 0
+    for w in range(model.n_wheels):
+        x_centre = x_lead - model.axle_offsets[w]
+        e_lo = min(max(int((x_centre - model.window_half) / le), 0), model.n_elements - 1)
+        e_hi = min(max(int((x_centre + model.window_half) / le), 0), model.n_elements - 1)
+        node_first = e_lo
+        n_rail = 2 * (e_hi + 2 - e_lo)
+        win.start[w] = pos
+        win.node_first[w] = node_first
+        win.n_rail[w] = n_rail
+        for i in range(n_rail):
+            dofs[pos + i] = 2 * node_first + i
+        dofs[pos + n_rail] = model.contact_dofs[w]
+        m = n_rail + 1
+        count = 0
+        for p in range(model.void_rail.shape[0]):
+            g = model.void_rail[p]
+            if model.n_wheels > 1 and nearest_wheel(model, x_lead, g) != w:
+                continue
+            if 2 * node_first <= g < 2 * node_first + n_rail:
+                win.void_r[w, count] = g - 2 * node_first
+            else:
+                dofs[pos + m] = g
+                win.void_r[w, count] = m
+                m += 1
+            dofs[pos + m] = model.void_sleeper[p]
+            win.void_s[w, count] = m
             m += 1
-        dofs[m] = model.void_sleeper[p]
-        void_s[p] = m
-        m += 1
-    return m, node_first, iq1
+            count += 1
+        win.n_void[w] = count
+        pos += m
+    win.start[model.n_wheels] = pos
+    return pos
+
+
+class NonlinearSet(NamedTuple):
+    """The nonlinear set S at one position, for the slow paths (statics, reference)."""
+
+    dofs: np.ndarray         # S as global unknowns
+    start: np.ndarray        # (W + 1,) block w is dofs[start[w]:start[w + 1]]
+    node_first: np.ndarray   # (W,) first rail node under each window
+    n_rail: np.ndarray       # (W,) rail unknowns of each block (local index of m_bg1)
+    void_r: list             # per block: local rail index of each of its voided pads
+    void_s: list             # and of its sleeper
+
+    def block(self, w):
+        """Return the global unknowns of block w."""
+        return self.dofs[self.start[w]:self.start[w + 1]]
+
+
+def nonlinear_set(model: Model, x_lead: float) -> NonlinearSet:
+    """Return S with axle 1 at ``x_lead``: the Python face of ``window_unknowns``."""
+    work = make_work_window(model)
+    m = window_unknowns(model, x_lead, work)
+    n_void = work.n_void
+    return NonlinearSet(work.dofs[:m].copy(), work.start.copy(), work.node_first.copy(),
+                        work.n_rail.copy(),
+                        [work.void_r[w, :n_void[w]].copy() for w in range(model.n_wheels)],
+                        [work.void_s[w, :n_void[w]].copy() for w in range(model.n_wheels)])
 
 
 def window_set(model: Model, x_centre: float):
     """Return (S as global unknowns, first rail node, local m_bg1, voided rail, voided sleeper).
 
-    The Python face of ``window_unknowns``, for the static solver and checks.
+    For one wheel; the slow paths' and the checks' face of ``window_unknowns``.
     """
-    dofs = np.empty(model.n_dofs, dtype=np.int64)
-    void_r = np.empty(model.void_rail.shape[0], dtype=np.int64)
-    void_s = np.empty(model.void_rail.shape[0], dtype=np.int64)
-    m, node_first, iq1 = window_unknowns(model, x_centre, dofs, void_r, void_s)
-    return dofs[:m].copy(), node_first, iq1, void_r, void_s
+    if model.n_wheels != 1:
+        raise ValueError('window_set is for one wheel; use nonlinear_set')
+    s = nonlinear_set(model, x_centre)
+    return s.dofs, int(s.node_first[0]), int(s.n_rail[0]), s.void_r[0], s.void_s[0]
 
 
 @numba.njit(cache=True, nogil=True, inline='always')
@@ -448,8 +645,7 @@ def condense_window(model, integ, win, m, u_lin, u, v, a, f_nl):
     dofs, g, lin_s, u_s = win.dofs, win.g, win.lin_s, win.u_s
     un_s, vel_const = win.un_s, win.vel_const
     a5, a6 = integ.a5, integ.a6
-    window_inverse(integ.inv_band, integ.inv_void, integ.void_index, integ.inv_vehicle,
-                   model.first_vehicle, dofs, m, g)
+    set_inverse(integ, model.first_vehicle, win, model.n_wheels, g)
     for i in range(m):
         lin_s[i] = u_lin[dofs[i]]
         un_s[i] = u[dofs[i]]
@@ -462,80 +658,143 @@ def condense_window(model, integ, win, m, u_lin, u, v, a, f_nl):
 
 
 @numba.njit(cache=True, nogil=True, fastmath={'contract'}, inline='always')
-def screen_window(model, win, screen, xc, beta):
-    """Find the window points that can touch at this screen; Eq. 32's geometry on them.
+def screen_window(model, win, w, screen, xc, beta):
+    """Find wheel w's window points that can touch at this screen; Eq. 32's geometry on them.
 
-    Returns the number of candidates (geo.candidates).
+    Returns the number of candidates (its WindowGeometry's candidates).
     """
     n_pts = model.psi.shape[0]
-    top, lift, tilt = window_trend(model, xc)
+    top, lift, tilt = window_trend(model, w, xc)
     k_lo, k_hi = candidate_range(screen, beta, model.nominal_radius, model.window_half,
-                                 model.spacing, n_pts, model.ripple, model.flat_zone,
+                                 model.spacing, n_pts, model.ripple[w], model.flat_zone[w],
                                  model.psi[0], model.psi[n_pts - 1], top, lift, tilt)
     n_cand = 0
     if k_lo <= k_hi:
-        n_cand = window_geometry(model, win.geo, screen, xc, beta, model.spin, k_lo, k_hi)
+        n_cand = window_geometry(model, w, wheel_geometry(win, w), screen, xc, beta,
+                                 model.spin, k_lo, k_hi)
     return n_cand
 
 
 @numba.njit(cache=True, nogil=True, fastmath={'contract'}, inline='always')
-def newton_matrix(g, jac, newton, m):
-    """Form I - A^-1[S, S] dF_nl/du_S, the Newton matrix of Eq. 71 on S."""
+def newton_matrix(g, s0, jac, newton, m):
+    """Form I - A^-1[S_w, S_w] dF_nl/du_w, the Newton matrix of Eq. 71 on block w.
+
+    The block starts at ``s0`` in S and has ``m`` unknowns.
+    """
     for i in range(m):
         for j in range(m):
             r = 0.0
             for k in range(m):
-                r -= g[i, k] * jac[k, j]
+                r -= g[s0 + i, s0 + k] * jac[k, j]
             newton[i, j] = r
         newton[i, i] += 1.0
 
 
+@numba.njit(cache=True, nogil=True, inline='always')
+def block_size(win, w):
+    """First unknown and size of block w of S."""
+    return win.start[w], win.start[w + 1] - win.start[w]
+
+
 @numba.njit(cache=True, nogil=True, fastmath={'contract'}, inline='always')
-def solve_window(model, integ, win, m, node_first, iq1, xc, beta, profile):
+def block_forces(model, win, w, x_lead, rates, with_jacobian):
+    """F_nl and (if asked) its Jacobian on block w, from its wheel's contact and voided pads.
+
+    Keeps the wheel's contact force, largest penetration and points in contact.
+    """
+    s0, m = block_size(win, w)
+    nr = win.n_rail[w]
+    nv = win.n_void[w]
+    total, max_pen, touching = nonlinear_forces(
+        model, wheel_geometry(win, w), win.n_cand[w], win.u_s[s0:s0 + m],
+        win.v_s[s0:s0 + m], win.node_first[w], nr, nr, x_lead - model.axle_offsets[w],
+        win.void_r[w, :nv], win.void_s[w, :nv], rates, win.force[s0:s0 + m],
+        win.jac[w, :m, :m], with_jacobian)
+    win.contact[w, 0] = total
+    win.contact[w, 1] = max_pen
+    win.contact[w, 2] = touching
+
+
+@numba.njit(cache=True, nogil=True, fastmath={'contract'}, inline='always')
+def residual(g, u_s, lin_s, force, resid, m):
+    """Minus the residual of Eq. 71 on S into ``resid``; return its largest magnitude.
+
+    r = u_S - (A^-1 b_n)_S - A^-1[S, S] F_nl(u_S); a NaN is kept.
+    """
+    res_norm = 0.0
+    for i in range(m):
+        r = u_s[i] - lin_s[i]
+        for j in range(m):
+            r -= g[i, j] * force[j]
+        resid[i] = -r
+        if not abs(r) <= res_norm:     # a NaN is kept
+            res_norm = abs(r)
+    return res_norm
+
+
+@numba.njit(cache=True, nogil=True, fastmath={'contract'}, inline='always')
+def widen_screens(model, win):
+    """Widen the screen of every window the converged rail reaches beyond; tell if any."""
+    wider = False
+    for w in range(model.n_wheels):
+        s0 = win.start[w]
+        nr = win.n_rail[w]
+        reach = rail_reach(win.u_s[s0:s0 + nr + 1], nr, nr, model.element_length)
+        if reach > win.screen[w]:      # a point outside the screen might touch
+            win.screen[w] = reach + 2.0 * SCREEN_MARGIN
+            win.stale[w] = 1
+            wider = True
+    return wider
+
+
+@numba.njit(cache=True, nogil=True, fastmath={'contract'}, inline='always')
+def solve_window(model, integ, win, m, x_lead, profile):
     """Newton-Raphson on u_S (Eqs. 69-71), widening the contact screening until it holds.
 
-    A screen bounds how far the rail reaches into the wheel's circle: the
+    A screen bounds how far the rail reaches into a wheel's circle: the
     window points beyond it are not looked at (``screen_window``).  Newton
-    iterates u_S <- u_S + (I - G J)^-1 r on the residual r = (A^-1 b_n)_S +
-    G F_nl(u_S) - u_S with G = A^-1[S, S]; after a correction the next pass
-    first only checks the residual and forms the Jacobian J only if another
-    correction is needed.  If the converged state reaches beyond the screen
-    the step is redone with a wider one.  Returns (converged, iterations,
-    max |residual|, contact force, largest penetration, points in contact,
-    candidates found); with no candidate the largest penetration is minus
-    the screen, a bound that says "no contact".  (One function: split into
-    inlined pieces the Newton loop ran 10 % slower, docs/PERFORMANCE.md.)
+    iterates u_w <- u_w + (I - G_ww J_w)^-1 r_w on each block w with the
+    residual r = (A^-1 b_n)_S + G F_nl(u_S) - u_S of the whole set, G =
+    A^-1[S, S]; after a correction the next pass first only checks the
+    residual and forms the Jacobians J only if another correction is
+    needed.  If the converged state reaches beyond a screen the step is
+    redone with a wider one.  Returns (converged, iterations, max |residual|);
+    each wheel's contact force, largest penetration (with no candidate,
+    minus the screen: a bound that says "no contact") and points in contact
+    are in ``win.contact``.  (The Newton loop stays in one function: split
+    into inlined pieces it ran 10 % slower, docs/PERFORMANCE.md.)
     """
-    g, jac, force, resid = win.g, win.jac, win.force, win.resid
-    u_s, v_s, lin_s, un_s, vel_const = win.u_s, win.v_s, win.lin_s, win.un_s, win.vel_const
+    g, force, resid, u_s, v_s = win.g, win.force, win.resid, win.u_s, win.v_s
+    un_s, vel_const, delta = win.un_s, win.vel_const, win.delta
     a4, tolerance, max_iterations = integ.a4, integ.tolerance, integ.max_iterations
     rates = (a4, model.damping_factor, model.pad_c)
-    screen = rail_reach(u_s, iq1, iq1, model.element_length) + SCREEN_MARGIN
+    n_w = model.n_wheels
+    for w in range(n_w):
+        s0 = win.start[w]
+        nr = win.n_rail[w]
+        win.screen[w] = rail_reach(u_s[s0:s0 + nr + 1], nr, nr, model.element_length) \
+            + SCREEN_MARGIN
+        win.stale[w] = 1
     converged = False
     iterations = 0
-    res_norm = total = max_pen = 0.0
-    touching = n_cand = 0
+    res_norm = 0.0
     for attempt in range(SCREEN_TRIES):
         section(profile, SEC_GEOMETRY)
-        n_cand = screen_window(model, win, screen, xc, beta)
+        for w in range(n_w):
+            if win.stale[w]:
+                win.n_cand[w] = screen_window(model, win, w, win.screen[w],
+                                              x_lead - model.axle_offsets[w], win.beta[w])
+                win.stale[w] = 0
         section(profile, SEC_NEWTON)
         with_jacobian = True
         while True:
             for i in range(m):
                 v_s[i] = a4 * (u_s[i] - un_s[i]) + vel_const[i]
             section(profile, SEC_FORCES)
-            total, max_pen, touching = nonlinear_forces(
-                model, win.geo, n_cand, u_s[:m], v_s[:m], node_first, iq1, iq1, xc,
-                win.void_r, win.void_s, rates, force[:m], jac[:m, :m], with_jacobian)
+            for w in range(n_w):
+                block_forces(model, win, w, x_lead, rates, with_jacobian)
             section(profile, SEC_NEWTON)
-            res_norm = 0.0
-            for i in range(m):
-                r = u_s[i] - lin_s[i]
-                for j in range(m):
-                    r -= g[i, j] * force[j]
-                resid[i] = -r
-                if not abs(r) <= res_norm:     # a NaN is kept
-                    res_norm = abs(r)
+            res_norm = residual(g, u_s, win.lin_s, force, resid, m)
             if not (res_norm == res_norm):  # NaN
                 break
             if res_norm <= tolerance:
@@ -546,23 +805,29 @@ def solve_window(model, integ, win, m, node_first, iq1, xc, beta, profile):
             if not with_jacobian:           # not converged yet: the same u with J
                 with_jacobian = True
                 continue
-            newton_matrix(g, jac, win.newton, m)
-            if not _solve_dense(win.newton[:m, :m], resid[:m], win.delta[:m]):
+            solved = True
+            for w in range(n_w):
+                s0, mw = block_size(win, w)
+                newton_matrix(g, s0, win.jac[w], win.newton[w], mw)
+                if not _solve_dense(win.newton[w, :mw, :mw], resid[s0:s0 + mw],
+                                    delta[s0:s0 + mw]):
+                    solved = False
+                    break
+            if not solved:
                 break
             for i in range(m):
-                u_s[i] += win.delta[i]
+                u_s[i] += delta[i]
             iterations += 1
             with_jacobian = False
         if not converged:
             break
-        reach = rail_reach(u_s, iq1, iq1, model.element_length)
-        if reach <= screen:                 # no point outside the screen can touch
+        if not widen_screens(model, win):
             break
-        screen = reach + 2.0 * SCREEN_MARGIN
         converged = False
-    if n_cand == 0:
-        max_pen = -screen
-    return converged, iterations, res_norm, total, max_pen, touching, n_cand
+    for w in range(n_w):
+        if win.n_cand[w] == 0:
+            win.contact[w, 1] = -win.screen[w]
+    return converged, iterations, res_norm
 
 
 @numba.njit(cache=True, nogil=True, inline='always')
@@ -629,39 +894,70 @@ def newmark_update(integ, u_lin, corr, u, v, a, pvec, qvec):
 
 
 @numba.njit(cache=True, nogil=True, fastmath={'contract'}, inline='always')
-def write_record(row, model, t, xc, beta, contact, friction, iterations, u, v, a):
+def chain_point(model, w, k, x):
+    """Value of m_bg(k+1) of wheel w's chain (model.vehicle) in the global vector ``x``."""
+    fv = model.first_vehicle
+    s = 0.0
+    for j in range(model.chain.shape[2]):
+        s += model.chain[w, k, j] * x[fv + j]
+    return s
+
+
+@numba.njit(cache=True, nogil=True, fastmath={'contract'}, inline='always')
+def write_record(row, model, win, t, x_lead, iterations, u, v, a):
     """Write one record row (solver.record's layout): the virtual sensors of a step.
 
-    ``contact`` = (contact force, largest penetration, points in contact),
-    ``friction`` = (force, torque).
+    Per wheel: ``win.contact`` (contact force, largest penetration, points in
+    contact), ``win.friction`` (force, torque), its flat angle ``win.beta``.
     """
     ns = model.n_sleepers
-    fv = model.first_vehicle
+    n_w = model.n_wheels
     row[COL_T] = t
-    row[COL_CONTACT_FORCE] = contact[0]
-    row[COL_FRICTION_FORCE] = friction[0]
-    row[COL_FRICTION_TORQUE] = friction[1]
-    row[COL_MAX_PENETRATION] = contact[1]
-    row[COL_CONTACT_LENGTH] = contact[2] * model.spacing
-    row[COL_WHEEL_POSITION] = xc
-    row[COL_FLAT_ANGLE] = beta - 2.0 * math.pi * math.floor(beta / (2.0 * math.pi))
-    row[COL_RAIL_DISPLACEMENT] = rail_displacement_at(model.poly_n, u, xc,
-                                                      model.element_length,
-                                                      model.n_elements)
     row[COL_NEWTON_ITERATIONS] = iterations
-    row[COL_RAIL_IRREGULARITY] = unevenness_at(model.surface, xc)[0] if model.surface.on \
-        else 0.0
-    for k in range(N_VEHICLE):
-        row[COL_VEHICLE_DISPLACEMENT + k] = u[fv + k]
-        row[COL_VEHICLE_VELOCITY + k] = v[fv + k]
-        row[COL_VEHICLE_ACCELERATION + k] = a[fv + k]
-    pads = FIXED_COLUMNS + SLEEPER_PAD_FORCE * ns
-    sleepers_u = FIXED_COLUMNS + SLEEPER_DISPLACEMENT * ns
-    sleepers_v = FIXED_COLUMNS + SLEEPER_VELOCITY * ns
+    for w in range(n_w):
+        out = row[STEP_COLUMNS + w * WHEEL_COLUMNS:STEP_COLUMNS + (w + 1) * WHEEL_COLUMNS]
+        xc = x_lead - model.axle_offsets[w]
+        beta = win.beta[w]
+        out[COL_CONTACT_FORCE] = win.contact[w, 0]
+        out[COL_FRICTION_FORCE] = win.friction[w, 0]
+        out[COL_FRICTION_TORQUE] = win.friction[w, 1]
+        out[COL_MAX_PENETRATION] = win.contact[w, 1]
+        out[COL_CONTACT_LENGTH] = win.contact[w, 2] * model.spacing
+        out[COL_WHEEL_POSITION] = xc
+        out[COL_FLAT_ANGLE] = beta - 2.0 * math.pi * math.floor(beta / (2.0 * math.pi))
+        out[COL_RAIL_DISPLACEMENT] = rail_displacement_at(model.poly_n, u, xc,
+                                                          model.element_length,
+                                                          model.n_elements)
+        out[COL_RAIL_IRREGULARITY] = unevenness_at(model.surface, xc)[0] \
+            if model.surface.on else 0.0
+        for k in range(N_VEHICLE):
+            out[COL_VEHICLE_DISPLACEMENT + k] = chain_point(model, w, k, u)
+            out[COL_VEHICLE_VELOCITY + k] = chain_point(model, w, k, v)
+            out[COL_VEHICLE_ACCELERATION + k] = chain_point(model, w, k, a)
+    first = STEP_COLUMNS + n_w * WHEEL_COLUMNS
+    pads = first + SLEEPER_PAD_FORCE * ns
+    sleepers_u = first + SLEEPER_DISPLACEMENT * ns
+    sleepers_v = first + SLEEPER_VELOCITY * ns
     for j in range(ns):
         row[pads + j] = pad_force(model, j, u, v)
         row[sleepers_u + j] = u[model.pad_sleeper[j]]
         row[sleepers_v + j] = v[model.pad_sleeper[j]]
+
+
+@numba.njit(cache=True, nogil=True, fastmath={'contract'}, inline='always')
+def record_friction(model, win, x_lead, u, v):
+    """Each wheel's friction force and torque (Eqs. 61-66) at the converged state."""
+    for w in range(model.n_wheels):
+        s0, m = block_size(win, w)
+        for i in range(s0, s0 + m):
+            win.u_s[i] = u[win.dofs[i]]
+            win.v_s[i] = v[win.dofs[i]]
+        nr = win.n_rail[w]
+        fx, my = friction_outputs(model, wheel_geometry(win, w), win.n_cand[w],
+                                  win.u_s[s0:s0 + m], win.v_s[s0:s0 + m], win.node_first[w],
+                                  nr, nr, x_lead - model.axle_offsets[w])
+        win.friction[w, 0] = fx
+        win.friction[w, 1] = my
 
 
 @numba.njit(cache=True, nogil=True, inline='always')
@@ -681,10 +977,10 @@ def advance(model, integ, state, work, n_steps, x_end, record_every, record_phas
     passage plus ``record_phase`` is a multiple of ``record_every`` (1: every
     step; the phase lets a caller keep a grid across passages); the outputs
     that only the record needs (friction, pad forces) are computed on those
-    steps only.  Stops early when the wheel centre reaches ``x_end`` or a
-    step fails (``state.status[0]`` then says why).  Returns (steps done,
-    rows written).  ``work`` is the scratch (``make_work``).  Subnormal
-    numbers are flushed to zero while it runs (solver.fpenv).
+    steps only.  Stops early when axle 1 reaches ``x_end`` or a step fails
+    (``state.status[0]`` then says why).  Returns (steps done, rows
+    written).  ``work`` is the scratch (``make_work``).  Subnormal numbers
+    are flushed to zero while it runs (solver.fpenv).
     """
     saved_fp = flush_subnormals()
     profile = work.profile
@@ -693,8 +989,9 @@ def advance(model, integ, state, work, n_steps, x_end, record_every, record_phas
     u, v, a, f_nl = state.u, state.v, state.a, state.f_nl
     ns = model.n_sleepers
     n_bays = integ.sub.n_bays
-    m_prev, _, _ = window_unknowns(model, state.clock[1] + model.speed * state.clock[0],
-                                   win.dofs_prev, win.void_r, win.void_s)
+    m_prev = window_unknowns(model, state.clock[1] + model.speed * state.clock[0], win)
+    for i in range(m_prev):
+        win.dofs_prev[i] = win.dofs[i]
     for i in range(model.n_dofs):   # the Newmark predictor terms (the update keeps them)
         work.pvec[i] = integ.a1 * u[i] + integ.a2 * v[i] + integ.a3 * a[i]
         work.qvec[i] = integ.a4 * u[i] + integ.a5 * v[i] + integ.a6 * a[i]
@@ -702,12 +999,13 @@ def advance(model, integ, state, work, n_steps, x_end, record_every, record_phas
     rows = 0
     for step in range(n_steps):
         t = state.clock[0] + integ.dt
-        xc = state.clock[1] + model.speed * t
-        if xc > x_end + 1e-12:
+        x_lead = state.clock[1] + model.speed * t
+        if x_lead > x_end + 1e-12:
             break
-        beta = state.clock[2] - model.spin * t
+        for w in range(model.n_wheels):
+            win.beta[w] = state.beta_start[w] - model.spin * t
         section(profile, SEC_WINDOW)
-        m, node_first, iq1 = window_unknowns(model, xc, win.dofs, win.void_r, win.void_s)
+        m = window_unknowns(model, x_lead, win)
         section(profile, SEC_RHS)
         newmark_rhs(model.rail_element_mass, model.n_nodes, model.point_mass, integ.damping,
                     model.load, work.pvec, work.qvec, work.rhs)
@@ -716,8 +1014,7 @@ def advance(model, integ, state, work, n_steps, x_end, record_every, record_phas
               ns - 1)
         section(profile, SEC_NEWTON)
         condense_window(model, integ, win, m, work.u_lin, u, v, a, f_nl)
-        converged, iterations, res_norm, total, max_pen, touching, n_cand = solve_window(
-            model, integ, win, m, node_first, iq1, xc, beta, profile)
+        converged, iterations, res_norm = solve_window(model, integ, win, m, x_lead, profile)
         if not converged:
             _fail(state, STATUS_NEWTON_FAILED if res_norm == res_norm else STATUS_NOT_FINITE,
                   t, res_norm, iterations)
@@ -743,14 +1040,9 @@ def advance(model, integ, state, work, n_steps, x_end, record_every, record_phas
         if (int(state.clock[3]) + record_phase) % record_every != 0:
             continue
         section(profile, SEC_FRICTION)
-        for i in range(m):
-            win.u_s[i] = u[win.dofs[i]]
-            win.v_s[i] = v[win.dofs[i]]
-        friction = friction_outputs(model, win.geo, n_cand, win.u_s[:m], win.v_s[:m],
-                                    node_first, iq1, iq1, xc)
+        record_friction(model, win, x_lead, u, v)
         section(profile, SEC_RECORD)
-        write_record(out[rows], model, t, xc, beta, (total, max_pen, touching), friction,
-                     iterations, u, v, a)
+        write_record(out[rows], model, win, t, x_lead, iterations, u, v, a)
         rows += 1
     section(profile, SEC_OUTSIDE)
     restore_fp_control(saved_fp)

@@ -16,13 +16,15 @@
 
 The step kernel writes one row of a float64 array per recorded step.  The
 columns are laid out once, here, by :data:`CHANNELS`: the module constants
-``COL_*`` (the first column of each channel, frozen into the kernel by
-numba), :func:`channel_layout`, :func:`n_columns` and the fields of
-:class:`Record` are all derived from it.  Channels of width 'V' have one
-column per vehicle mass (m_bg1..m_bg4); those of width 'S' one per sleeper
-and come last, since their width depends on the track.  Units are SI;
-forces are compression positive; vertical displacements, velocities and
-accelerations are positive upwards.
+``COL_*`` (numba freezes them into the kernel), :func:`channel_layout`,
+:func:`n_columns` and the fields of :class:`Record` are all derived from
+it.  A row is: the channels of the step (width 1), then one block of
+:data:`WHEEL_COLUMNS` per wheel, axle 1 first (width 'W': one column;
+width 'V': four, the chain m_bg1..m_bg4 seen from that wheel, model.vehicle),
+then the channels of width 'S', one column per sleeper.  ``COL_*`` of a
+wheel channel is its column inside the block.  Units are SI; forces are
+compression positive; vertical displacements, velocities and accelerations
+are positive upwards.
 """
 
 from collections import namedtuple
@@ -37,30 +39,30 @@ class Channel(NamedTuple):
     """One recorded quantity."""
 
     name: str
-    width: object       # 1, 'V' (one column per vehicle mass) or 'S' (per sleeper)
+    width: object       # 1 (per step), 'W' (per wheel), 'V' (m_bg1..4 per wheel), 'S'
     unit: str
     meaning: str
 
 
 CHANNELS = (
     Channel('t', 1, 's', 'simulated time at the end of the step'),
-    Channel('contact_force', 1, 'N', 'normal wheel-rail contact force (compression positive)'),
-    Channel('friction_force', 1, 'N', 'longitudinal friction force on the wheel (Eq. 65)'),
-    Channel('friction_torque', 1, 'N m', 'friction torque about the axle (Eq. 66)'),
-    Channel('max_penetration', 1, 'm', 'largest penetration over the contact window; <= 0 '
-            'means no contact (then it bounds the clearance, it is not its value)'),
-    Channel('contact_length', 1, 'm', 'length of the window where the penetration is '
-            'positive'),
-    Channel('wheel_position', 1, 'm', 'x of the wheel centre along the track'),
-    Channel('flat_angle', 1, 'rad', 'rotation still needed to bring the flat centre onto '
-            'the rail, in [0, 2 pi)'),
-    Channel('rail_displacement_at_contact', 1, 'm', 'rail displacement under the wheel '
-            'centre'),
     Channel('newton_iterations', 1, '', 'Newton-Raphson iterations of the step'),
-    Channel('rail_irregularity', 1, 'm', 'vertical unevenness Delta Z of the rail under the '
+    Channel('contact_force', 'W', 'N', 'normal wheel-rail contact force (compression positive)'),
+    Channel('friction_force', 'W', 'N', 'longitudinal friction force on the wheel (Eq. 65)'),
+    Channel('friction_torque', 'W', 'N m', 'friction torque about the axle (Eq. 66)'),
+    Channel('max_penetration', 'W', 'm', 'largest penetration over the contact window; <= 0 '
+            'means no contact (then it bounds the clearance, it is not its value)'),
+    Channel('contact_length', 'W', 'm', 'length of the window where the penetration is '
+            'positive'),
+    Channel('wheel_position', 'W', 'm', 'x of the wheel centre along the track'),
+    Channel('flat_angle', 'W', 'rad', 'rotation still needed to bring the flat centre onto '
+            'the rail, in [0, 2 pi)'),
+    Channel('rail_displacement_at_contact', 'W', 'm', 'rail displacement under the wheel '
+            'centre'),
+    Channel('rail_irregularity', 'W', 'm', 'vertical unevenness Delta Z of the rail under the '
             'wheel centre (up positive; 0 on a smooth rail)'),
     Channel('vehicle_displacement', 'V', 'm', 'displacement of m_bg1..m_bg4 from the '
-            'unloaded state'),
+            'unloaded state (for the wagon: the points of its chain over this wheel)'),
     Channel('vehicle_velocity', 'V', 'm/s', 'velocity of m_bg1..m_bg4'),
     Channel('vehicle_acceleration', 'V', 'm/s^2', 'acceleration of m_bg1..m_bg4 (m_bg2 is '
             'the axlebox)'),
@@ -69,26 +71,36 @@ CHANNELS = (
     Channel('sleeper_velocity', 'S', 'm/s', 'velocity of each sleeper'),
 )
 
+_ORDER = {1: 0, 'W': 1, 'V': 1, 'S': 2}
 
-def _fixed_offsets():
-    """First column of each channel of fixed width; the per-sleeper channels' order."""
-    offsets, col, per_sleeper = {}, 0, []
+
+def _offsets():
+    """Column of each step channel, of each wheel channel in its block; the sleepers' order."""
+    offsets, step_cols, wheel_cols, per_sleeper, last = {}, 0, 0, [], 0
     for ch in CHANNELS:
+        if _ORDER[ch.width] < last:
+            raise ValueError(f'record channel {ch.name!r} is out of the order step, '
+                             'wheel, sleeper')
+        last = _ORDER[ch.width]
         if ch.width == 'S':
             per_sleeper.append(ch.name)
-            continue
-        if per_sleeper:
-            raise ValueError(f'record channel {ch.name!r} follows a per-sleeper channel')
-        offsets[ch.name] = col
-        col += N_VEHICLE if ch.width == 'V' else ch.width
-    return offsets, col, tuple(per_sleeper)
+        elif ch.width == 1:
+            offsets[ch.name] = step_cols
+            step_cols += 1
+        else:
+            offsets[ch.name] = wheel_cols
+            wheel_cols += N_VEHICLE if ch.width == 'V' else 1
+    return offsets, step_cols, wheel_cols, tuple(per_sleeper)
 
 
-_OFFSETS, FIXED_COLUMNS, PER_SLEEPER = _fixed_offsets()
+_OFFSETS, STEP_COLUMNS, WHEEL_COLUMNS, PER_SLEEPER = _offsets()
 
 # The first column of each channel (numba freezes these module integers into
-# the step kernel).  A per-sleeper channel k starts at FIXED_COLUMNS + k n_sleepers.
+# the step kernel).  A wheel channel's is inside the block of its wheel,
+# which starts at STEP_COLUMNS + w WHEEL_COLUMNS; a per-sleeper channel k
+# starts at STEP_COLUMNS + n_wheels WHEEL_COLUMNS + k n_sleepers.
 COL_T = _OFFSETS['t']
+COL_NEWTON_ITERATIONS = _OFFSETS['newton_iterations']
 COL_CONTACT_FORCE = _OFFSETS['contact_force']
 COL_FRICTION_FORCE = _OFFSETS['friction_force']
 COL_FRICTION_TORQUE = _OFFSETS['friction_torque']
@@ -97,7 +109,6 @@ COL_CONTACT_LENGTH = _OFFSETS['contact_length']
 COL_WHEEL_POSITION = _OFFSETS['wheel_position']
 COL_FLAT_ANGLE = _OFFSETS['flat_angle']
 COL_RAIL_DISPLACEMENT = _OFFSETS['rail_displacement_at_contact']
-COL_NEWTON_ITERATIONS = _OFFSETS['newton_iterations']
 COL_RAIL_IRREGULARITY = _OFFSETS['rail_irregularity']
 COL_VEHICLE_DISPLACEMENT = _OFFSETS['vehicle_displacement']
 COL_VEHICLE_VELOCITY = _OFFSETS['vehicle_velocity']
@@ -107,47 +118,86 @@ SLEEPER_DISPLACEMENT = PER_SLEEPER.index('sleeper_displacement')
 SLEEPER_VELOCITY = PER_SLEEPER.index('sleeper_velocity')
 
 
-def channel_layout(n_sleepers: int) -> Dict[str, slice]:
-    """Column slice of each channel in a record row."""
+def first_sleeper_column(n_wheels: int) -> int:
+    """Column of the first per-sleeper channel's first sleeper."""
+    return STEP_COLUMNS + n_wheels * WHEEL_COLUMNS
+
+
+def channel_layout(n_sleepers: int, n_wheels: int = 1, wheel: int = 0) -> Dict[str, slice]:
+    """Column slice of each channel in a record row, the wheel channels of ``wheel``."""
     layout = {}
+    block = STEP_COLUMNS + wheel * WHEEL_COLUMNS
     for ch in CHANNELS:
         if ch.width == 'S':
-            first = FIXED_COLUMNS + PER_SLEEPER.index(ch.name) * n_sleepers
+            first = first_sleeper_column(n_wheels) + PER_SLEEPER.index(ch.name) * n_sleepers
             layout[ch.name] = slice(first, first + n_sleepers)
+        elif ch.width == 1:
+            layout[ch.name] = slice(_OFFSETS[ch.name], _OFFSETS[ch.name] + 1)
         else:
-            first = _OFFSETS[ch.name]
+            first = block + _OFFSETS[ch.name]
             layout[ch.name] = slice(first, first + (N_VEHICLE if ch.width == 'V' else 1))
     return layout
 
 
-def n_columns(n_sleepers: int) -> int:
+def n_columns(n_sleepers: int, n_wheels: int = 1) -> int:
     """Width of one record row."""
-    return FIXED_COLUMNS + len(PER_SLEEPER) * n_sleepers
+    return first_sleeper_column(n_wheels) + len(PER_SLEEPER) * n_sleepers
 
 
 class Record(namedtuple('Record', [ch.name for ch in CHANNELS])):
     """Named views on record rows, one field per channel, one row per recorded step.
 
     Scalar channels are 1-D; vehicle channels are (n, 4), sleeper channels
-    (n, n_sleepers).
+    (n, n_sleepers).  The wheel channels are those of one wheel, axle 1's
+    unless the record was taken with :meth:`axle`: for the quarter model,
+    its only wheel.
     """
 
-    __slots__ = ()
+    # not __slots__ = (): the rows and the wheel are kept beside the fields
 
     @classmethod
-    def from_rows(cls, rows: np.ndarray, n_sleepers: int) -> 'Record':
+    def from_rows(cls, rows: np.ndarray, n_sleepers: int, n_wheels: int = 1,
+                  wheel: int = 0) -> 'Record':
         """Wrap a (n_steps, n_columns) array; scalar channels become 1-D views."""
-        if rows.ndim != 2 or rows.shape[1] != n_columns(n_sleepers):
-            raise ValueError(f'record rows must have {n_columns(n_sleepers)} columns for '
-                             f'{n_sleepers} sleepers, not shape {rows.shape}')
-        layout = channel_layout(n_sleepers)
-        return cls(*[rows[:, layout[ch.name]][:, 0] if ch.width == 1
-                     else rows[:, layout[ch.name]] for ch in CHANNELS])
+        if rows.ndim != 2 or rows.shape[1] != n_columns(n_sleepers, n_wheels):
+            raise ValueError(f'record rows must have {n_columns(n_sleepers, n_wheels)} '
+                             f'columns for {n_sleepers} sleepers and {n_wheels} wheels, '
+                             f'not shape {rows.shape}')
+        if not 0 <= wheel < n_wheels:
+            raise ValueError(f'wheel {wheel} does not exist, allowed 0..{n_wheels - 1}')
+        layout = channel_layout(n_sleepers, n_wheels, wheel)
+        record = cls(*[rows[:, layout[ch.name]][:, 0] if ch.width in (1, 'W')
+                       else rows[:, layout[ch.name]] for ch in CHANNELS])
+        record.__dict__.update(rows=rows, n_sleepers=n_sleepers, n_wheels=n_wheels,
+                               wheel=wheel)
+        return record
 
     @property
     def n_samples(self) -> int:
         """Return the number of time steps held."""
         return self.t.shape[0]
+
+    @property
+    def n_wheels(self) -> int:
+        """Return the number of wheels recorded (1 for a record built from its fields)."""
+        return self.__dict__.get('n_wheels', 1)
+
+    @property
+    def axle_number(self) -> int:
+        """Return the axle (1-based) whose wheel channels the fields hold."""
+        return self.__dict__.get('wheel', 0) + 1
+
+    def axle(self, number: int) -> 'Record':
+        """Return the record of axle ``number`` (1-based, 1 leading): its wheel channels."""
+        if not 1 <= number <= self.n_wheels:
+            raise ValueError(f'axle {number} does not exist, allowed 1..{self.n_wheels}')
+        if 'rows' not in self.__dict__:
+            return self
+        return Record.from_rows(self.rows, self.n_sleepers, self.n_wheels, number - 1)
+
+    def axles(self):
+        """Return the record of every axle, axle 1 first."""
+        return [self.axle(k) for k in range(1, self.n_wheels + 1)]
 
     @property
     def axlebox_acceleration(self) -> np.ndarray:
@@ -158,5 +208,9 @@ class Record(namedtuple('Record', [ch.name for ch in CHANNELS])):
     def concatenate(records) -> 'Record':
         """Join consecutive records along time."""
         records = list(records)
+        if records and all('rows' in r.__dict__ for r in records):
+            first = records[0]
+            return Record.from_rows(np.concatenate([r.rows for r in records]),
+                                    first.n_sleepers, first.n_wheels, first.wheel)
         return Record(*[np.concatenate([getattr(r, f) for r in records])
                         for f in Record._fields])

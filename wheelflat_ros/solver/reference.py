@@ -25,7 +25,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from .newmark import BETA, GAMMA, newmark_matrix, window_set
+from .newmark import BETA, GAMMA, newmark_matrix, nonlinear_set
 from ..model.compiled import to_scipy
 from ..model.contact import full_window, nonlinear_forces, pad_forces
 
@@ -34,9 +34,11 @@ def reference_steps(sim, n_steps, flat_angle_rad=None, tolerance=1e-12,
                     max_iterations=50):
     """Integrate ``n_steps`` from the static state; return per-step arrays.
 
-    Returns a dict of t, contact_force, pad_force (n, n_sleepers, compression
-    positive; a voided pad's only beyond its gap, as the node records it),
-    vehicle_acceleration (n, 4).
+    Returns a dict of t, contact_force (n, wheels), pad_force (n, n_sleepers,
+    compression positive; a voided pad's only beyond its gap, as the node
+    records it), vehicle_acceleration (n, wheels, 4: each wheel's chain
+    m_bg1..m_bg4, model.vehicle) and vehicle_unknowns (n, vehicle unknowns:
+    the accelerations).
     """
     model = sim.model
     dt = sim.integrator.dt
@@ -44,33 +46,47 @@ def reference_steps(sim, n_steps, flat_angle_rad=None, tolerance=1e-12,
     u = passage.static_u.copy()
     v = np.zeros_like(u)
     a = np.zeros_like(u)
-    x0, beta0 = float(passage.state.clock[1]), float(passage.state.clock[2])
+    x0 = float(passage.state.clock[1])
+    betas = passage.state.beta_start.copy()
+    fv = model.first_vehicle
     mass, damp = to_scipy(model.mass), to_scipy(model.damping)
     a_mat = newmark_matrix(model, dt).tocsc()
     a1, a2, a3 = 1 / (BETA * dt * dt), 1 / (BETA * dt), 1 / (2 * BETA) - 1
     a4, a5, a6 = GAMMA / (BETA * dt), GAMMA / BETA - 1, dt * (GAMMA / (2 * BETA) - 1)
     rates = (a4, model.damping_factor, model.pad_c)
-    out = {'t': [], 'contact_force': [], 'pad_force': [], 'vehicle_acceleration': []}
+    out = {'t': [], 'contact_force': [], 'pad_force': [], 'vehicle_acceleration': [],
+           'vehicle_unknowns': []}
     for step in range(1, n_steps + 1):
         t = step * dt
-        xc = x0 + model.speed * t
-        geo, n_cand = full_window(model, xc, beta0 - model.spin * t, model.spin)
-        s, node_first, iq1, void_r, void_s = window_set(model, xc)
-        m = s.size
+        x_lead = x0 + model.speed * t
+        xs = x_lead - model.axle_offsets
+        windows = [full_window(model, xs[w], betas[w] - model.spin * t, model.spin, w)
+                   for w in range(model.n_wheels)]
+        s = nonlinear_set(model, x_lead)
         b = model.load + mass @ (a1 * u + a2 * v + a3 * a) + damp @ (a4 * u + a5 * v + a6 * a)
         u_new = u.copy()
-        force = np.zeros(m)
-        jac = np.zeros((m, m))
         for _ in range(max_iterations):
             v_new = a4 * (u_new - u) - a5 * v - a6 * a
-            total, _, _ = nonlinear_forces(model, geo, n_cand, u_new[s], v_new[s],
-                                           node_first, iq1, iq1, xc, void_r, void_s, rates,
-                                           force, jac)
             f_full = np.zeros(model.n_dofs)
-            f_full[s] = force
+            rows, cols, vals = [], [], []
+            totals = []
+            for w, (geo, n_cand) in enumerate(windows):
+                dofs = s.block(w)
+                force = np.zeros(dofs.size)
+                jac = np.zeros((dofs.size, dofs.size))
+                total, _, _ = nonlinear_forces(model, geo, n_cand, u_new[dofs], v_new[dofs],
+                                               s.node_first[w], s.n_rail[w], s.n_rail[w],
+                                               xs[w], s.void_r[w], s.void_s[w], rates, force,
+                                               jac)
+                f_full[dofs] += force
+                r, c = np.meshgrid(dofs, dofs, indexing='ij')
+                rows.append(r.ravel())
+                cols.append(c.ravel())
+                vals.append(jac.ravel())
+                totals.append(total)
             residual = a_mat @ u_new - b - f_full
-            rows, cols = np.meshgrid(s, s, indexing='ij')
-            tangent = a_mat - sp.csc_matrix((jac.ravel(), (rows.ravel(), cols.ravel())),
+            tangent = a_mat - sp.csc_matrix((np.concatenate(vals), (np.concatenate(rows),
+                                                                    np.concatenate(cols))),
                                             shape=a_mat.shape)
             du = spla.spsolve(tangent.tocsc(), -residual)
             u_new = u_new + du
@@ -83,7 +99,8 @@ def reference_steps(sim, n_steps, flat_angle_rad=None, tolerance=1e-12,
         a = a_new
         u = u_new
         out['t'].append(t)
-        out['contact_force'].append(total)
+        out['contact_force'].append(totals)
         out['pad_force'].append(pad_forces(model, u, v))
-        out['vehicle_acceleration'].append(a[model.first_vehicle:model.first_vehicle + 4])
+        out['vehicle_acceleration'].append(np.einsum('wkj,j->wk', model.chain, a[fv:]))
+        out['vehicle_unknowns'].append(a[fv:].copy())
     return {k: np.array(val) for k, val in out.items()}

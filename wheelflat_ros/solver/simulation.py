@@ -35,8 +35,8 @@ from .static import StaticSolver
 from ..model import irregularity
 from ..model.compiled import compile_model, Model
 from ..model.contact import pad_forces
-from ..model.track import vehicle_static_offsets
-from ..schema import resolve
+from ..model.vehicle import vehicle_of
+from ..schema import axle_flat_angles_deg, resolve
 
 
 class SolverError(RuntimeError):
@@ -49,23 +49,28 @@ class RunResult(NamedTuple):
     params: Dict[str, Any]
     model: Model
     record: Record
-    static_contact_force: float      # N
+    static_contact_force: float      # N, axle 1's
     wall_time_s: float
     steps: int
     dt_s: float
+    static_contact_forces: Optional[np.ndarray] = None   # N, each wheel's (None: axle 1 only)
 
 
 class Passage:
     """The mutable state of one passage of the wheel over the track."""
 
-    def __init__(self, sim: 'Simulation', index: int, flat_angle_rad: float):
+    def __init__(self, sim: 'Simulation', index: int, flat_angles_rad):
         self.sim = sim
         self.index = index
-        self.flat_angle_rad = flat_angle_rad
+        self.flat_angles_rad = np.broadcast_to(np.asarray(flat_angles_rad, dtype=float),
+                                               (sim.model.n_wheels,)).copy()
+        self.flat_angle_rad = float(self.flat_angles_rad[0])
         p = sim.params
         x0 = p['start_position_m']
-        u0, self.static_contact_force = sim.static.solve(x0, flat_angle_rad)
-        self.state: State = new_state(sim.model, u0, x0, flat_angle_rad)
+        u0, forces = sim.static.solve(x0, self.flat_angles_rad)
+        self.static_contact_forces = forces
+        self.static_contact_force = float(forces[0])
+        self.state: State = new_state(sim.model, u0, x0, self.flat_angles_rad)
         self.x_end = p['end_position_m']
         self.static_u = u0
         self._chunk = None
@@ -82,7 +87,7 @@ class Passage:
 
     @property
     def position_m(self) -> float:
-        """Return the wheel centre's position along the track."""
+        """Return the position of axle 1's wheel centre along the track."""
         return float(self.state.clock[1] + self.sim.model.speed * self.state.clock[0])
 
     @property
@@ -102,13 +107,13 @@ class Passage:
         if record_every < 1:
             raise ValueError('record_every must be at least 1')
         if self._chunk is None or self._chunk.shape[0] < n_steps:
-            self._chunk = np.empty((n_steps, n_columns(model.n_sleepers)))
+            self._chunk = np.empty((n_steps, n_columns(model.n_sleepers, model.n_wheels)))
         _, rows = advance(model, self.sim.integrator, self.state, self.sim.work, n_steps,
                           self.x_end, record_every, record_phase % record_every, self._chunk)
         status = int(self.state.status[0])
         if status != STATUS_OK:
             raise SolverError(self._failure(status))
-        return Record.from_rows(self._chunk[:rows].copy(), model.n_sleepers)
+        return Record.from_rows(self._chunk[:rows].copy(), model.n_sleepers, model.n_wheels)
 
     def _failure(self, status: int) -> str:
         t, res, its = self.state.status[1:4]
@@ -128,33 +133,48 @@ class Simulation:
 
     ``rail_profile`` is the measured rail profile of ``rail_profile_csv``
     if the caller has read it already (irregularity.read_rail_profile); else
-    it is read here.
+    it is read here.  ``vehicle`` (model.vehicle) replaces the vehicle of
+    ``params['vehicle_model']``: the checks build a one-axle wagon so.
     """
 
-    def __init__(self, params: Dict[str, Any], rail_profile=None):
+    def __init__(self, params: Dict[str, Any], rail_profile=None, vehicle=None):
         self.params = resolve(params)
         p = self.params
         if rail_profile is None:
             rail_profile = irregularity.read_rail_profile(p)
-        self.model = compile_model(p, rail_profile)
+        self.vehicle = vehicle_of(p) if vehicle is None else vehicle
+        self.model = compile_model(p, rail_profile, self.vehicle)
         self.integrator = make_integrator(self.model, p['time_step_s'],
                                           p['newton_tolerance_m'],
                                           p['newton_max_iterations'])
         self.work = make_work(self.model, self.integrator)     # the step's scratch
-        self.static = StaticSolver(self.model, vehicle_static_offsets(p))
+        self.static = StaticSolver(self.model, self.vehicle)
         self._rng = np.random.default_rng(p['random_seed'])
         self._passages = 0
 
     def entry_flat_angle(self) -> float:
-        """Return the flat angle for the next passage, fixed or drawn (rad)."""
-        if self.params['flat_angle_mode'] == 'random':
-            return float(self._rng.uniform(0.0, 2.0 * math.pi))
-        return math.radians(self.params['flat_angle_deg'])
+        """Return axle 1's flat angle for the next passage, fixed or drawn (rad)."""
+        return float(self.entry_flat_angles()[0])
 
-    def start_passage(self, flat_angle_rad: Optional[float] = None) -> Passage:
-        """Solve the static equilibrium at the start position; return the new passage."""
+    def entry_flat_angles(self) -> np.ndarray:
+        """Return each wheel's flat angle for the next passage, fixed or drawn (rad).
+
+        Drawn: one uniform angle per wheel, axle 1 first, from random_seed.
+        """
+        n = self.model.n_wheels
+        if self.params['flat_angle_mode'] == 'random':
+            return np.array([self._rng.uniform(0.0, 2.0 * math.pi) for _ in range(n)])
+        given = np.radians(axle_flat_angles_deg(self.params))
+        return given if given.size == n else np.full(n, given[0])
+
+    def start_passage(self, flat_angle_rad=None) -> Passage:
+        """Solve the static equilibrium at the start position; return the new passage.
+
+        ``flat_angle_rad``: one angle for every wheel, one per wheel, or None
+        (``entry_flat_angles``).
+        """
         if flat_angle_rad is None:
-            flat_angle_rad = self.entry_flat_angle()
+            flat_angle_rad = self.entry_flat_angles()
         passage = Passage(self, self._passages, flat_angle_rad)
         self._passages += 1
         return passage
@@ -185,10 +205,12 @@ class Simulation:
             done += passage.steps - before
             if progress is not None:
                 progress(done, total)
+        m = self.model
         record = Record.concatenate(pieces) if pieces else Record.from_rows(
-            np.empty((0, n_columns(self.model.n_sleepers))), self.model.n_sleepers)
+            np.empty((0, n_columns(m.n_sleepers, m.n_wheels))), m.n_sleepers, m.n_wheels)
         return RunResult(self.params, self.model, record, passage.static_contact_force,
-                         time.perf_counter() - t0, done, self.integrator.dt)
+                         time.perf_counter() - t0, done, self.integrator.dt,
+                         passage.static_contact_forces)
 
     def static_outputs(self, u):
         """Rail displacement at every node and pad forces (compression +) of ``u``."""

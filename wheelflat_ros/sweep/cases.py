@@ -101,7 +101,7 @@ def run_passages_with_bag(params: Mapping[str, Any], passages: int, bag_dir: str
     plan = record_plan(p)
     columns = [j - 1 for j in p['instrumented_sleepers']]
     writer = BagWriter(bag_dir, plan, p['instrumented_sleepers'],
-                       publish_clock=p['publish_clock'])
+                       publish_clock=p['publish_clock'], n_wheels=sim.model.n_wheels)
     summaries, angles = [], []
     step, start_ns = 1, 0
     try:
@@ -109,7 +109,8 @@ def run_passages_with_bag(params: Mapping[str, Any], passages: int, bag_dir: str
             t0 = time.perf_counter()
             passage = sim.start_passage()
             angles.append(math.degrees(passage.flat_angle_rad))
-            info = passage_info(index, start_ns, p, sim.model, passage.flat_angle_rad)
+            info = passage_info(index, start_ns, p, sim.model, passage.flat_angle_rad,
+                                passage.flat_angles_rad)
             first_step = step
             total = sim.passage_steps()
             pieces, done, last_t = [], 0, 0.0
@@ -133,7 +134,8 @@ def run_passages_with_bag(params: Mapping[str, Any], passages: int, bag_dir: str
                 writer.flush()
             record = Record.concatenate(pieces)
             result = RunResult(p, sim.model, record, passage.static_contact_force,
-                               time.perf_counter() - t0, done, sim.integrator.dt)
+                               time.perf_counter() - t0, done, sim.integrator.dt,
+                               passage.static_contact_forces)
             summaries.append(summarize(result))
             start_ns += int(round(last_t * 1e9))
         writer.set_custom_data('wheelflat_ros.complete', 'true')
