@@ -132,6 +132,9 @@ def test_wagon_parameters_are_checked():
     q = schema.resolve({})
     assert schema.resolve({'vehicle_model': 'wagon'}, base=q)['n_sleepers'] == 64
     assert schema.resolve({'vehicle_model': 'quarter'}, base=w)['n_sleepers'] == 41
+    # a complete file of the quarter's defaults (config/params.yaml) with the wagon
+    full = dict(schema.defaults(), vehicle_model='wagon')
+    assert schema.resolve(full) == w
 
 
 FLAT_ON_3 = wagon_params(axle_flat_lengths_mm=[0.0, 0.0, 100.0, 0.0],

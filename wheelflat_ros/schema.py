@@ -153,21 +153,20 @@ def _fmt(x: Optional[float]) -> str:
 
 
 def _parse_int_list(text: str, where: str, p: 'Parameter') -> List[int]:
-    text = text.strip().strip('[]')
-    if not text:
-        return []
-    try:
-        return [int(t) for t in text.split(',')]
-    except ValueError:
-        raise ParameterError(f'{where}: got {text!r}, allowed {p.allowed()}') from None
+    return _parse_list(text, where, p, int)
 
 
 def _parse_float_list(text: str, where: str, p: 'Parameter') -> List[float]:
+    return _parse_list(text, where, p, float)
+
+
+def _parse_list(text: str, where: str, p: 'Parameter', kind) -> list:
+    """Parse '[a, b, ...]' (brackets optional) into a list of ``kind``."""
     text = text.strip().strip('[]')
     if not text:
         return []
     try:
-        return [float(t) for t in text.split(',')]
+        return [kind(t) for t in text.split(',')]
     except ValueError:
         raise ParameterError(f'{where}: got {text!r}, allowed {p.allowed()}') from None
 
@@ -666,7 +665,12 @@ def resolve(overrides: Mapping[str, Any], base: Optional[Mapping[str, Any]] = No
     """Validate ``overrides`` on top of ``base`` (the defaults if None).
 
     Returns the complete, validated and consistent parameter set; raises
-    ParameterError naming the first bad input.
+    ParameterError naming the first bad input.  A parameter whose default
+    depends on vehicle_model (:data:`VEHICLE_DEFAULTS`) takes the chosen
+    model's default unless it is set to another value than the quarter
+    model's default (so a complete params file of the quarter's defaults
+    works for the wagon); from a ``base``, the untouched ones follow a change
+    of the vehicle model.
     """
     vehicle = BY_NAME['vehicle_model']
     if base is None:
@@ -681,6 +685,10 @@ def resolve(overrides: Mapping[str, Any], base: Optional[Mapping[str, Any]] = No
                 values[name] = BY_NAME[name].default_for(model)
     for name, value in overrides.items():
         values[name] = lookup(name).validate(value)
+    if model != 'quarter':          # a full params file of the quarter's defaults, say
+        for name in VEHICLE_DEFAULTS:
+            if values[name] == BY_NAME[name].default:
+                values[name] = BY_NAME[name].default_for(model)
     check_consistency(values)
     return values
 

@@ -373,20 +373,22 @@ def _inverse_band(sub, n, half, epb, band, cross, shifts):
 
 
 @numba.njit(cache=True, nogil=True, inline='always')
-def window_inverse(inv_band, inv_void, void_index, inv_vehicle, first_vehicle, dofs, lo, hi,
-                   g):
-    """Fill g[lo:hi, lo:hi] with A^-1[S_w, S_w] for one block S_w = dofs[lo:hi] of S.
+def inverse_block(rail, offset, inv_void, void_index, inv_vehicle, first_vehicle, dofs, a_lo,
+                  a_hi, b_lo, b_hi, g):
+    """Fill g[a_lo:a_hi, b_lo:b_hi] with the entries of A^-1 between two blocks of S.
 
-    The tables are an Integrator's.  Track and vehicle are not coupled in A,
-    so their mixed entries are zero; rail pairs in one window lie within the
-    tabulated band.  (The tables are passed as arrays: a helper called per
+    ``rail`` holds A^-1 between rail unknowns gi and gj at
+    ``rail[gi, gj - gi + offset]``: the band about the diagonal within one
+    block, the band about the axles' distance between two wheels' blocks.
+    The other tables are an Integrator's: a voided pad's column of A^-1, the
+    vehicle's block; track and vehicle are not coupled in A, so their mixed
+    entries are zero.  (The tables are passed as arrays: a helper called per
     entry with the Integrator costs a reference count per array in it.)
     """
-    half = (inv_band.shape[1] - 1) // 2
-    for i in range(lo, hi):
+    for i in range(a_lo, a_hi):
         gi = dofs[i]
         ki = void_index[gi]
-        for j in range(lo, hi):
+        for j in range(b_lo, b_hi):
             gj = dofs[j]
             kj = void_index[gj]
             if kj >= 0:
@@ -399,54 +401,31 @@ def window_inverse(inv_band, inv_void, void_index, inv_vehicle, first_vehicle, d
                 else:
                     g[i, j] = 0.0
             else:
-                g[i, j] = inv_band[gi, gj - gi + half]
-
-
-@numba.njit(cache=True, nogil=True, inline='always')
-def cross_inverse(integ, first_vehicle, win, wa, wb, g):
-    """Fill the blocks of A^-1[S, S] between wheel wa and wheel wb behind it, both ways.
-
-    Rail pairs come from the band about the axles' distance (``inv_cross``),
-    one row's entries in a row of it; a voided pad's from its column of A^-1;
-    the contact masses' from the vehicle's block; rail and vehicle are not
-    coupled.  A^-1 is symmetric, so the block below is the one above, mirrored.
-    """
-    dofs = win.dofs
-    pair = integ.pair_of[wa, wb]
-    cross = integ.inv_cross[pair]
-    inv_void, void_index, inv_vehicle = integ.inv_void, integ.void_index, integ.inv_vehicle
-    offset = integ.cross_shift[pair] + (cross.shape[1] - 1) // 2
-    a_lo, a_hi = win.start[wa], win.start[wa + 1]
-    b_lo, b_hi = win.start[wb], win.start[wb + 1]
-    a_rail = a_lo + win.n_rail[wa]
-    b_rail = b_lo + win.n_rail[wb]
-    for i in range(a_lo, a_hi):
-        gi = dofs[i]
-        ki = void_index[gi]
-        for j in range(b_lo, b_hi):
-            gj = dofs[j]
-            kj = void_index[gj]
-            if i < a_rail and j < b_rail:
-                g[i, j] = cross[gi, gj - gi + offset]
-            elif kj >= 0:
-                g[i, j] = inv_void[kj, gi]
-            elif ki >= 0:
-                g[i, j] = inv_void[ki, gj]
-            elif gi >= first_vehicle and gj >= first_vehicle:
-                g[i, j] = inv_vehicle[gi - first_vehicle, gj - first_vehicle]
-            else:
-                g[i, j] = 0.0
-            g[j, i] = g[i, j]
+                g[i, j] = rail[gi, gj - gi + offset]
 
 
 @numba.njit(cache=True, nogil=True, inline='always')
 def set_inverse(integ, first_vehicle, win, n_wheels, g):
-    """Fill g[:M, :M] with A^-1[S, S] for the nonlinear set S in ``win``, block by block."""
+    """Fill g[:M, :M] with A^-1[S, S] for the nonlinear set S in ``win``, block by block.
+
+    Between wheel w and wheel v behind it the entries come from the band
+    about their axles' distance; A^-1 is symmetric, so the block below the
+    diagonal is the one above it, mirrored.
+    """
+    start, dofs = win.start, win.dofs
+    half = (integ.inv_band.shape[1] - 1) // 2
     for w in range(n_wheels):
-        window_inverse(integ.inv_band, integ.inv_void, integ.void_index, integ.inv_vehicle,
-                       first_vehicle, win.dofs, win.start[w], win.start[w + 1], g)
+        inverse_block(integ.inv_band, half, integ.inv_void, integ.void_index,
+                      integ.inv_vehicle, first_vehicle, dofs, start[w], start[w + 1], start[w],
+                      start[w + 1], g)
         for v in range(w + 1, n_wheels):
-            cross_inverse(integ, first_vehicle, win, w, v, g)
+            pair = integ.pair_of[w, v]
+            inverse_block(integ.inv_cross[pair], integ.cross_shift[pair] + half,
+                          integ.inv_void, integ.void_index, integ.inv_vehicle, first_vehicle,
+                          dofs, start[w], start[w + 1], start[v], start[v + 1], g)
+            for i in range(start[w], start[w + 1]):
+                for j in range(start[v], start[v + 1]):
+                    g[j, i] = g[i, j]
 
 
 def new_state(model: Model, u, x_start: float, beta_start) -> State:
