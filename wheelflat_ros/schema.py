@@ -92,23 +92,19 @@ class Parameter:
                 raise ParameterError(
                     f'{where}: got {value!r}, allowed {self.allowed()}')
             return value
-        if self.type == 'int_list':
+        if self.type in ('int_list', 'float_list'):
+            integer = self.type == 'int_list'
             if isinstance(value, str):
-                value = _parse_int_list(value, where, self)
+                value = _parse_list(value, where, self, int if integer else float)
             if not isinstance(value, (list, tuple)):
                 raise ParameterError(
                     f'{where}: got {value!r}, allowed {self.allowed()}')
-            out = [self._number(v, where, integer=True) for v in value]
+            out = [self._number(v, where, integer=integer) for v in value]
+            if not integer:                 # one entry per axle: order and repeats matter
+                return out
             if len(set(out)) != len(out):
                 raise ParameterError(f'{where}: got {value!r}, entries must not repeat')
             return sorted(out)
-        if self.type == 'float_list':
-            if isinstance(value, str):
-                value = _parse_float_list(value, where, self)
-            if not isinstance(value, (list, tuple)):
-                raise ParameterError(
-                    f'{where}: got {value!r}, allowed {self.allowed()}')
-            return [self._number(v, where, integer=False) for v in value]
         return self._number(value, where, integer=(self.type == 'int'))
 
     def default_for(self, vehicle_model: str) -> Any:
@@ -150,14 +146,6 @@ def _fmt(x: Optional[float]) -> str:
     if x is None:
         return 'inf'
     return f'{x:g}'
-
-
-def _parse_int_list(text: str, where: str, p: 'Parameter') -> List[int]:
-    return _parse_list(text, where, p, int)
-
-
-def _parse_float_list(text: str, where: str, p: 'Parameter') -> List[float]:
-    return _parse_list(text, where, p, float)
 
 
 def _parse_list(text: str, where: str, p: 'Parameter', kind) -> list:
