@@ -250,3 +250,13 @@ def test_close_wheels_against_superposed_lone_wheels():
         peak = pads[:, j - 1].max()
         deviation = np.abs(pads[:, j - 1] - superposed[:, j - 1]).max() / peak
         assert 1e-3 < deviation < 1e-2, j
+    # an instrumented pad shows the four wheels: as each axle passes over
+    # sleeper 32 its pad carries at least 90 % of its largest force (about a
+    # third of a wheel's load), and between the bogies it is unloaded
+    x = (32 - 1) * sim.params['sleeper_spacing_m']
+    lead = sim.params['start_position_m'] + sim.model.speed * (np.arange(steps) + 1) * 5e-5
+    pad = pads[:, 31]
+    for offset in sim.model.axle_offsets:
+        assert pad[np.argmin(np.abs(lead - offset - x))] > 0.9 * pad.max()
+    between = np.argmin(np.abs(lead - 0.5 * (1.85 + 8.65) - x))
+    assert pad[between] < 0.1 * pad.max()

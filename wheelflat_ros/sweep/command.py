@@ -145,6 +145,9 @@ def _sweep(args) -> int:
             engine.__exit__(None, None, None)
         except KeyboardInterrupt:
             interrupted = True
+    # an interrupt can land between a case's temporary directory and its
+    # rename (or before the case's own clean-up): nothing is writing now
+    where.clean()
     try:
         table = store.write_table(out, list(grid))
     except OSError as exc:
