@@ -237,7 +237,9 @@ def write_outputs(out: str, result, summary: Dict[str, Any]) -> list:
         with open(os.path.join(tmp, 'params.yaml'), 'w', encoding='utf-8') as stream:
             stream.write(params_yaml(result.params))
         write_timeseries(result.record, os.path.join(tmp, FILE_NAME))
-        write_plots(result.record, result.params, tmp)
+        # the figures of one wheel: the wagon's of the largest impact
+        write_plots(result.record.axle(summary.get('largest_impact_axle', 1)), result.params,
+                    tmp)
         return sorted(os.listdir(tmp))
     return write_staged(out, write)
 
@@ -252,6 +254,13 @@ def format_summary(s: Dict[str, Any]) -> str:
                      f"{s['flat_shape']} flat, "
                      f"{s['contact_model']} contact, {s['n_sleepers']} sleepers"),
         ('flat depth', f"{s['flat_depth_mm']:.3f} mm"),
+    ]
+    if s.get('vehicle_model') == 'wagon':
+        peaks = ', '.join(f"{a['axle']}: {a['peak_contact_force_kN']:.0f} kN" for a in s['axles'])
+        rows.append(('vehicle', f"wagon, {len(s['axles'])} axles, peak contact force {peaks}; "
+                                f"below (and in the figures) axle {s['largest_impact_axle']}, "
+                                'the largest'))
+    rows += [
         ('static contact force', f"{s['static_contact_force_kN']:.2f} kN"),
         ('peak contact force', f"{s['peak_contact_force_kN']:.2f} kN at "
                                f"{s['t_peak_contact_force_s']:.5f} s"),
