@@ -22,6 +22,7 @@ import pytest
 from test_fast_vs_reference import assert_matches_reference
 from wheelflat_ros import schema
 from wheelflat_ros.analysis.summary import summarize
+from wheelflat_ros.cli import format_summary
 from wheelflat_ros.model.vehicle import quarter_vehicle, static_state, wagon_vehicle
 from wheelflat_ros.schema import ParameterError
 from wheelflat_ros.solver.reference import reference_steps
@@ -181,6 +182,8 @@ def test_a_flat_on_axle_3_strikes_in_axle_3(flat_on_axle_3):
     assert len(times) >= 2
     np.testing.assert_allclose(np.diff(times), period, rtol=0.02)
     assert all(not summary['axles'][k]['impact_times_s'] for k in (0, 1, 3))
+    line = [row for row in format_summary(summary).splitlines() if row.startswith('vehicle')]
+    assert line and 'axle 3, the largest' in line[0]
 
 
 def test_the_wheels_keep_their_axle_distances(flat_on_axle_3):
