@@ -33,7 +33,7 @@ from wheelflat_ros import schema
 from wheelflat_ros.model.compiled import compile_model
 from wheelflat_ros.solver.fpenv import flush_subnormals, restore_fp_control, X86_64
 from wheelflat_ros.solver.newmark import (make_integrator, make_work_window, newmark_matrix,
-                                          set_inverse, window_unknowns)
+                                          set_inverse, win_unknowns)
 from wheelflat_ros.solver.simulation import Simulation
 from wheelflat_ros.solver.substructure import solve, solve_work, substructure, track_partition
 
@@ -116,7 +116,7 @@ def test_tabulated_inverse_on_the_window_equals_the_dense_inverse(overrides, dt,
     win = make_work_window(model)
     span = model.axle_offsets[-1]
     for x in np.linspace(model.window_half + span, track - model.window_half, 7):
-        m = window_unknowns(model, x, win)
+        m = win_unknowns(model, x, win)
         dofs = win.dofs[:m]
         g = np.full((m, m), np.nan)
         set_inverse(integ, model.first_vehicle, win, model.n_wheels, g)

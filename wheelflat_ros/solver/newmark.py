@@ -524,16 +524,16 @@ def nearest_wheel(model, x_lead, g):
 
 
 @numba.njit(cache=True, nogil=True, inline='always')
-def window_unknowns(model, x_lead, win):
-    """Fill ``win``'s blocks and ``win.dofs`` with the nonlinear set S, axle 1 at ``x_lead``.
+def window_unknowns(model, x_lead, dofs, start, node_firsts, n_rails, n_voids, void_r,
+                    void_s):
+    """Fill ``dofs`` with the nonlinear set S, axle 1 at ``x_lead``, and its blocks' arrays.
 
     Block w: the rail unknowns under wheel w's window, its contact mass, then
     each voided pad nearest to it (its rail unknown if outside the window,
-    its sleeper); ``win.void_r``, ``win.void_s`` get their local indices.
-    Returns M, the size of S.
+    its sleeper); ``void_r``, ``void_s`` get their local indices.  The
+    arrays are a Windows' (``win_unknowns``).  Returns M, the size of S.
     """
     le = model.element_length
-    dofs = win.dofs
     pos = 0
     for w in range(model.n_wheels):
         x_centre = x_lead - model.axle_offsets[w]
@@ -541,9 +541,9 @@ def window_unknowns(model, x_lead, win):
         e_hi = min(max(int((x_centre + model.window_half) / le), 0), model.n_elements - 1)
         node_first = e_lo
         n_rail = 2 * (e_hi + 2 - e_lo)
-        win.start[w] = pos
-        win.node_first[w] = node_first
-        win.n_rail[w] = n_rail
+        start[w] = pos
+        node_firsts[w] = node_first
+        n_rails[w] = n_rail
         for i in range(n_rail):
             dofs[pos + i] = 2 * node_first + i
         dofs[pos + n_rail] = model.contact_dofs[w]
@@ -554,19 +554,26 @@ def window_unknowns(model, x_lead, win):
             if model.n_wheels > 1 and nearest_wheel(model, x_lead, g) != w:
                 continue
             if 2 * node_first <= g < 2 * node_first + n_rail:
-                win.void_r[w, count] = g - 2 * node_first
+                void_r[w, count] = g - 2 * node_first
             else:
                 dofs[pos + m] = g
-                win.void_r[w, count] = m
+                void_r[w, count] = m
                 m += 1
             dofs[pos + m] = model.void_sleeper[p]
-            win.void_s[w, count] = m
+            void_s[w, count] = m
             m += 1
             count += 1
-        win.n_void[w] = count
+        n_voids[w] = count
         pos += m
-    win.start[model.n_wheels] = pos
+    start[model.n_wheels] = pos
     return pos
+
+
+@numba.njit(cache=True, nogil=True, inline='always')
+def win_unknowns(model, x_lead, win):
+    """``window_unknowns`` into ``win``'s arrays (passed one by one: see docs/PERFORMANCE.md)."""
+    return window_unknowns(model, x_lead, win.dofs, win.start, win.node_first, win.n_rail,
+                           win.n_void, win.void_r, win.void_s)
 
 
 class NonlinearSet(NamedTuple):
@@ -587,7 +594,7 @@ class NonlinearSet(NamedTuple):
 def nonlinear_set(model: Model, x_lead: float) -> NonlinearSet:
     """Return S with axle 1 at ``x_lead``: the Python face of ``window_unknowns``."""
     work = make_work_window(model)
-    m = window_unknowns(model, x_lead, work)
+    m = win_unknowns(model, x_lead, work)
     n_void = work.n_void
     return NonlinearSet(work.dofs[:m].copy(), work.start.copy(), work.node_first.copy(),
                         work.n_rail.copy(),
@@ -968,7 +975,9 @@ def advance(model, integ, state, work, n_steps, x_end, record_every, record_phas
     u, v, a, f_nl = state.u, state.v, state.a, state.f_nl
     ns = model.n_sleepers
     n_bays = integ.sub.n_bays
-    m_prev = window_unknowns(model, state.clock[1] + model.speed * state.clock[0], win)
+    m_prev = window_unknowns(model, state.clock[1] + model.speed * state.clock[0], win.dofs,
+                             win.start, win.node_first, win.n_rail, win.n_void, win.void_r,
+                             win.void_s)
     for i in range(m_prev):
         win.dofs_prev[i] = win.dofs[i]
     for i in range(model.n_dofs):   # the Newmark predictor terms (the update keeps them)
@@ -984,7 +993,8 @@ def advance(model, integ, state, work, n_steps, x_end, record_every, record_phas
         for w in range(model.n_wheels):
             win.beta[w] = state.beta_start[w] - model.spin * t
         section(profile, SEC_WINDOW)
-        m = window_unknowns(model, x_lead, win)
+        m = window_unknowns(model, x_lead, win.dofs, win.start, win.node_first, win.n_rail,
+                            win.n_void, win.void_r, win.void_s)
         section(profile, SEC_RHS)
         newmark_rhs(model.rail_element_mass, model.n_nodes, model.point_mass, integ.damping,
                     model.load, work.pvec, work.qvec, work.rhs)
