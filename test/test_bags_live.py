@@ -427,13 +427,17 @@ def test_duration_sqlite3_and_sim_time(node, tmp_path):
     assert np.all(received % CLOCK_NS == 0) and np.all(np.diff(received) >= 0)
     # Every receive time is a /clock time (0 would mean no tick came at all).
     # Messages received before the first tick get the first tick's time; the
-    # later ones the latest tick's, within a tick or two of their stamps.  (On
-    # a busy machine the first tick can come late: the check is on what
-    # came after it, which a fresh-clone CI run once found empty.)
+    # later ones the latest tick's, most within a tick or two of their stamps.
+    # (On a busy machine the first tick can come late: the check is on what
+    # came after it, which a fresh-clone CI run once found empty.  And a
+    # recorder that falls behind takes a batch of messages after later ticks:
+    # a fresh-clone CI run on a loaded machine saw one 42 ms late, so the
+    # bound is on the median, which a wrong clock would still move.)
     assert np.all(received > 0)
     later = received > received[0]
     lag = (state['stamp_ns'] - received)[later]
-    assert np.all((lag >= -CLOCK_NS) & (lag <= 2 * CLOCK_NS)), (lag.min(), lag.max())
+    assert lag.size and -CLOCK_NS <= np.median(lag) <= 2 * CLOCK_NS, (lag.min(), lag.max())
+    assert np.all(lag <= 2 * CLOCK_NS), lag.max()          # never received before its stamp
     assert ': 0 missing in 0 gaps' in report_lines(proc.stdout)['/wheel/state']
 
 
