@@ -170,16 +170,16 @@ def read_only_reason(spec: schema.Parameter) -> str:
 
 
 def startup_values(resolved: Mapping[str, RosParameter],
-                   source: Callable[[str], str] = lambda name: 'parameter override',
-                   given: Optional[Sequence[str]] = None) -> Dict[str, Any]:
+                   source: Callable[[str], str] = lambda name: 'parameter override'
+                   ) -> Dict[str, Any]:
     """Validate the start-up values of the schema parameters (as rclpy resolved them).
 
     ``resolved`` holds the value of every schema parameter, from the params
     files and ``-p`` or the default; ``source(name)`` names where a value came
     from, for the message of the ParameterError raised for a value of the
-    wrong type, a bad value or an inconsistent combination.  ``given`` names
-    the parameters set by the user (None: all): the others take the default
-    of the chosen vehicle_model (schema.resolve).
+    wrong type, a bad value or an inconsistent combination.  A parameter at
+    the quarter model's default follows the chosen vehicle_model
+    (schema.resolve).
     """
     raw = {}
     for name, param in resolved.items():
@@ -188,8 +188,6 @@ def startup_values(resolved: Mapping[str, RosParameter],
             raw[name] = spec.validate(to_python(spec, param))
         except ParameterError as exc:
             raise ParameterError(f'{source(name)}: {exc}') from None
-    if given is not None:
-        raw = {name: value for name, value in raw.items() if name in given}
     try:
         return schema.resolve(raw)
     except ParameterError as exc:

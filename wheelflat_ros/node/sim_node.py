@@ -178,7 +178,7 @@ class TrackSimNode(Node):
             resolved[spec.name] = self.declare_parameter(spec.name, default, untyped)
             self.undeclare_parameter(spec.name)
         values = ros_params.startup_values(
-            resolved, lambda name: given.get(name, 'parameter override'), given)
+            resolved, lambda name: given.get(name, 'parameter override'))
         self.declare_parameters('', [ros_params.declaration(spec, values[spec.name])
                                      for spec in schema.PARAMETERS], ignore_override=True)
         self._warn_unmatched_files(argv, kwargs, given)
