@@ -431,13 +431,16 @@ def test_duration_sqlite3_and_sim_time(node, tmp_path):
     # (On a busy machine the first tick can come late: the check is on what
     # came after it, which a fresh-clone CI run once found empty.  And a
     # recorder that falls behind takes a batch of messages after later ticks:
-    # a fresh-clone CI run on a loaded machine saw one 42 ms late, so the
+    # a fresh-clone CI run on a loaded machine saw one 42 ms late.  The other
+    # way round, the middleware can deliver /clock's reader behind the
+    # samples' reader: another such run had messages stamped up to 131 ms
+    # after the latest tick received before them, as a node's sim-time clock
+    # would read too.  Neither tail has a bound on a loaded machine, so the
     # bound is on the median, which a wrong clock would still move.)
     assert np.all(received > 0)
     later = received > received[0]
     lag = (state['stamp_ns'] - received)[later]
     assert lag.size and -CLOCK_NS <= np.median(lag) <= 2 * CLOCK_NS, (lag.min(), lag.max())
-    assert np.all(lag <= 2 * CLOCK_NS), lag.max()          # never received before its stamp
     assert ': 0 missing in 0 gaps' in report_lines(proc.stdout)['/wheel/state']
 
 
