@@ -135,9 +135,7 @@ def window_geometry(model, wheel, geo, screen, x_centre, beta, spin, k_lo, k_hi)
     count = 0
     for kk in range(g_lo, g_hi + 1):
         k = np.uint64(kk)                   # unsigned: no wrap-around checks
-        turns = (psi[k] - beta) * (0.5 / math.pi)
-        md = dips[np.uint64((turns - math.floor(turns)) * cells)]
-        bound = nominal_radius * (1.0 - cos_psi[k]) + min(md, md * cos_psi[k])
+        bound = gap_bound(psi, cos_psi, dips, cells, nominal_radius, k, beta)
         if uneven:
             bound -= min(top, lift + tilt * sin_psi[k])
         if bound >= screen:
@@ -172,6 +170,37 @@ def window_geometry(model, wheel, geo, screen, x_centre, beta, spin, k_lo, k_hi)
         lo = offset[k - 1] if k > 0 else offset[k]
         hi = offset[k + 1] if k < n - 1 else offset[k]
         stiffness[k] = kappa * 0.5 * (hi - lo)
+    return count
+
+
+@numba.njit(cache=True, nogil=True, inline='always')
+def gap_bound(psi, cos_psi, dips, cells, nominal_radius, k, beta):
+    """Bound from below the gap of window point k at flat angle ``beta`` (a smooth rail).
+
+    The circle's gap R0 (1 - cos psi_k) plus the deepest dip of the wheel's
+    ``dips`` cell under the point (wheel.dip_table), seen along psi_k.
+    """
+    turns = (psi[k] - beta) * (0.5 / math.pi)
+    md = dips[np.uint64((turns - math.floor(turns)) * cells)]
+    return nominal_radius * (1.0 - cos_psi[k]) + min(md, md * cos_psi[k])
+
+
+@numba.njit(cache=True, nogil=True, inline='always')
+def screened_points(model, wheel, candidates, screen, beta, k_lo, k_hi):
+    """Write the points of ``k_lo..k_hi`` that can touch at ``screen`` to ``candidates``.
+
+    The same points as ``window_geometry`` keeps on a smooth rail, for a
+    wheel whose geometry is already in place; returns their number.
+    """
+    dips = model.dips[model.wheel_table[wheel]]
+    cells = dips.shape[0] - 1
+    count = 0
+    for kk in range(k_lo, k_hi + 1):
+        k = np.uint64(kk)
+        if gap_bound(model.psi, model.cos_psi, dips, cells, model.nominal_radius, k,
+                     beta) < screen:
+            candidates[count] = kk
+            count += 1
     return count
 
 
@@ -309,28 +338,47 @@ def unilateral_pad_force(closing, rate, pad_k, pad_c):
     return f if f > 0.0 else 0.0
 
 
+class PadLaw(NamedTuple):
+    """The rail pads of a Model (``pad_law``): which unknowns each joins, and its law."""
+
+    rail: np.ndarray         # (n_sleepers,) the rail unknown w over sleeper j
+    sleeper: np.ndarray      # (n_sleepers,) the sleeper's unknown q_sl
+    voided: np.ndarray       # (n_sleepers,) 1 where the pad is unilateral beyond a gap
+    k: float
+    c: float
+    void_gap: float
+
+
 @numba.njit(cache=True, nogil=True, inline='always')
-def pad_force(model, j, u, v):
+def pad_law(model):
+    """Return the PadLaw of ``model`` (kernels take it, not the Model: see ContactLaw)."""
+    return PadLaw(model.pad_rail, model.pad_sleeper, model.pad_voided, model.pad_k,
+                  model.pad_c, model.void_gap)
+
+
+@numba.njit(cache=True, nogil=True, inline='always')
+def pad_force(pads, j, u, v):
     """Rail-pad force at sleeper j (0-based) from the global state, compression positive.
 
-    A pad of the linear track is bilateral (Eq. 15 with H = 1); a voided
-    sleeper's pad is unilateral beyond its gap.
+    ``pads`` is the model's PadLaw.  A pad of the linear track is bilateral
+    (Eq. 15 with H = 1); a voided sleeper's pad is unilateral beyond its gap.
     """
-    r = model.pad_rail[j]
-    q = model.pad_sleeper[j]
+    r = pads.rail[j]
+    q = pads.sleeper[j]
     closing = u[q] - u[r]
     rate = v[q] - v[r]
-    if model.pad_voided[j] == 1:
-        return unilateral_pad_force(closing - model.void_gap, rate, model.pad_k, model.pad_c)
-    return model.pad_k * closing + model.pad_c * rate
+    if pads.voided[j] == 1:
+        return unilateral_pad_force(closing - pads.void_gap, rate, pads.k, pads.c)
+    return pads.k * closing + pads.c * rate
 
 
 @numba.njit(cache=True, nogil=True)
 def pad_forces(model, u, v):
     """Every sleeper's rail-pad force (``pad_force``) as an array, for the slow paths."""
+    pads = pad_law(model)
     out = np.empty(model.n_sleepers)
     for j in range(model.n_sleepers):
-        out[j] = pad_force(model, j, u, v)
+        out[j] = pad_force(pads, j, u, v)
     return out
 
 
@@ -355,7 +403,7 @@ def point_force(pen, w_rate, stiffness, exponent, damping_factor, rate_coef, adv
 
 
 @numba.njit(cache=True, nogil=True, fastmath={'contract'}, inline='always')
-def contact_forces(model, geo, n_candidates, u, v, node_first, n_rail, iq1, x_centre,
+def contact_forces(law, geo, n_candidates, u, v, node_first, n_rail, iq1, x_centre,
                    rates, force, jac, jacobian):
     """Add the distributed contact's forces (Eqs. 49-50) and Jacobian to ``force``, ``jac``.
 
@@ -368,9 +416,9 @@ def contact_forces(model, geo, n_candidates, u, v, node_first, n_rail, iq1, x_ce
     penetration, points in contact).
     """
     rate_coef, damping_factor = rates[0], rates[1]
-    inv_le = 1.0 / model.element_length
-    pn, pdn = model.poly_n, model.poly_dn
-    speed, exponent, n_elements = model.speed, model.exponent, model.n_elements
+    inv_le = 1.0 / law.element_length
+    pn, pdn, nn, ndn = law.poly_n, law.poly_dn, law.poly_nn, law.poly_ndn
+    speed, exponent, n_elements = law.speed, law.exponent, law.n_elements
     candidates, offset, offset_rate = geo.candidates, geo.offset, geo.offset_rate
     gap, gap_rate, stiffness = geo.gap, geo.gap_rate, geo.stiffness
     total = 0.0
@@ -378,7 +426,7 @@ def contact_forces(model, geo, n_candidates, u, v, node_first, n_rail, iq1, x_ce
     touching = 0
     q1 = u[iq1]
     vq1 = v[iq1]
-    reach = rail_reach(u, n_rail, iq1, model.element_length)
+    reach = rail_reach(u, n_rail, iq1, law.element_length)
     e_cur = -1
     base = 0
     c0 = c1 = c2 = c3 = 0.0         # w(xi)
@@ -397,7 +445,7 @@ def contact_forces(model, geo, n_candidates, u, v, node_first, n_rail, iq1, x_ce
         e = min(max(int(xu), 0), n_elements - 1)
         if e != e_cur:
             if e_cur >= 0 and (md0 != 0.0 or mf0 != 0.0):
-                _add_element(model, base, iq1, force, jac, mf0, mf1, mf2, mf3,
+                _add_element(pn, pdn, nn, ndn, base, iq1, force, jac, mf0, mf1, mf2, mf3,
                              md0, md1, md2, md3, md4, md5, md6,
                              mv0, mv1, mv2, mv3, mv4, mv5, jacobian)
             e_cur = e
@@ -451,14 +499,14 @@ def contact_forces(model, geo, n_candidates, u, v, node_first, n_rail, iq1, x_ce
         mv4 += dv * x4
         mv5 += dv * x5
     if e_cur >= 0 and (md0 != 0.0 or mf0 != 0.0):       # the last element
-        _add_element(model, base, iq1, force, jac, mf0, mf1, mf2, mf3,
+        _add_element(pn, pdn, nn, ndn, base, iq1, force, jac, mf0, mf1, mf2, mf3,
                      md0, md1, md2, md3, md4, md5, md6, mv0, mv1, mv2, mv3, mv4, mv5,
                      jacobian)
     return total, max_pen, touching
 
 
 @numba.njit(cache=True, nogil=True, inline='always')
-def voided_pad_forces(model, u, v, void_rail, void_sleeper, rates, force, jac, jacobian):
+def voided_pad_forces(law, u, v, void_rail, void_sleeper, rates, force, jac, jacobian):
     """Add the unilateral pads' forces and Jacobian (Eqs. 15-17) on the local unknowns.
 
     ``void_rail[p]``, ``void_sleeper[p]`` are the local indices of voided
@@ -469,24 +517,59 @@ def voided_pad_forces(model, u, v, void_rail, void_sleeper, rates, force, jac, j
     for p in range(void_rail.shape[0]):
         r = void_rail[p]
         s = void_sleeper[p]
-        f = unilateral_pad_force(u[s] - u[r] - model.void_gap, v[s] - v[r], model.pad_k,
-                                 pad_c)
+        f = unilateral_pad_force(u[s] - u[r] - law.void_gap, v[s] - v[r], law.pad_k, pad_c)
         if f == 0.0:
             continue
         force[r] += f
         force[s] -= f
         if not jacobian:
             continue
-        kk = model.pad_k + pad_c * rate_coef
+        kk = law.pad_k + pad_c * rate_coef
         jac[r, s] += kk
         jac[r, r] -= kk
         jac[s, s] -= kk
         jac[s, r] += kk
 
 
-@numba.njit(cache=True, nogil=True, fastmath={'contract'}, inline='always')
+class ContactLaw(NamedTuple):
+    """What the force kernels read of a Model: the rail's shape polynomials, the laws' constants.
+
+    The kernels take this rather than the Model: numba counts a reference
+    for every array of a tuple handed to an inlined helper, and the Model
+    has some forty (docs/PERFORMANCE.md).
+    """
+
+    poly_n: np.ndarray
+    poly_dn: np.ndarray
+    poly_nn: np.ndarray
+    poly_ndn: np.ndarray
+    element_length: float
+    n_elements: int
+    speed: float
+    exponent: float
+    pad_k: float
+    void_gap: float
+
+
+@numba.njit(cache=True, nogil=True, inline='always')
+def contact_law(model):
+    """Return the ContactLaw of ``model``."""
+    return ContactLaw(model.poly_n, model.poly_dn, model.poly_nn, model.poly_ndn,
+                      model.element_length, model.n_elements, model.speed, model.exponent,
+                      model.pad_k, model.void_gap)
+
+
+@numba.njit(cache=True, nogil=True, fastmath={'contract'})
 def nonlinear_forces(model, geo, n_candidates, u, v, node_first, n_rail, iq1, x_centre,
                      void_rail, void_sleeper, rates, force, jac, jacobian=True):
+    """``law_forces`` with the ContactLaw of ``model``: the slow paths' and the checks' face."""
+    return law_forces(contact_law(model), geo, n_candidates, u, v, node_first, n_rail, iq1,
+                      x_centre, void_rail, void_sleeper, rates, force, jac, jacobian)
+
+
+@numba.njit(cache=True, nogil=True, fastmath={'contract'}, inline='always')
+def law_forces(law, geo, n_candidates, u, v, node_first, n_rail, iq1, x_centre,
+               void_rail, void_sleeper, rates, force, jac, jacobian):
     """Nonlinear forces F_nl on the local unknowns of the set S, and their Jacobian.
 
     ``u``, ``v``: local displacements and velocities (the first ``n_rail``
@@ -505,25 +588,23 @@ def nonlinear_forces(model, geo, n_candidates, u, v, node_first, n_rail, iq1, x_
         for i in range(m):
             for j in range(m):
                 jac[i, j] = 0.0
-    total, max_pen, touching = contact_forces(model, geo, n_candidates, u, v, node_first,
+    total, max_pen, touching = contact_forces(law, geo, n_candidates, u, v, node_first,
                                               n_rail, iq1, x_centre, rates, force, jac,
                                               jacobian)
-    voided_pad_forces(model, u, v, void_rail, void_sleeper, rates, force, jac, jacobian)
+    voided_pad_forces(law, u, v, void_rail, void_sleeper, rates, force, jac, jacobian)
     return total, max_pen, touching
 
 
 @numba.njit(cache=True, nogil=True, inline='always')
-def _add_element(model, base, iq1, force, jac, mf0, mf1, mf2, mf3, md0, md1, md2, md3,
-                 md4, md5, md6, mv0, mv1, mv2, mv3, mv4, mv5, jacobian):
+def _add_element(pn, pdn, nn, ndn, base, iq1, force, jac, mf0, mf1, mf2, mf3, md0, md1,
+                 md2, md3, md4, md5, md6, mv0, mv1, mv2, mv3, mv4, mv5, jacobian):
     """Add one element's contact moments to the forces and (if asked) the Jacobian.
 
     F_a = -sum f N_a; J_ba = -sum N_b (ds N_a + dv N_a'); the m_bg1 row and
-    column follow from B = [N, -1] (Eqs. 49-50, 55-57).
+    column follow from B = [N, -1] (Eqs. 49-50, 55-57).  ``pn``, ``pdn``,
+    ``nn``, ``ndn``: the Model's poly_n, poly_dn, poly_nn, poly_ndn (arrays,
+    not the Model: see docs/PERFORMANCE.md on reference counts).
     """
-    pn = model.poly_n
-    pdn = model.poly_dn
-    nn = model.poly_nn
-    ndn = model.poly_ndn
     md = (md0, md1, md2, md3, md4, md5, md6)
     mv = (mv0, mv1, mv2, mv3, mv4, mv5, 0.0)
     for a in range(4):

@@ -75,8 +75,9 @@ from .record import (COL_CONTACT_FORCE, COL_CONTACT_LENGTH, COL_FLAT_ANGLE,
 from .substructure import solve, solve_work, SolveWork, substructure, Substructure, \
     track_partition
 from ..model.compiled import Csr, Model, to_scipy
-from ..model.contact import (candidate_range, friction_outputs, nonlinear_forces, pad_force,
-                             rail_reach, window_geometry, window_trend, WindowGeometry)
+from ..model.contact import (candidate_range, contact_law, friction_outputs, law_forces,
+                             pad_force, pad_law, rail_reach, screened_points,
+                             window_geometry, window_trend, WindowGeometry)
 from ..model.rail import rail_displacement_at
 from ..model.rail_surface import unevenness_at
 
@@ -190,6 +191,7 @@ class Windows(NamedTuple):
     contact: np.ndarray      # (W, 3) contact force, largest penetration, points touching
     friction: np.ndarray     # (W, 2) friction force and torque (recorded steps)
     beta: np.ndarray         # (W,) each wheel's flat angle at this step
+    round_rows: np.ndarray   # (W,) int64: 1 where a round wheel's rows hold every point
 
 
 @numba.njit(cache=True, nogil=True, inline='always')
@@ -327,7 +329,8 @@ def make_work_window(model: Model) -> Windows:
                      *vectors(2, cap, np.int64), np.zeros((cap, cap)),
                      *[np.zeros((n_w, block, block)) for _ in range(2)], *vectors(8, cap),
                      np.zeros(n_w), np.ones(n_w, dtype=np.int64), np.zeros(n_w, dtype=np.int64),
-                     np.zeros((n_w, 3)), np.zeros((n_w, 2)), np.zeros(n_w))
+                     np.zeros((n_w, 3)), np.zeros((n_w, 2)), np.zeros(n_w),
+                     np.zeros(n_w, dtype=np.int64))
     return window
 
 
@@ -623,24 +626,41 @@ def section(profile, k):
 
 
 @numba.njit(cache=True, nogil=True, fastmath={'contract'}, inline='always')
-def condense_window(model, integ, win, m, u_lin, u, v, a, f_nl):
+def condense_window(model, integ, win, m, same_set, u_lin, u, v, a, f_nl):
     """Restrict Eq. 71 to S: A^-1[S, S], (A^-1 b_n)_S, the velocity terms, a warm start.
 
-    The first iterate is u_S = (A^-1 b_n)_S + A^-1[S, S] F_nl of the last step.
+    A^-1[S, S] is gathered again only if S changed (``same_set`` False): the
+    window moves on by a rail element every few tens of steps.  The first
+    iterate is u_S = (A^-1 b_n)_S + A^-1[S, S] F_nl of the last step, the
+    product over the unknowns a force acts on (each entry sums them in the
+    same order as over all, so the result is the same).
     """
     dofs, g, lin_s, u_s = win.dofs, win.g, win.lin_s, win.u_s
     un_s, vel_const = win.un_s, win.vel_const
     a5, a6 = integ.a5, integ.a6
-    set_inverse(integ, model.first_vehicle, win, model.n_wheels, g)
+    if not same_set:
+        set_inverse(integ, model.first_vehicle, win, model.n_wheels, g)
     for i in range(m):
         lin_s[i] = u_lin[dofs[i]]
         un_s[i] = u[dofs[i]]
         vel_const[i] = -a5 * v[dofs[i]] - a6 * a[dofs[i]]
+        u_s[i] = lin_s[i]
+    for j in range(m):
+        f = f_nl[dofs[j]]
+        if f != 0.0:
+            for i in range(m):
+                u_s[i] += g[i, j] * f
+
+
+@numba.njit(cache=True, nogil=True, inline='always')
+def same_unknowns(dofs, dofs_prev, m, m_prev):
+    """Tell whether the set S (its first ``m`` unknowns) is the last step's."""
+    if m != m_prev:
+        return False
     for i in range(m):
-        s = lin_s[i]
-        for j in range(m):
-            s += g[i, j] * f_nl[dofs[j]]
-        u_s[i] = s
+        if dofs[i] != dofs_prev[i]:
+            return False
+    return True
 
 
 @numba.njit(cache=True, nogil=True, fastmath={'contract'}, inline='always')
@@ -654,46 +674,68 @@ def screen_window(model, win, w, screen, xc, beta):
     k_lo, k_hi = candidate_range(screen, beta, model.nominal_radius, model.window_half,
                                  model.spacing, n_pts, model.ripple[w], model.flat_zone[w],
                                  model.psi[0], model.psi[n_pts - 1], top, lift, tilt)
-    n_cand = 0
-    if k_lo <= k_hi:
-        n_cand = window_geometry(model, w, wheel_geometry(win, w), screen, xc, beta,
-                                 model.spin, k_lo, k_hi)
-    return n_cand
+    if k_lo > k_hi:
+        return 0
+    if model.surface.on == 0 and model.flat_zone[w] == 0.0 and model.ripple[w] == 0.0:
+        # A round wheel on a smooth rail: its surface over the window does not
+        # turn with it, so its rows are filled once (at every point) and each
+        # step only picks the candidates, as window_geometry would.
+        if win.round_rows[w] == 0:
+            window_geometry(model, w, wheel_geometry(win, w), math.inf, xc, beta, model.spin,
+                            0, n_pts - 1)
+            win.round_rows[w] = 1
+        return screened_points(model, w, win.candidates[w], screen, beta, k_lo, k_hi)
+    win.round_rows[w] = 0
+    return window_geometry(model, w, wheel_geometry(win, w), screen, xc, beta, model.spin,
+                           k_lo, k_hi)
 
 
 @numba.njit(cache=True, nogil=True, fastmath={'contract'}, inline='always')
 def newton_matrix(g, s0, jac, newton, m):
     """Form I - A^-1[S_w, S_w] dF_nl/du_w, the Newton matrix of Eq. 71 on block w.
 
-    The block starts at ``s0`` in S and has ``m`` unknowns.
+    The block starts at ``s0`` in S and has ``m`` unknowns.  Rows of the
+    Jacobian that are zero (the rail elements no point touches) are
+    skipped; every entry sums the others in order, as the full product.
     """
     for i in range(m):
         for j in range(m):
-            r = 0.0
-            for k in range(m):
-                r -= g[s0 + i, s0 + k] * jac[k, j]
-            newton[i, j] = r
+            newton[i, j] = 0.0
+    for k in range(m):
+        used = False
+        for j in range(m):
+            if jac[k, j] != 0.0:
+                used = True
+                break
+        if not used:
+            continue
+        for i in range(m):
+            gik = g[s0 + i, s0 + k]
+            for j in range(m):
+                newton[i, j] -= gik * jac[k, j]
+    for i in range(m):
         newton[i, i] += 1.0
 
 
 @numba.njit(cache=True, nogil=True, inline='always')
-def block_size(win, w):
-    """First unknown and size of block w of S."""
-    return win.start[w], win.start[w + 1] - win.start[w]
+def block_size(start, w):
+    """First unknown and size of block w of S (``start``: a Windows' block starts)."""
+    return start[w], start[w + 1] - start[w]
 
 
 @numba.njit(cache=True, nogil=True, fastmath={'contract'}, inline='always')
-def block_forces(model, win, w, x_lead, rates, with_jacobian):
+def block_forces(law, win, w, x_centre, rates, with_jacobian):
     """F_nl and (if asked) its Jacobian on block w, from its wheel's contact and voided pads.
 
-    Keeps the wheel's contact force, largest penetration and points in contact.
+    ``law`` is the model's ContactLaw, ``x_centre`` where wheel w is.  Keeps
+    the wheel's contact force, largest penetration and points in contact.
     """
-    s0, m = block_size(win, w)
+    s0, m = block_size(win.start, w)
     nr = win.n_rail[w]
     nv = win.n_void[w]
-    total, max_pen, touching = nonlinear_forces(
-        model, wheel_geometry(win, w), win.n_cand[w], win.u_s[s0:s0 + m],
-        win.v_s[s0:s0 + m], win.node_first[w], nr, nr, x_lead - model.axle_offsets[w],
+    total, max_pen, touching = law_forces(
+        law, wheel_geometry(win, w), win.n_cand[w], win.u_s[s0:s0 + m],
+        win.v_s[s0:s0 + m], win.node_first[w], nr, nr, x_centre,
         win.void_r[w, :nv], win.void_s[w, :nv], rates, win.force[s0:s0 + m],
         win.jac[w, :m, :m], with_jacobian)
     win.contact[w, 0] = total
@@ -705,13 +747,19 @@ def block_forces(model, win, w, x_lead, rates, with_jacobian):
 def residual(g, u_s, lin_s, force, resid, m):
     """Minus the residual of Eq. 71 on S into ``resid``; return its largest magnitude.
 
-    r = u_S - (A^-1 b_n)_S - A^-1[S, S] F_nl(u_S); a NaN is kept.
+    r = u_S - (A^-1 b_n)_S - A^-1[S, S] F_nl(u_S); a NaN is kept.  The
+    product runs over the unknowns a force acts on, in order.
     """
+    for i in range(m):
+        resid[i] = u_s[i] - lin_s[i]
+    for j in range(m):
+        f = force[j]
+        if f != 0.0:                   # a NaN too
+            for i in range(m):
+                resid[i] -= g[i, j] * f
     res_norm = 0.0
     for i in range(m):
-        r = u_s[i] - lin_s[i]
-        for j in range(m):
-            r -= g[i, j] * force[j]
+        r = resid[i]
         resid[i] = -r
         if not abs(r) <= res_norm:     # a NaN is kept
             res_norm = abs(r)
@@ -734,7 +782,7 @@ def widen_screens(model, win):
 
 
 @numba.njit(cache=True, nogil=True, fastmath={'contract'}, inline='always')
-def solve_window(model, integ, win, m, x_lead, profile):
+def solve_window(model, law, integ, win, m, x_lead, profile):
     """Newton-Raphson on u_S (Eqs. 69-71), widening the contact screening until it holds.
 
     A screen bounds how far the rail reaches into a wheel's circle: the
@@ -778,7 +826,8 @@ def solve_window(model, integ, win, m, x_lead, profile):
                 v_s[i] = a4 * (u_s[i] - un_s[i]) + vel_const[i]
             section(profile, SEC_FORCES)
             for w in range(n_w):
-                block_forces(model, win, w, x_lead, rates, with_jacobian)
+                block_forces(law, win, w, x_lead - model.axle_offsets[w], rates,
+                             with_jacobian)
             section(profile, SEC_NEWTON)
             res_norm = residual(g, u_s, win.lin_s, force, resid, m)
             if not (res_norm == res_norm):  # NaN
@@ -793,7 +842,7 @@ def solve_window(model, integ, win, m, x_lead, profile):
                 continue
             solved = True
             for w in range(n_w):
-                s0, mw = block_size(win, w)
+                s0, mw = block_size(win.start, w)
                 newton_matrix(g, s0, win.jac[w], win.newton[w], mw)
                 if not _solve_dense(win.newton[w, :mw, :mw], resid[s0:s0 + mw],
                                     delta[s0:s0 + mw]):
@@ -880,12 +929,11 @@ def newmark_update(integ, u_lin, corr, u, v, a, pvec, qvec):
 
 
 @numba.njit(cache=True, nogil=True, fastmath={'contract'}, inline='always')
-def chain_point(model, w, k, x):
-    """Value of m_bg(k+1) of wheel w's chain (model.vehicle) in the global vector ``x``."""
-    fv = model.first_vehicle
+def chain_point(chain, first_vehicle, w, k, x):
+    """Value of m_bg(k+1) of wheel w's chain (the Model's ``chain``) in the global vector ``x``."""
     s = 0.0
-    for j in range(model.chain.shape[2]):
-        s += model.chain[w, k, j] * x[fv + j]
+    for j in range(chain.shape[2]):
+        s += chain[w, k, j] * x[first_vehicle + j]
     return s
 
 
@@ -898,6 +946,8 @@ def write_record(row, model, win, t, x_lead, iterations, u, v, a):
     """
     ns = model.n_sleepers
     n_w = model.n_wheels
+    chain, fv = model.chain, model.first_vehicle
+    pads = pad_law(model)
     row[COL_T] = t
     row[COL_NEWTON_ITERATIONS] = iterations
     for w in range(n_w):
@@ -917,24 +967,24 @@ def write_record(row, model, win, t, x_lead, iterations, u, v, a):
         out[COL_RAIL_IRREGULARITY] = unevenness_at(model.surface, xc)[0] \
             if model.surface.on else 0.0
         for k in range(N_VEHICLE):
-            out[COL_VEHICLE_DISPLACEMENT + k] = chain_point(model, w, k, u)
-            out[COL_VEHICLE_VELOCITY + k] = chain_point(model, w, k, v)
-            out[COL_VEHICLE_ACCELERATION + k] = chain_point(model, w, k, a)
+            out[COL_VEHICLE_DISPLACEMENT + k] = chain_point(chain, fv, w, k, u)
+            out[COL_VEHICLE_VELOCITY + k] = chain_point(chain, fv, w, k, v)
+            out[COL_VEHICLE_ACCELERATION + k] = chain_point(chain, fv, w, k, a)
     first = STEP_COLUMNS + n_w * WHEEL_COLUMNS
-    pads = first + SLEEPER_PAD_FORCE * ns
+    pad_cols = first + SLEEPER_PAD_FORCE * ns
     sleepers_u = first + SLEEPER_DISPLACEMENT * ns
     sleepers_v = first + SLEEPER_VELOCITY * ns
     for j in range(ns):
-        row[pads + j] = pad_force(model, j, u, v)
-        row[sleepers_u + j] = u[model.pad_sleeper[j]]
-        row[sleepers_v + j] = v[model.pad_sleeper[j]]
+        row[pad_cols + j] = pad_force(pads, j, u, v)
+        row[sleepers_u + j] = u[pads.sleeper[j]]
+        row[sleepers_v + j] = v[pads.sleeper[j]]
 
 
 @numba.njit(cache=True, nogil=True, fastmath={'contract'}, inline='always')
 def record_friction(model, win, x_lead, u, v):
     """Each wheel's friction force and torque (Eqs. 61-66) at the converged state."""
     for w in range(model.n_wheels):
-        s0, m = block_size(win, w)
+        s0, m = block_size(win.start, w)
         for i in range(s0, s0 + m):
             win.u_s[i] = u[win.dofs[i]]
             win.v_s[i] = v[win.dofs[i]]
@@ -972,6 +1022,7 @@ def advance(model, integ, state, work, n_steps, x_end, record_every, record_phas
     profile = work.profile
     section(profile, SEC_OUTSIDE)
     win = work.window
+    law = contact_law(model)
     u, v, a, f_nl = state.u, state.v, state.a, state.f_nl
     ns = model.n_sleepers
     n_bays = integ.sub.n_bays
@@ -985,6 +1036,9 @@ def advance(model, integ, state, work, n_steps, x_end, record_every, record_phas
         work.qvec[i] = integ.a4 * u[i] + integ.a5 * v[i] + integ.a6 * a[i]
     done = 0
     rows = 0
+    have_set = False                # g holds A^-1[S, S] of the last step's S
+    for w in range(model.n_wheels):
+        win.round_rows[w] = 0       # the round wheels' rows are filled again
     for step in range(n_steps):
         t = state.clock[0] + integ.dt
         x_lead = state.clock[1] + model.speed * t
@@ -1002,8 +1056,12 @@ def advance(model, integ, state, work, n_steps, x_end, record_every, record_phas
         solve(integ.sub, work.rhs, work.u_lin, work.solve, 0, n_bays - 1, 0, ns - 1, 0,
               ns - 1)
         section(profile, SEC_NEWTON)
-        condense_window(model, integ, win, m, work.u_lin, u, v, a, f_nl)
-        converged, iterations, res_norm = solve_window(model, integ, win, m, x_lead, profile)
+        condense_window(model, integ, win, m,
+                        have_set and same_unknowns(win.dofs, win.dofs_prev, m, m_prev),
+                        work.u_lin, u, v, a, f_nl)
+        have_set = True
+        converged, iterations, res_norm = solve_window(model, law, integ, win, m, x_lead,
+                                                       profile)
         if not converged:
             _fail(state, STATUS_NEWTON_FAILED if res_norm == res_norm else STATUS_NOT_FINITE,
                   t, res_norm, iterations)
