@@ -159,13 +159,7 @@ class Windows(NamedTuple):
     the first entries.  The geometry arrays have a row per wheel.
     """
 
-    offset: np.ndarray       # (W, NP) WindowGeometry's arrays, a row per wheel
-    offset_rate: np.ndarray
-    gap: np.ndarray
-    gap_rate: np.ndarray
-    radius: np.ndarray
-    stiffness: np.ndarray
-    candidates: np.ndarray   # (W, NP) int64
+    geometry: WindowGeometry  # of (W, NP) arrays, a row per wheel (``wheel_geometry``)
     start: np.ndarray        # (W + 1,) block w is S[start[w]:start[w + 1]]
     node_first: np.ndarray   # (W,) first rail node under window w
     n_rail: np.ndarray       # (W,) rail unknowns of block w
@@ -195,10 +189,10 @@ class Windows(NamedTuple):
 
 
 @numba.njit(cache=True, nogil=True, inline='always')
-def wheel_geometry(win, w):
-    """Return the WindowGeometry of wheel w: views on its rows."""
-    return WindowGeometry(win.offset[w], win.offset_rate[w], win.gap[w], win.gap_rate[w],
-                          win.radius[w], win.stiffness[w], win.candidates[w])
+def wheel_geometry(rows, w):
+    """Return the WindowGeometry of wheel w: views on its rows of ``rows`` (Windows.geometry)."""
+    return WindowGeometry(rows.offset[w], rows.offset_rate[w], rows.gap[w], rows.gap_rate[w],
+                          rows.radius[w], rows.stiffness[w], rows.candidates[w])
 
 
 class StepWork(NamedTuple):
@@ -322,8 +316,8 @@ def make_work_window(model: Model) -> Windows:
     def vectors(count, size, dtype=float):
         return [np.zeros(size, dtype=dtype) for _ in range(count)]
 
-    window = Windows(*[np.zeros((n_w, n_pts)) for _ in range(6)],
-                     np.zeros((n_w, n_pts), dtype=np.int64),
+    window = Windows(WindowGeometry(*[np.zeros((n_w, n_pts)) for _ in range(6)],
+                                    np.zeros((n_w, n_pts), dtype=np.int64)),
                      np.zeros(n_w + 1, dtype=np.int64), *vectors(3, n_w, np.int64),
                      *[np.zeros((n_w, n_void), dtype=np.int64) for _ in range(2)],
                      *vectors(2, cap, np.int64), np.zeros((cap, cap)),
@@ -626,20 +620,15 @@ def section(profile, k):
 
 
 @numba.njit(cache=True, nogil=True, fastmath={'contract'}, inline='always')
-def condense_window(model, integ, win, m, same_set, u_lin, u, v, a, f_nl):
-    """Restrict Eq. 71 to S: A^-1[S, S], (A^-1 b_n)_S, the velocity terms, a warm start.
+def condense_window(dofs, g, lin_s, un_s, vel_const, u_s, m, a5, a6, u_lin, u, v, a, f_nl):
+    """Restrict Eq. 71 to S: (A^-1 b_n)_S, the velocity terms, a warm start.
 
-    A^-1[S, S] is gathered again only if S changed (``same_set`` False): the
-    window moves on by a rail element every few tens of steps.  The first
-    iterate is u_S = (A^-1 b_n)_S + A^-1[S, S] F_nl of the last step, the
-    product over the unknowns a force acts on (each entry sums them in the
-    same order as over all, so the result is the same).
+    ``g`` holds A^-1[S, S] (``set_inverse``); the other arrays are a
+    Windows' (passed one by one: see ``block_forces``).  The first iterate
+    is u_S = (A^-1 b_n)_S + A^-1[S, S] F_nl of the last step, the product
+    over the unknowns a force acts on (each entry sums them in the same
+    order as over all, so the result is the same).
     """
-    dofs, g, lin_s, u_s = win.dofs, win.g, win.lin_s, win.u_s
-    un_s, vel_const = win.un_s, win.vel_const
-    a5, a6 = integ.a5, integ.a6
-    if not same_set:
-        set_inverse(integ, model.first_vehicle, win, model.n_wheels, g)
     for i in range(m):
         lin_s[i] = u_lin[dofs[i]]
         un_s[i] = u[dofs[i]]
@@ -681,13 +670,13 @@ def screen_window(model, win, w, screen, xc, beta):
         # turn with it, so its rows are filled once (at every point) and each
         # step only picks the candidates, as window_geometry would.
         if win.round_rows[w] == 0:
-            window_geometry(model, w, wheel_geometry(win, w), math.inf, xc, beta, model.spin,
-                            0, n_pts - 1)
+            window_geometry(model, w, wheel_geometry(win.geometry, w), math.inf, xc, beta,
+                            model.spin, 0, n_pts - 1)
             win.round_rows[w] = 1
-        return screened_points(model, w, win.candidates[w], screen, beta, k_lo, k_hi)
+        return screened_points(model, w, win.geometry.candidates[w], screen, beta, k_lo, k_hi)
     win.round_rows[w] = 0
-    return window_geometry(model, w, wheel_geometry(win, w), screen, xc, beta, model.spin,
-                           k_lo, k_hi)
+    return window_geometry(model, w, wheel_geometry(win.geometry, w), screen, xc, beta,
+                           model.spin, k_lo, k_hi)
 
 
 @numba.njit(cache=True, nogil=True, fastmath={'contract'}, inline='always')
@@ -724,23 +713,28 @@ def block_size(start, w):
 
 
 @numba.njit(cache=True, nogil=True, fastmath={'contract'}, inline='always')
-def block_forces(law, win, w, x_centre, rates, with_jacobian):
+def block_forces(law, rows, blocks, n_cand, u_s, v_s, force, jac, contact, w, x_centre,
+                 rates, with_jacobian):
     """F_nl and (if asked) its Jacobian on block w, from its wheel's contact and voided pads.
 
-    ``law`` is the model's ContactLaw, ``x_centre`` where wheel w is.  Keeps
-    the wheel's contact force, largest penetration and points in contact.
+    ``law`` is the model's ContactLaw, ``x_centre`` where wheel w is; the
+    arrays are a Windows' (``rows`` its geometry, ``blocks`` = (start,
+    node_first, n_rail, n_void, void_r, void_s)), passed one by one because
+    an inlined helper given the whole Windows counts a reference per array
+    in it (docs/PERFORMANCE.md).  Keeps the wheel's contact force, largest
+    penetration and points in contact in ``contact[w]``.
     """
-    s0, m = block_size(win.start, w)
-    nr = win.n_rail[w]
-    nv = win.n_void[w]
+    start, node_first, n_rail, n_void, void_r, void_s = blocks
+    s0, m = block_size(start, w)
+    nr = n_rail[w]
+    nv = n_void[w]
     total, max_pen, touching = law_forces(
-        law, wheel_geometry(win, w), win.n_cand[w], win.u_s[s0:s0 + m],
-        win.v_s[s0:s0 + m], win.node_first[w], nr, nr, x_centre,
-        win.void_r[w, :nv], win.void_s[w, :nv], rates, win.force[s0:s0 + m],
-        win.jac[w, :m, :m], with_jacobian)
-    win.contact[w, 0] = total
-    win.contact[w, 1] = max_pen
-    win.contact[w, 2] = touching
+        law, wheel_geometry(rows, w), n_cand[w], u_s[s0:s0 + m], v_s[s0:s0 + m],
+        node_first[w], nr, nr, x_centre, void_r[w, :nv], void_s[w, :nv], rates,
+        force[s0:s0 + m], jac[w, :m, :m], with_jacobian)
+    contact[w, 0] = total
+    contact[w, 1] = max_pen
+    contact[w, 2] = touching
 
 
 @numba.njit(cache=True, nogil=True, fastmath={'contract'}, inline='always')
@@ -767,22 +761,25 @@ def residual(g, u_s, lin_s, force, resid, m):
 
 
 @numba.njit(cache=True, nogil=True, fastmath={'contract'}, inline='always')
-def widen_screens(model, win):
-    """Widen the screen of every window the converged rail reaches beyond; tell if any."""
+def widen_screens(u_s, start, n_rail, screen, stale, element_length):
+    """Widen the screen of every window the converged rail reaches beyond; tell if any.
+
+    The arrays are a Windows' (passed one by one: see ``block_forces``).
+    """
     wider = False
-    for w in range(model.n_wheels):
-        s0 = win.start[w]
-        nr = win.n_rail[w]
-        reach = rail_reach(win.u_s[s0:s0 + nr + 1], nr, nr, model.element_length)
-        if reach > win.screen[w]:      # a point outside the screen might touch
-            win.screen[w] = reach + 2.0 * SCREEN_MARGIN
-            win.stale[w] = 1
+    for w in range(screen.shape[0]):
+        s0 = start[w]
+        nr = n_rail[w]
+        reach = rail_reach(u_s[s0:s0 + nr + 1], nr, nr, element_length)
+        if reach > screen[w]:          # a point outside the screen might touch
+            screen[w] = reach + 2.0 * SCREEN_MARGIN
+            stale[w] = 1
             wider = True
     return wider
 
 
 @numba.njit(cache=True, nogil=True, fastmath={'contract'}, inline='always')
-def solve_window(model, law, integ, win, m, x_lead, profile):
+def solve_window(model, law, newton_setup, win, m, x_lead, profile):
     """Newton-Raphson on u_S (Eqs. 69-71), widening the contact screening until it holds.
 
     A screen bounds how far the rail reaches into a wheel's circle: the
@@ -793,6 +790,7 @@ def solve_window(model, law, integ, win, m, x_lead, profile):
     residual and forms the Jacobians J only if another correction is
     needed.  If the converged state reaches beyond a screen the step is
     redone with a wider one.  Returns (converged, iterations, max |residual|);
+    ``newton_setup`` is (gamma / (beta dt), tolerance, most iterations);
     each wheel's contact force, largest penetration (with no candidate,
     minus the screen: a bound that says "no contact") and points in contact
     are in ``win.contact``.  (The Newton loop stays in one function: split
@@ -800,7 +798,9 @@ def solve_window(model, law, integ, win, m, x_lead, profile):
     """
     g, force, resid, u_s, v_s = win.g, win.force, win.resid, win.u_s, win.v_s
     un_s, vel_const, delta = win.un_s, win.vel_const, win.delta
-    a4, tolerance, max_iterations = integ.a4, integ.tolerance, integ.max_iterations
+    rows, n_cand, jac, contact = win.geometry, win.n_cand, win.jac, win.contact
+    blocks = (win.start, win.node_first, win.n_rail, win.n_void, win.void_r, win.void_s)
+    a4, tolerance, max_iterations = newton_setup
     rates = (a4, model.damping_factor, model.pad_c)
     n_w = model.n_wheels
     for w in range(n_w):
@@ -826,8 +826,8 @@ def solve_window(model, law, integ, win, m, x_lead, profile):
                 v_s[i] = a4 * (u_s[i] - un_s[i]) + vel_const[i]
             section(profile, SEC_FORCES)
             for w in range(n_w):
-                block_forces(law, win, w, x_lead - model.axle_offsets[w], rates,
-                             with_jacobian)
+                block_forces(law, rows, blocks, n_cand, u_s, v_s, force, jac, contact, w,
+                             x_lead - model.axle_offsets[w], rates, with_jacobian)
             section(profile, SEC_NEWTON)
             res_norm = residual(g, u_s, win.lin_s, force, resid, m)
             if not (res_norm == res_norm):  # NaN
@@ -856,7 +856,8 @@ def solve_window(model, law, integ, win, m, x_lead, profile):
             with_jacobian = False
         if not converged:
             break
-        if not widen_screens(model, win):
+        if not widen_screens(u_s, blocks[0], blocks[2], win.screen, win.stale,
+                             model.element_length):
             break
         converged = False
     for w in range(n_w):
@@ -866,21 +867,22 @@ def solve_window(model, law, integ, win, m, x_lead, profile):
 
 
 @numba.njit(cache=True, nogil=True, inline='always')
-def scatter_forces(model, win, m, m_prev, f_nl, f_rhs):
+def scatter_forces(layout, dofs, dofs_prev, force, m, m_prev, f_nl, f_rhs):
     """Move the converged F_nl from S into the global vectors; say where they act.
 
     Clears the last step's forces, writes this step's into ``f_nl`` (the
     next warm start) and ``f_rhs`` (the correction's right-hand side), and
     returns (any force, first and last bay, first and last sleeper under a
     force): the correction solve's forward work is needed only there.
+    ``layout`` is the Model's (elements_per_bay, n_sleepers, n_nodes,
+    first_vehicle, first_sleeper); the arrays are a Windows'.
     """
-    epb = model.elements_per_bay
-    dofs, dofs_prev, force = win.dofs, win.dofs_prev, win.force
+    epb, n_sleepers, n_nodes, first_vehicle, first_sleeper = layout
     for i in range(m_prev):
         f_nl[dofs_prev[i]] = 0.0
-    bay_lo = model.n_sleepers - 1
+    bay_lo = n_sleepers - 1
     bay_hi = -1
-    sleeper_lo = model.n_sleepers
+    sleeper_lo = n_sleepers
     sleeper_hi = -1
     any_force = False
     for j in range(m):
@@ -890,7 +892,7 @@ def scatter_forces(model, win, m, m_prev, f_nl, f_rhs):
         if force[j] != 0.0:
             any_force = True
             f_rhs[g_j] = force[j]
-            if g_j < 2 * model.n_nodes:             # rail
+            if g_j < 2 * n_nodes:                   # rail
                 node = g_j // 2
                 if node % epb == 0:                 # above a sleeper
                     sleeper_lo = min(sleeper_lo, node // epb)
@@ -898,32 +900,33 @@ def scatter_forces(model, win, m, m_prev, f_nl, f_rhs):
                 else:
                     bay_lo = min(bay_lo, node // epb)
                     bay_hi = max(bay_hi, node // epb)
-            elif g_j < model.first_vehicle:         # a voided pad's sleeper
-                sleeper = (g_j - model.first_sleeper) // 4
+            elif g_j < first_vehicle:               # a voided pad's sleeper
+                sleeper = (g_j - first_sleeper) // 4
                 sleeper_lo = min(sleeper_lo, sleeper)
                 sleeper_hi = max(sleeper_hi, sleeper)
     return any_force, bay_lo, bay_hi, sleeper_lo, sleeper_hi
 
 
 @numba.njit(cache=True, nogil=True, fastmath={'contract'}, inline='always')
-def newmark_update(integ, u_lin, corr, u, v, a, pvec, qvec):
+def newmark_update(coef, u_lin, corr, u, v, a, pvec, qvec):
     """Update u = u_lin + A^-1 P_S F, then the Newmark accelerations and velocities.
 
-    Also forms the next step's predictor terms.  Returns the number of
-    non-finite values (x - x is 0 unless x is NaN or inf; an integer sum
-    vectorises, a float sum must keep its order).
+    ``coef`` is the Integrator's (dt, a1, ..., a6).  Also forms the next
+    step's predictor terms.  Returns the number of non-finite values (x - x
+    is 0 unless x is NaN or inf; an integer sum vectorises, a float sum must
+    keep its order).
     """
-    dt = integ.dt
+    dt, a1, a2, a3, a4, a5, a6 = coef
     not_finite = 0
     for i in range(u.shape[0]):
         u_new = u_lin[i] + corr[i]
-        a_new = integ.a1 * (u_new - u[i]) - integ.a2 * v[i] - integ.a3 * a[i]
+        a_new = a1 * (u_new - u[i]) - a2 * v[i] - a3 * a[i]
         v_new = v[i] + dt * ((1.0 - GAMMA) * a[i] + GAMMA * a_new)
         a[i] = a_new
         u[i] = u_new
         v[i] = v_new
-        pvec[i] = integ.a1 * u_new + integ.a2 * v_new + integ.a3 * a_new
-        qvec[i] = integ.a4 * u_new + integ.a5 * v_new + integ.a6 * a_new
+        pvec[i] = a1 * u_new + a2 * v_new + a3 * a_new
+        qvec[i] = a4 * u_new + a5 * v_new + a6 * a_new
         not_finite += (a_new - a_new) != 0.0
     return not_finite
 
@@ -989,7 +992,7 @@ def record_friction(model, win, x_lead, u, v):
             win.u_s[i] = u[win.dofs[i]]
             win.v_s[i] = v[win.dofs[i]]
         nr = win.n_rail[w]
-        fx, my = friction_outputs(model, wheel_geometry(win, w), win.n_cand[w],
+        fx, my = friction_outputs(model, wheel_geometry(win.geometry, w), win.n_cand[w],
                                   win.u_s[s0:s0 + m], win.v_s[s0:s0 + m], win.node_first[w],
                                   nr, nr, x_lead - model.axle_offsets[w])
         win.friction[w, 0] = fx
@@ -1023,6 +1026,10 @@ def advance(model, integ, state, work, n_steps, x_end, record_every, record_phas
     section(profile, SEC_OUTSIDE)
     win = work.window
     law = contact_law(model)
+    coef = (integ.dt, integ.a1, integ.a2, integ.a3, integ.a4, integ.a5, integ.a6)
+    newton_setup = (integ.a4, integ.tolerance, integ.max_iterations)
+    layout = (model.elements_per_bay, model.n_sleepers, model.n_nodes, model.first_vehicle,
+              model.first_sleeper)
     u, v, a, f_nl = state.u, state.v, state.a, state.f_nl
     ns = model.n_sleepers
     n_bays = integ.sub.n_bays
@@ -1056,19 +1063,22 @@ def advance(model, integ, state, work, n_steps, x_end, record_every, record_phas
         solve(integ.sub, work.rhs, work.u_lin, work.solve, 0, n_bays - 1, 0, ns - 1, 0,
               ns - 1)
         section(profile, SEC_NEWTON)
-        condense_window(model, integ, win, m,
-                        have_set and same_unknowns(win.dofs, win.dofs_prev, m, m_prev),
-                        work.u_lin, u, v, a, f_nl)
-        have_set = True
-        converged, iterations, res_norm = solve_window(model, law, integ, win, m, x_lead,
-                                                       profile)
+        # A^-1[S, S] is gathered again only when S changed: the window moves on
+        # by a rail element every few tens of steps.
+        if not (have_set and same_unknowns(win.dofs, win.dofs_prev, m, m_prev)):
+            set_inverse(integ, model.first_vehicle, win, model.n_wheels, win.g)
+            have_set = True
+        condense_window(win.dofs, win.g, win.lin_s, win.un_s, win.vel_const, win.u_s, m,
+                        integ.a5, integ.a6, work.u_lin, u, v, a, f_nl)
+        converged, iterations, res_norm = solve_window(model, law, newton_setup, win, m,
+                                                       x_lead, profile)
         if not converged:
             _fail(state, STATUS_NEWTON_FAILED if res_norm == res_norm else STATUS_NOT_FINITE,
                   t, res_norm, iterations)
             break
         section(profile, SEC_CORRECTION)
-        any_force, bay_lo, bay_hi, sl_lo, sl_hi = scatter_forces(model, win, m, m_prev, f_nl,
-                                                                 work.f_rhs)
+        any_force, bay_lo, bay_hi, sl_lo, sl_hi = scatter_forces(
+            layout, win.dofs, win.dofs_prev, win.force, m, m_prev, f_nl, work.f_rhs)
         m_prev = m
         if any_force:
             solve(integ.sub, work.f_rhs, work.corr, work.solve, bay_lo, bay_hi, sl_lo, sl_hi,
@@ -1078,7 +1088,7 @@ def advance(model, integ, state, work, n_steps, x_end, record_every, record_phas
         else:
             work.corr[:] = 0.0
         section(profile, SEC_UPDATE)
-        if newmark_update(integ, work.u_lin, work.corr, u, v, a, work.pvec, work.qvec):
+        if newmark_update(coef, work.u_lin, work.corr, u, v, a, work.pvec, work.qvec):
             _fail(state, STATUS_NOT_FINITE, t, 0.0, 0)   # the clock stays at the last good step
             break
         state.clock[0] = t
