@@ -130,7 +130,8 @@ def window_geometry(model, wheel, geo, screen, x_centre, beta, spin, k_lo, k_hi)
     cubic = (0.0, 0.0, 0.0, 0.0)
     top = lift = tilt = 0.0
     if uneven:                              # Delta Z(x_c + s) <= min(top, lift + tilt s)
-        top, lift, tilt = window_trend(model, wheel, x_centre)
+        top, lift, tilt = window_trend(surface, model.ripple[wheel], model.window_half,
+                                       model.spacing, x_centre)
         tilt *= nominal_radius
     count = 0
     for kk in range(g_lo, g_hi + 1):
@@ -186,38 +187,37 @@ def gap_bound(psi, cos_psi, dips, cells, nominal_radius, k, beta):
 
 
 @numba.njit(cache=True, nogil=True, inline='always')
-def screened_points(model, wheel, candidates, screen, beta, k_lo, k_hi):
+def screened_points(psi, cos_psi, dips, nominal_radius, candidates, screen, beta, k_lo,
+                    k_hi):
     """Write the points of ``k_lo..k_hi`` that can touch at ``screen`` to ``candidates``.
 
     The same points as ``window_geometry`` keeps on a smooth rail, for a
-    wheel whose geometry is already in place; returns their number.
+    wheel whose geometry is already in place (``dips``: its dip table, the
+    others the Model's); returns their number.
     """
-    dips = model.dips[model.wheel_table[wheel]]
     cells = dips.shape[0] - 1
     count = 0
     for kk in range(k_lo, k_hi + 1):
         k = np.uint64(kk)
-        if gap_bound(model.psi, model.cos_psi, dips, cells, model.nominal_radius, k,
-                     beta) < screen:
+        if gap_bound(psi, cos_psi, dips, cells, nominal_radius, k, beta) < screen:
             candidates[count] = kk
             count += 1
     return count
 
 
 @numba.njit(cache=True, nogil=True, inline='always')
-def window_trend(model, wheel, x_centre):
+def window_trend(surface, ripple, window_half, spacing, x_centre):
     """Bound Delta Z over the window: Delta Z(x_c + s) <= min(top, lift + tilt s).
 
     From rail_surface.surface_bounds, with the line widened for the
     difference between a point's actual offset s_k and its nominal
-    R0 sin psi_k (at most the ripple plus a spacing).  (0, 0, 0) on a
-    smooth rail.
+    R0 sin psi_k (at most the wheel's ``ripple`` plus a ``spacing``).
+    (0, 0, 0) on a smooth rail.  The arguments are the Model's.
     """
-    if model.surface.on == 0:
+    if surface.on == 0:
         return 0.0, 0.0, 0.0
-    top, value, tilt, excess = surface_bounds(model.surface, x_centre,
-                                              model.window_half + model.spacing)
-    return top, value + excess + abs(tilt) * (model.ripple[wheel] + model.spacing), tilt
+    top, value, tilt, excess = surface_bounds(surface, x_centre, window_half + spacing)
+    return top, value + excess + abs(tilt) * (ripple + spacing), tilt
 
 
 #: The largest radius R of Eq. 39 the single-point Hertz law is given, in

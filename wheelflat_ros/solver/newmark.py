@@ -653,13 +653,15 @@ def same_unknowns(dofs, dofs_prev, m, m_prev):
 
 
 @numba.njit(cache=True, nogil=True, fastmath={'contract'}, inline='always')
-def screen_window(model, win, w, screen, xc, beta):
+def screen_window(model, rows, round_rows, w, screen, xc, beta):
     """Find wheel w's window points that can touch at this screen; Eq. 32's geometry on them.
 
+    ``rows`` and ``round_rows`` are a Windows' geometry and round-rows flags.
     Returns the number of candidates (its WindowGeometry's candidates).
     """
     n_pts = model.psi.shape[0]
-    top, lift, tilt = window_trend(model, w, xc)
+    top, lift, tilt = window_trend(model.surface, model.ripple[w], model.window_half,
+                                   model.spacing, xc)
     k_lo, k_hi = candidate_range(screen, beta, model.nominal_radius, model.window_half,
                                  model.spacing, n_pts, model.ripple[w], model.flat_zone[w],
                                  model.psi[0], model.psi[n_pts - 1], top, lift, tilt)
@@ -669,14 +671,16 @@ def screen_window(model, win, w, screen, xc, beta):
         # A round wheel on a smooth rail: its surface over the window does not
         # turn with it, so its rows are filled once (at every point) and each
         # step only picks the candidates, as window_geometry would.
-        if win.round_rows[w] == 0:
-            window_geometry(model, w, wheel_geometry(win.geometry, w), math.inf, xc, beta,
+        if round_rows[w] == 0:
+            window_geometry(model, w, wheel_geometry(rows, w), math.inf, xc, beta,
                             model.spin, 0, n_pts - 1)
-            win.round_rows[w] = 1
-        return screened_points(model, w, win.geometry.candidates[w], screen, beta, k_lo, k_hi)
-    win.round_rows[w] = 0
-    return window_geometry(model, w, wheel_geometry(win.geometry, w), screen, xc, beta,
-                           model.spin, k_lo, k_hi)
+            round_rows[w] = 1
+        return screened_points(model.psi, model.cos_psi, model.dips[model.wheel_table[w]],
+                               model.nominal_radius, rows.candidates[w], screen, beta, k_lo,
+                               k_hi)
+    round_rows[w] = 0
+    return window_geometry(model, w, wheel_geometry(rows, w), screen, xc, beta, model.spin,
+                           k_lo, k_hi)
 
 
 @numba.njit(cache=True, nogil=True, fastmath={'contract'}, inline='always')
@@ -816,7 +820,7 @@ def solve_window(model, law, newton_setup, win, m, x_lead, profile):
         section(profile, SEC_GEOMETRY)
         for w in range(n_w):
             if win.stale[w]:
-                win.n_cand[w] = screen_window(model, win, w, win.screen[w],
+                win.n_cand[w] = screen_window(model, rows, win.round_rows, w, win.screen[w],
                                               x_lead - model.axle_offsets[w], win.beta[w])
                 win.stale[w] = 0
         section(profile, SEC_NEWTON)
