@@ -798,7 +798,10 @@ def solve_window(model, law, newton_setup, win, m, x_lead, profile):
     each wheel's contact force, largest penetration (with no candidate,
     minus the screen: a bound that says "no contact") and points in contact
     are in ``win.contact``.  (The Newton loop stays in one function: split
-    into inlined pieces it ran 10 % slower, docs/PERFORMANCE.md.)
+    into inlined pieces that took the Windows it ran 10 % slower.  The
+    helpers it calls take arrays, the small ContactLaw and the geometry
+    rows: numba counts a reference for every array of a tuple handed to an
+    inlined helper, docs/PERFORMANCE.md.)
     """
     g, force, resid, u_s, v_s = win.g, win.force, win.resid, win.u_s, win.v_s
     un_s, vel_const, delta = win.un_s, win.vel_const, win.delta
