@@ -155,7 +155,7 @@ def measure(overrides, duration, warmup, log_dir, label='run'):
     domain = 1 + (FIRST_DOMAIN + run) % 100
     ns = f'/track_sim_bench_{os.getpid()}_{run}'
     context = rclpy.Context()
-    rclpy.init(context=context, domain_id=domain)
+    rclpy.init(args=[], context=context, domain_id=domain)   # not this script's own argv
     consumer = Consumer(context, ns)
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(consumer)

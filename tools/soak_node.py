@@ -97,7 +97,7 @@ def spin_until(executor, end):
 def run(args):
     """Soak the node; return the list of samples and the exit time."""
     context = rclpy.Context()
-    rclpy.init(context=context, domain_id=DOMAIN)
+    rclpy.init(args=[], context=context, domain_id=DOMAIN)   # not this script's own argv
     consumer = Consumer(context)
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(consumer)
