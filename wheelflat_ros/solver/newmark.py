@@ -1015,6 +1015,35 @@ def _fail(state, code, t, residual, iterations):
     state.status[3] = iterations
 
 
+@numba.njit(cache=True, nogil=True, fastmath={'contract'}, inline='always')
+def begin_advance(model, integ, state, work):
+    """Set up a call of ``advance``; return what its steps' helpers take, and M of S.
+
+    The helpers take the ContactLaw, the Newmark coefficients (dt, a1, ...,
+    a6), (a4, tolerance, most iterations) and the Model's layout scalars
+    instead of the Model and Integrator (see ``block_forces``).  Also: the
+    set S at the state's position (the last step's, for ``scatter_forces``),
+    the Newmark predictor terms (the update keeps them), and the round
+    wheels' geometry rows marked to be filled again.
+    """
+    u, v, a, win = state.u, state.v, state.a, work.window
+    coef = (integ.dt, integ.a1, integ.a2, integ.a3, integ.a4, integ.a5, integ.a6)
+    newton_setup = (integ.a4, integ.tolerance, integ.max_iterations)
+    layout = (model.elements_per_bay, model.n_sleepers, model.n_nodes, model.first_vehicle,
+              model.first_sleeper)
+    m_prev = window_unknowns(model, state.clock[1] + model.speed * state.clock[0], win.dofs,
+                             win.start, win.node_first, win.n_rail, win.n_void, win.void_r,
+                             win.void_s)
+    for i in range(m_prev):
+        win.dofs_prev[i] = win.dofs[i]
+    for i in range(model.n_dofs):
+        work.pvec[i] = integ.a1 * u[i] + integ.a2 * v[i] + integ.a3 * a[i]
+        work.qvec[i] = integ.a4 * u[i] + integ.a5 * v[i] + integ.a6 * a[i]
+    for w in range(model.n_wheels):
+        win.round_rows[w] = 0
+    return contact_law(model), coef, newton_setup, layout, m_prev
+
+
 @numba.njit(cache=True, nogil=True, fastmath={'contract'})
 def advance(model, integ, state, work, n_steps, x_end, record_every, record_phase, out):
     """Advance ``state`` by up to ``n_steps`` Newmark steps.
@@ -1032,27 +1061,13 @@ def advance(model, integ, state, work, n_steps, x_end, record_every, record_phas
     profile = work.profile
     section(profile, SEC_OUTSIDE)
     win = work.window
-    law = contact_law(model)
-    coef = (integ.dt, integ.a1, integ.a2, integ.a3, integ.a4, integ.a5, integ.a6)
-    newton_setup = (integ.a4, integ.tolerance, integ.max_iterations)
-    layout = (model.elements_per_bay, model.n_sleepers, model.n_nodes, model.first_vehicle,
-              model.first_sleeper)
+    law, coef, newton_setup, layout, m_prev = begin_advance(model, integ, state, work)
     u, v, a, f_nl = state.u, state.v, state.a, state.f_nl
     ns = model.n_sleepers
     n_bays = integ.sub.n_bays
-    m_prev = window_unknowns(model, state.clock[1] + model.speed * state.clock[0], win.dofs,
-                             win.start, win.node_first, win.n_rail, win.n_void, win.void_r,
-                             win.void_s)
-    for i in range(m_prev):
-        win.dofs_prev[i] = win.dofs[i]
-    for i in range(model.n_dofs):   # the Newmark predictor terms (the update keeps them)
-        work.pvec[i] = integ.a1 * u[i] + integ.a2 * v[i] + integ.a3 * a[i]
-        work.qvec[i] = integ.a4 * u[i] + integ.a5 * v[i] + integ.a6 * a[i]
     done = 0
     rows = 0
     have_set = False                # g holds A^-1[S, S] of the last step's S
-    for w in range(model.n_wheels):
-        win.round_rows[w] = 0       # the round wheels' rows are filled again
     for step in range(n_steps):
         t = state.clock[0] + integ.dt
         x_lead = state.clock[1] + model.speed * t
