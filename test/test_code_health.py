@@ -59,3 +59,65 @@ def test_the_physics_core_imports_nothing_from_ros():
                 found += [f'{path.relative_to(PACKAGE)}: {n}' for n in names
                           if n.split('.')[0] in ros]
     assert not found, found
+
+
+def _probe(options):
+    """Reference-count calls in a probe whose inlined helper takes a tuple of arrays."""
+    import collections
+
+    import numba
+    import numpy as np
+
+    arrays = collections.namedtuple('Arrays', 'a b c')
+
+    @numba.njit(inline='always')
+    def helper(p, i):
+        total = 0.0
+        for j in range(i):
+            if p.a[j] > 2.0:        # an early exit, as the kernel's helpers have
+                return total
+            total += p.a[j] * p.b[j]
+        p.c[i] = total
+        return total
+
+    def kernel(p, n):
+        total = 0.0
+        for i in range(n):
+            if i % 2:
+                total += helper(p, i)
+        return total
+
+    compiled = numba.njit(**{k: v for k, v in options.items() if k != 'cache'})(kernel)
+    assert compiled(arrays(np.arange(4.0), np.ones(4), np.zeros(4)), 4) == 3.0
+    llvm = compiled.inspect_llvm(compiled.signatures[0])
+    return llvm.count('NRT_incref') + llvm.count('NRT_decref')
+
+
+def test_the_step_kernel_compiles_without_reference_counts():
+    # advance's options (solver.newmark.STEP_KERNEL_OPTIONS) must still remove
+    # numba's reference counting of the arrays handed to inlined helpers: if
+    # a numba release ignored them, the step would lose 11-16 % unseen.  The
+    # same probe with the runtime on shows the counts, so this can fail.
+    from wheelflat_ros.solver.newmark import STEP_KERNEL_OPTIONS
+
+    with_runtime = {k: v for k, v in STEP_KERNEL_OPTIONS.items() if k != '_nrt'}
+    assert _probe(with_runtime) > 0
+    assert _probe(STEP_KERNEL_OPTIONS) == 0
+
+
+def test_the_step_kernel_cannot_allocate():
+    # What makes running without the runtime safe: an allocation in the kernel
+    # does not compile (it is not silently left unfreed).
+    import numba
+    import numpy as np
+    import pytest
+
+    from wheelflat_ros.solver.newmark import STEP_KERNEL_OPTIONS
+
+    def allocating(n):
+        return np.zeros(n).sum()
+
+    options = {k: v for k, v in STEP_KERNEL_OPTIONS.items() if k != 'cache'}
+    with pytest.raises(numba.core.errors.TypingError):
+        numba.njit(**options)(allocating)(3)
+    assert numba.njit(allocating)(3) == 0.0

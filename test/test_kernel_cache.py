@@ -15,6 +15,7 @@
 """numba's cached kernels are dropped when any kernel source changes."""
 
 import json
+import os
 import shutil
 import subprocess
 import sys
@@ -142,3 +143,47 @@ def test_processes_importing_at_once_after_a_source_change(tmp_path):
                     for p in (root / f / '__pycache__').glob('old.*')]
         for path in (root / 'solver' / '__pycache__').glob('newmark.*'):
             path.unlink()                                # next round: only old kernels
+
+
+def test_the_filled_mark_names_these_sources_and_this_cache(tmp_path, monkeypatch):
+    # The node compiles in a child process unless precompile marked the cache
+    # filled for exactly these sources (content, size, time) and this cache folder.
+    monkeypatch.delenv('NUMBA_CACHE_DIR', raising=False)
+    _tree(tmp_path)
+    assert not kernel_cache.compiled(tmp_path)        # never marked
+    assert kernel_cache.mark_compiled(tmp_path)
+    assert kernel_cache.compiled(tmp_path)
+    source = tmp_path / 'solver' / 'kernel.py'
+    stat = source.stat()                              # the same text, a later time:
+    os.utime(source, ns=(stat.st_atime_ns, stat.st_mtime_ns + 10**9))
+    assert not kernel_cache.compiled(tmp_path)
+    assert kernel_cache.mark_compiled(tmp_path)
+    monkeypatch.setenv('NUMBA_CACHE_DIR', str(tmp_path / 'elsewhere'))
+    assert not kernel_cache.compiled(tmp_path)        # another, empty cache
+    assert kernel_cache.mark_compiled(tmp_path)
+    assert (tmp_path / 'elsewhere' / kernel_cache.FILLED).exists()
+    assert kernel_cache.compiled(tmp_path)
+
+
+def test_compile_in_child_reports_a_failing_child_and_ends_a_stopped_one(tmp_path, monkeypatch):
+    import threading
+
+    # A package whose precompile fails: one line with the child's last words.
+    fake = tmp_path / 'broken'
+    (fake / 'solver').mkdir(parents=True)
+    (fake / '__init__.py').write_text('')
+    (fake / 'solver' / '__init__.py').write_text('')
+    (fake / 'solver' / 'precompile.py').write_text(
+        "raise SystemExit('precompile: no compiler here')\n")
+    monkeypatch.setattr(kernel_cache, 'PACKAGE', fake)
+    failure = kernel_cache.compile_in_child(threading.Event())
+    assert failure == 'exit status 1: precompile: no compiler here'
+    # One that would run for a minute is ended when told to stop: it never
+    # writes the file it would write at its end.
+    finished = tmp_path / 'finished'
+    (fake / 'solver' / 'precompile.py').write_text(
+        f'import pathlib, time\ntime.sleep(60)\npathlib.Path({str(finished)!r}).touch()\n')
+    stop = threading.Event()
+    threading.Timer(0.5, stop.set).start()
+    assert kernel_cache.compile_in_child(stop) is None
+    assert not finished.exists()

@@ -145,8 +145,9 @@ def test_bad_start_up_input_is_one_line(tmp_path, args, words):
 class NodeProcess:
     """The node as a subprocess, its stderr collected by a thread."""
 
-    def __init__(self, *ros_args):
-        self.proc = subprocess.Popen(node_command(*ros_args), cwd=ROOT, env=node_env(),
+    def __init__(self, *ros_args, env=None):
+        self.proc = subprocess.Popen(node_command(*ros_args), cwd=ROOT,
+                                     env={**node_env(), **(env or {})},
                                      stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                                      text=True)
         self.lines = []
@@ -293,6 +294,55 @@ def test_signal_while_building_the_model():
         node.kill()
     print(f'SIGTERM while building the model: exited {took:.2f} s after the signal')
     assert_clean_exit(node)
+
+
+def child_pids(pid):
+    """Return the processes whose parent is ``pid`` (from /proc)."""
+    found = []
+    for entry in os.listdir('/proc'):
+        if entry.isdigit():
+            try:
+                with open(f'/proc/{entry}/stat', encoding='utf-8') as stat:
+                    fields = stat.read().rsplit(')', 1)[1].split()
+            except OSError:
+                continue
+            if int(fields[1]) == pid:
+                found.append(int(entry))
+    return found
+
+
+def running(pid):
+    """Return whether ``pid`` is a live process (not gone, not a zombie)."""
+    try:
+        with open(f'/proc/{pid}/stat', encoding='utf-8') as stat:
+            return stat.read().rsplit(')', 1)[1].split()[0] != 'Z'
+    except OSError:
+        return False
+
+
+@pytest.mark.skipif(not os.path.exists('/proc/self/stat'), reason='needs /proc')
+def test_signal_during_the_first_compile(tmp_path):
+    """A first start (an empty numba cache) compiles in a child, which the signal ends too.
+
+    The node runs `solver.precompile` as a child process instead of
+    compiling in its own; SIGINT three seconds into that compile must end
+    the node cleanly and leave no compiling child behind.
+    """
+    node = NodeProcess(*SHORT, env={'NUMBA_CACHE_DIR': str(tmp_path / 'numba')})
+    try:
+        node.wait_for_line('compiling the solver kernels in a child process', START_TIMEOUT_S)
+        time.sleep(3.0)
+        children = child_pids(node.proc.pid)
+        assert children, 'no child process compiles'
+        took = node.stop(signal.SIGINT)
+    finally:
+        node.kill()
+    print(f'SIGINT during the first compile: exited {took:.2f} s after the signal')
+    assert_clean_exit(node)
+    deadline = time.monotonic() + 5.0
+    while any(running(pid) for pid in children) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert not any(running(pid) for pid in children), 'the compiling child outlived the node'
 
 
 def loaded(pid, library):

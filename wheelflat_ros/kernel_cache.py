@@ -31,10 +31,23 @@ stamp and checks the stamp again inside it.  A process that finds the
 stamp current after waiting for the lock deletes nothing, so kernels
 compiled by another process after its check are never lost.  An unchanged
 package costs one hash of the sources and one read of the stamp.
+
+A second stamp says that the cache is *filled*: ``python -m
+wheelflat_ros.solver.precompile`` writes it (:func:`mark_compiled`) once it
+has compiled or loaded every kernel the node uses.  It names the sources'
+hash, their files' sizes and modification times (what numba's own index
+checks) and the numba version, and sits in numba's cache folder for the
+package (``NUMBA_CACHE_DIR`` when set), so a cache emptied or moved does
+not read as filled.  The node asks :func:`compiled` before its first model
+build and, when the answer is no, compiles in a child process that it can
+end at once on a signal (docs/NODE.md, "Shutdown").
 """
 
 import hashlib
 import os
+import subprocess
+import sys
+import tempfile
 from pathlib import Path
 
 try:
@@ -46,6 +59,8 @@ PACKAGE = Path(__file__).resolve().parent
 KERNEL_FOLDERS = ('model', 'solver')
 STAMP = '__pycache__/kernel-sources.sha256'
 LOCK = '__pycache__/kernel-sources.lock'
+#: the filled-cache stamp's name (in the package's __pycache__ or NUMBA_CACHE_DIR)
+FILLED = 'wheelflat_ros-kernels-compiled'
 
 
 def sources_digest(root: Path = PACKAGE) -> str:
@@ -101,3 +116,72 @@ def sync(root: Path = PACKAGE) -> bool:
         return True
     except OSError:
         return False
+
+
+def _filled_stamp(root: Path) -> Path:
+    cache_dir = os.environ.get('NUMBA_CACHE_DIR')
+    return Path(cache_dir) / FILLED if cache_dir else root / '__pycache__' / FILLED
+
+
+def _filled_text(root: Path) -> str:
+    """Return the sources' hash, their files' sizes and times, and numba's version."""
+    from importlib import metadata
+    files = hashlib.sha256()
+    for folder in KERNEL_FOLDERS:
+        for path in sorted((root / folder).glob('*.py')):
+            st = path.stat()
+            files.update(f'{path.name} {st.st_size} {st.st_mtime_ns}\n'.encode())
+    try:
+        numba_version = metadata.version('numba')
+    except metadata.PackageNotFoundError:
+        numba_version = 'unknown'
+    return f'{sources_digest(root)} {files.hexdigest()} numba {numba_version}'
+
+
+def compiled(root: Path = PACKAGE) -> bool:
+    """Return True if precompile filled numba's cache for these sources."""
+    try:
+        return _stamp_is(_filled_stamp(root), _filled_text(root))
+    except OSError:
+        return False
+
+
+def mark_compiled(root: Path = PACKAGE) -> bool:
+    """Record that numba's cache holds every kernel; False where it cannot be written."""
+    stamp = _filled_stamp(root)
+    try:
+        stamp.parent.mkdir(parents=True, exist_ok=True)
+        _write_stamp(stamp, _filled_text(root))
+        return True
+    except OSError:
+        return False
+
+
+def compile_in_child(stop, poll_s: float = 0.05):
+    """Fill numba's cache in a child process; end it at once when ``stop`` is set.
+
+    Runs ``python -m <package>.solver.precompile`` (the interpreter and the
+    package of this process) in its own session, so that a terminal's
+    Ctrl-C reaches only the caller, which then ends the child here.  numba
+    writes each cache file whole (a temporary file, then a rename), so a
+    killed child leaves no half-written kernel.  ``stop`` is a
+    ``threading.Event``.  Returns None when the cache is filled (or the
+    caller stopped), else one line saying why the child failed.
+    """
+    env = dict(os.environ)
+    env['PYTHONPATH'] = os.pathsep.join(
+        [str(PACKAGE.parent)] + [p for p in env.get('PYTHONPATH', '').split(os.pathsep) if p])
+    with tempfile.TemporaryFile() as output:
+        child = subprocess.Popen(
+            [sys.executable, '-m', f'{PACKAGE.name}.solver.precompile'], env=env,
+            stdin=subprocess.DEVNULL, stdout=output, stderr=output, start_new_session=True)
+        while child.poll() is None:
+            if stop.wait(poll_s):
+                child.kill()
+                child.wait()
+                return None
+        if child.returncode == 0:
+            return None
+        output.seek(0)
+        lines = output.read().decode(errors='replace').strip().splitlines()
+        return f'exit status {child.returncode}' + (f': {lines[-1].strip()}' if lines else '')

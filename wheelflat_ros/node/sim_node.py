@@ -276,6 +276,9 @@ class TrackSimNode(Node):
         # The solver (numba) loads here rather than in the main thread, so
         # that the node is on the graph at once and a signal is handled at
         # once; a broken install ends the node with one line (``fatal``).
+        self._fill_kernel_cache()
+        if self._stop.is_set():
+            return
         try:
             from ..solver import simulation  # noqa: F401
         except Exception as exc:         # an ImportError, or one raised by numba
@@ -292,6 +295,24 @@ class TrackSimNode(Node):
                                    'rebuilding the model', kind='unexpected')
                 cursor.sim = None
                 self._stop.wait(1.0)
+
+    def _fill_kernel_cache(self) -> None:
+        """At a first start, compile numba's kernels in a child process.
+
+        A compile in this process could not be interrupted, and the
+        interpreter's exit waited on the GIL behind it (over 1 s after a
+        signal); the child is ended at once on stop.  If it fails, the
+        kernels compile here as before, where the error, if any, is reported.
+        """
+        from .. import kernel_cache
+        if kernel_cache.compiled():
+            return
+        self.get_logger().info('compiling the solver kernels in a child process '
+                               '(the first start after an install or an update: a few minutes)')
+        failure = kernel_cache.compile_in_child(self._stop, POLL_S)
+        if failure is not None and not self._stop.is_set():
+            self.get_logger().warning(f'compiling in a child process failed ({failure}); '
+                                      'compiling in the node instead')
 
     def _passage(self, cursor: '_Cursor') -> None:
         """Take a parameter change, build the model if needed, run one passage."""
@@ -328,7 +349,7 @@ class TrackSimNode(Node):
             self._stats.building = what
             self._stats.build_began = time.monotonic()
         self.get_logger().info('building the model' + (
-            ' (the first run on a machine also compiles the numba kernels, 10-40 s)'
+            ' (the first run on a machine also compiles the numba kernels, minutes)'
             if first else ''))
         try:
             sim = Simulation(cursor.active, self._rail_profile)

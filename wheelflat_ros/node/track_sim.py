@@ -23,6 +23,7 @@ node itself is :class:`wheelflat_ros.node.sim_node.TrackSimNode`; see
 docs/NODE.md.
 """
 
+import gc
 import re
 import signal
 import sys
@@ -78,6 +79,11 @@ def main(args: Optional[Sequence[str]] = None) -> int:
             signal.signal(sig, signal.SIG_IGN)
         sys.stdout.flush()
         sys.stderr.flush()
+        # The process ends next.  The interpreter's last garbage collections
+        # would walk numba's and llvmlite's object graphs, about 0.35 s of a
+        # 0.6 s exit; everything that needs closing is closed by now, so the
+        # objects are moved out of the collector's reach (gc.freeze).
+        gc.freeze()
 
 
 def _run(argv: List[str], stop: threading.Event) -> int:

@@ -1044,7 +1044,19 @@ def begin_advance(model, integ, state, work):
     return contact_law(model), coef, newton_setup, layout, m_prev
 
 
-@numba.njit(cache=True, nogil=True, fastmath={'contract'})
+# The step kernel's compile options.  ``_nrt=False`` compiles it without
+# numba's runtime: with it, every array handed to an inlined helper (each one
+# of a tuple argument) cost an atomic increment and decrement of its
+# reference count, 11 to 16 % of the step (docs/PERFORMANCE.md, "Reference
+# counts").  The kernel allocates nothing, so it needs no runtime; without
+# one, an allocation is a typing error at compile time, not a leak.
+# Helpers it calls without inlining keep the runtime, and their reference
+# counts on its arrays (which carry no runtime record) are no-ops.
+# test_code_health checks that the option still removes the counts.
+STEP_KERNEL_OPTIONS = dict(cache=True, nogil=True, fastmath={'contract'}, _nrt=False)
+
+
+@numba.njit(**STEP_KERNEL_OPTIONS)
 def advance(model, integ, state, work, n_steps, x_end, record_every, record_phase, out):
     """Advance ``state`` by up to ``n_steps`` Newmark steps.
 
@@ -1056,6 +1068,11 @@ def advance(model, integ, state, work, n_steps, x_end, record_every, record_phas
     (``state.status[0]`` then says why).  Returns (steps done, rows
     written).  ``work`` is the scratch (``make_work``).  Subnormal numbers
     are flushed to zero while it runs (solver.fpenv).
+
+    It is compiled without numba's runtime (``STEP_KERNEL_OPTIONS``), so
+    without reference counts: the kernel allocates nothing (an allocation
+    would not compile), returns no array, and every array it touches is
+    held by its caller for the whole call.
     """
     saved_fp = flush_subnormals()
     profile = work.profile
