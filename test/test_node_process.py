@@ -296,6 +296,23 @@ def test_signal_while_building_the_model():
     assert_clean_exit(node)
 
 
+def test_signal_while_the_solver_loads():
+    """A signal just after the node is up lands in the solver thread's import of numba.
+
+    That import and the first model build (some 2.5 s) do not look at the
+    stop flag; stop() ends them with an exception raised in the thread.
+    """
+    node = NodeProcess(*SHORT)
+    try:
+        node.wait_for_line('publishing one solver step in', START_TIMEOUT_S)
+        took = node.stop(signal.SIGINT)
+    finally:
+        node.kill()
+    print(f'SIGINT while the solver loads: exited {took:.2f} s after the signal')
+    assert_clean_exit(node)
+    assert 'model ready' not in node.stderr, 'the signal came too late to test the load'
+
+
 def child_pids(pid):
     """Return the processes whose parent is ``pid`` (from /proc)."""
     found = []

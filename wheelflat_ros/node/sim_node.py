@@ -27,9 +27,11 @@ Three threads share the work:
 * the main thread spins the executor: parameter services and the 1 Hz
   /diagnostics timer.
 
-Both worker threads are daemon threads: the solver thread cannot be
-interrupted inside a numba compile or a chunk, so the process never waits
-for it (see :meth:`TrackSimNode.stop` and docs/NODE.md, "Shutdown").
+Both worker threads are daemon threads.  The solver thread looks at the
+stop flag between chunks; a first start's compile runs in a child process
+it ends at once, and the solver's import or a model build is ended by an
+exception raised in the thread (see :meth:`TrackSimNode.stop` and
+docs/NODE.md, "Shutdown").
 """
 
 import math
@@ -148,6 +150,9 @@ class TrackSimNode(Node):
         self._queue: 'queue.Queue[publishing.Chunk]' = queue.Queue(maxsize=QUEUE_CHUNKS)
         self._stop = threading.Event()
         self._threads: List[threading.Thread] = []
+        self._solver_region = threading.Lock()   # guards _in_solver and _interrupted
+        self._in_solver = True
+        self._interrupted = False
         self._stats = _Stats()
         self._logged: Dict[str, float] = {}     # last log time of each repeated error
         #: Set (one line) when the solver cannot be loaded: the node cannot run.
@@ -230,16 +235,32 @@ class TrackSimNode(Node):
         """Stop the threads; True if they all ended within ``timeout`` seconds.
 
         The publisher ends within POLL_S.  The solver thread ends at the end
-        of its chunk (milliseconds); while it loads the solver or builds the
-        model (at start-up: numba's compile, which cannot be interrupted) it
-        ends only when that is done.  It is a daemon thread, so a process that
-        exits does not wait for it; it touches nothing of ROS once stopped.
+        of its chunk (milliseconds), or at once when it waits for a child
+        compiling the kernels.  If it has not ended after 2 POLL_S, it is
+        inside the solver's import or a model build (a second or so, which
+        it does not look at the flag during): it is then made to raise
+        :class:`_Stopped` at its next Python instruction
+        (:func:`raise_in_thread`), which ends it once the native call it is
+        in returns.  It is a daemon thread, so a process that exits does not
+        wait for it; it touches nothing of ROS once stopped.
         """
         self._stop.set()
         deadline = time.monotonic() + timeout
         for thread in self._threads:
+            thread.join(max(0.0, min(deadline, time.monotonic() + 2 * POLL_S)
+                            - time.monotonic()))
+        self._interrupt_solver()
+        for thread in self._threads:
             thread.join(max(0.0, deadline - time.monotonic()))
         return not any(thread.is_alive() for thread in self._threads)
+
+    def _interrupt_solver(self) -> None:
+        """Raise _Stopped in the solver thread, once, while it is in its loop."""
+        with self._solver_region:
+            solver = self._threads[0] if self._threads else None
+            if self._in_solver and not self._interrupted and solver is not None \
+                    and solver.is_alive():
+                self._interrupted = raise_in_thread(solver, _Stopped)
 
     @property
     def values(self) -> Dict[str, Any]:
@@ -273,6 +294,21 @@ class TrackSimNode(Node):
     # -- solver thread ----------------------------------------------------------
 
     def _solver_loop(self) -> None:
+        # stop() may raise _Stopped in this thread while _in_solver holds;
+        # the flag falls under the lock, so none is raised after it, and one
+        # raised before is delivered by the calls after the inner block at
+        # the latest (CPython checks for it after every call).
+        try:
+            try:
+                self._solver_work()
+            finally:
+                with self._solver_region:
+                    self._in_solver = False
+            time.sleep(0)
+        except _Stopped:
+            pass
+
+    def _solver_work(self) -> None:
         # The solver (numba) loads here rather than in the main thread, so
         # that the node is on the graph at once and a signal is handled at
         # once; a broken install ends the node with one line (``fatal``).
@@ -656,6 +692,27 @@ def _instants(chunk: publishing.Chunk):
         else:
             yield stamps[si], False, si
             si += 1
+
+
+class _Stopped(BaseException):
+    """Raised in the solver thread by stop() to end an import or a model build.
+
+    A BaseException, so that no library's ``except Exception`` takes it.
+    """
+
+
+def raise_in_thread(thread: threading.Thread, exc_type: type) -> bool:
+    """Make ``thread`` raise ``exc_type`` at its next Python instruction; True if asked.
+
+    CPython's documented ``PyThreadState_SetAsyncExc``: the exception is
+    raised when the thread next runs Python code, so a native call it is in
+    (scipy, llvmlite) first returns normally.  Nothing else in rclpy or the
+    standard library stops a thread that does not poll a flag.
+    """
+    import ctypes
+    set_async_exc = ctypes.PYFUNCTYPE(ctypes.c_int, ctypes.c_ulong, ctypes.py_object)(
+        ('PyThreadState_SetAsyncExc', ctypes.pythonapi))
+    return thread.ident is not None and set_async_exc(thread.ident, exc_type) == 1
 
 
 def _one_line(exc: BaseException) -> str:

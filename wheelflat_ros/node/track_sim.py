@@ -150,11 +150,11 @@ def _shut_down(node, executor) -> None:
     """Leave the ROS graph and shut ROS down, in that order; the threads first.
 
     The publisher thread ends within its poll period; the solver thread at
-    the end of its chunk, or, while it loads the solver or builds the model,
-    when that is done.  It is a daemon thread that uses nothing of ROS once
-    stopped: ROS is shut down without it, and then the process waits up to
-    BUILD_GRACE_S for a build to end (not for a first-start compile of
-    minutes, which it leaves to the interpreter's exit).
+    the end of its chunk, or, inside the solver's import or a model build,
+    through the exception ``node.stop`` raises in it, once the native call
+    it is in returns.  It is a daemon thread that uses nothing of ROS once
+    stopped: ROS is shut down without it, and should it still run then, the
+    process waits up to BUILD_GRACE_S for it to end.
     """
     import rclpy
 
@@ -165,8 +165,8 @@ def _shut_down(node, executor) -> None:
     executor.shutdown(timeout_sec=max(0.0, STOP_TIMEOUT_S - (time.monotonic() - began)))
     rclpy.try_shutdown()
     if not stopped:
-        # The solver thread is inside a model build (native code of numba,
-        # scipy, llvmlite without the GIL).  A daemon thread that takes the
+        # The solver thread is still inside a native call of a model build
+        # (numba, scipy, llvmlite without the GIL).  A daemon thread that takes the
         # GIL back while the interpreter finalises is ended with pthread_exit,
         # which aborts the process ("terminate called without an active
         # exception") when its stack holds C++ frames.  So the node, already
