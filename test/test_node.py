@@ -29,6 +29,7 @@ import functools
 import itertools
 import math
 import os
+import re
 import threading
 import time
 
@@ -322,6 +323,45 @@ def test_every_topic_carries_the_same_samples(running):
     assert shortest > 10
     for stamps in lists:
         assert stamps[:shortest] == lists[0][:shortest]
+
+
+PASSAGE_LINE = re.compile(
+    r'passage (\d+): (.+?); peak contact force ([\d.]+) kN at x (-?[\d.]+) m '
+    r'\(largest of the ([\d.]+) Hz samples\); (?:no loss of contact|contact lost ([\d.]+) ms); '
+    r'real-time factor [\d.]+(?: \((\d+) passages? since the last line not shown\))?$')
+
+
+def test_one_line_per_passage_says_what_its_samples_said(running):
+    _, probe = running
+
+    def lines():
+        return [m for m in map(PASSAGE_LINE.fullmatch, (log.msg for log in list(probe.logs)))
+                if m]
+
+    wait_for(lambda: len(lines()) >= 3, 120.0, 'three passage lines')
+    found = lines()
+    params = schema.resolve(OVERRIDES)
+    assert found[0].group(2) == (f"{params['speed_kmh']:g} km/h, {params['flat_shape']} flat "
+                                 f"{params['flat_length_mm']:g} mm")
+    # Throttled: each line counts the passages it did not show since the last.
+    for before, after in zip(found, found[1:]):
+        assert int(after.group(7) or 0) == int(after.group(1)) - int(before.group(1)) - 1
+    # The figures are those of the samples a subscriber received for that
+    # passage (the first line's passage may have begun before the probe matched).
+    states = probe.take('wheel/state')
+    forces = {ns_of(m.header.stamp): m.wrench.force.z for m in probe.take('wheel/contact_force')}
+    for line in found[1:]:
+        index = int(line.group(1))
+        samples = [(forces[ns_of(m.header.stamp)], state_value(m, 'wheel_position'))
+                   for m in states if int(state_value(m, 'passage_index')) == index]
+        assert samples, f'no sample of passage {index}'
+        peak, x = max(samples)
+        rate = float(line.group(5))
+        assert rate == 5000.0
+        assert abs(float(line.group(3)) - peak / 1e3) <= 0.05 + 1e-9       # printed to 0.1 kN
+        assert abs(float(line.group(4)) - x) <= 0.0005 + 1e-12               # to 1 mm
+        lost_ms = sum(force <= 0.0 for force, _ in samples) / rate * 1e3
+        assert abs(float(line.group(6) or 0.0) - lost_ms) <= 0.05 + 1e-9
 
 
 def test_sample_rate_and_clock_match_the_parameters(running):

@@ -48,6 +48,7 @@ from typing import Dict, List, NamedTuple, Sequence
 
 import numpy as np
 
+from . import passage_log
 from .. import schema
 from ..solver.record import CHANNELS
 
@@ -141,6 +142,7 @@ class PassageInfo(NamedTuple):
     rtf: float               # real_time_factor to hold while publishing it
     scenario: str            # one line for /diagnostics
     flat_entry_angles: tuple = ()  # rad, every wheel's, axle 1 first (empty: one wheel)
+    headline: str = ''       # speed and flats in words (passage_log.headline)
 
     def entry_angle(self, axle: int) -> float:
         """Return the flat entry angle of ``axle`` (1-based) [rad]."""
@@ -205,7 +207,8 @@ def passage_info(index: int, start_ns: int, params, model, flat_angle_rad: float
         index=index, start_ns=start_ns, speed_mps=model.speed, spin_rad_s=model.spin,
         gravity_mps2=params['gravity_mps2'], flat_entry_angle=flat_angle_rad,
         rtf=params['real_time_factor'], scenario=scenario_line(index, params, flat_angle_rad),
-        flat_entry_angles=tuple(float(a) for a in flat_angles_rad))
+        flat_entry_angles=tuple(float(a) for a in flat_angles_rad),
+        headline=passage_log.headline(params))
 
 
 def scenario_line(index: int, p, angle_rad: float) -> str:

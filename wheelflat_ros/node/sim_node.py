@@ -46,7 +46,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter as RosParameter
 
-from . import command_line, publishing, ros_params
+from . import command_line, passage_log, publishing, ros_params
 from .. import schema
 from ..model import irregularity
 from ..schema import NODE_NAME, ParameterError
@@ -150,6 +150,9 @@ class TrackSimNode(Node):
         self._queue: 'queue.Queue[publishing.Chunk]' = queue.Queue(maxsize=QUEUE_CHUNKS)
         self._stop = threading.Event()
         self._threads: List[threading.Thread] = []
+        self._tally: Optional[passage_log.PassageTally] = None   # the publisher's
+        self._passage_logged = -math.inf     # wall time of the last passage line
+        self._passages_not_logged = 0
         self._solver_region = threading.Lock()   # guards _in_solver and _interrupted
         self._in_solver = True
         self._interrupted = False
@@ -530,6 +533,7 @@ class TrackSimNode(Node):
             self._stats.rtf = chunk.info.rtf
         restarts = schedule.restarts
         last_ns = None
+        began = time.monotonic()
         for ns, is_tick, i in _instants(chunk):
             wait = schedule.wait_s(ns, time.monotonic())
             if wait > 0.0 and self._stop.wait(wait):
@@ -547,6 +551,25 @@ class TrackSimNode(Node):
             stats.passages_done += int(chunk.final)
             stats.lag_s = schedule.lag_s
             stats.restarts += schedule.restarts - restarts
+        self._log_passage(chunk, began, time.monotonic())
+
+    def _log_passage(self, chunk: publishing.Chunk, began: float, ended: float) -> None:
+        """Add a published chunk to its passage's tally; log the passage after its last."""
+        tally = self._tally
+        if tally is None or tally.index != chunk.info.index:
+            tally = passage_log.PassageTally(chunk.info.index, 1 + len(chunk.axles))
+            self._tally = tally
+        tally.add(chunk, began, ended)
+        if not chunk.final:
+            return
+        self._tally = None
+        if ended - self._passage_logged < passage_log.LOG_EVERY_S:
+            self._passages_not_logged += 1
+            return
+        self.get_logger().info(tally.line(chunk.info.headline, self.plan.rate_hz,
+                                          self._passages_not_logged))
+        self._passage_logged = ended
+        self._passages_not_logged = 0
 
     # -- diagnostics ---------------------------------------------------------------
 
