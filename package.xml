@@ -30,6 +30,7 @@
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-numba</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
+  <exec_depend>python3-rich</exec_depend>
   <!-- wheelflat_ros/bags/: rosbag2 bags without a ROS install -->
   <exec_depend>python3-rosbags</exec_depend>
   <!-- bags/unfinished.py reads the MCAP file of a bag that was never closed -->

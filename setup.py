@@ -39,7 +39,7 @@ setup(
     # Unpinned, ROS style: the pins live in requirements.txt only.  rclpy and
     # the message packages come from ROS (or the ros-jazzy-* wheels).
     install_requires=['setuptools', 'numpy', 'scipy', 'numba', 'PyYAML', 'matplotlib', 'tqdm',
-                      'rosbags', 'mcap', 'dask', 'distributed', 'pyarrow'],
+                      'rosbags', 'mcap', 'dask', 'distributed', 'pyarrow', 'rich'],
     zip_safe=True,
     maintainer='The wheelflat_ros Authors',
     maintainer_email='maintainers@wheelflat-ros.invalid',

@@ -347,14 +347,37 @@ def test_one_line_per_passage_says_what_its_samples_said(running):
     for before, after in zip(found, found[1:]):
         assert int(after.group(7) or 0) == int(after.group(1)) - int(before.group(1)) - 1
     # The figures are those of the samples a subscriber received for that
-    # passage (the first line's passage may have begun before the probe matched).
-    states = probe.take('wheel/state')
-    forces = {ns_of(m.header.stamp): m.wrench.force.z for m in probe.take('wheel/contact_force')}
-    for line in found[1:]:
-        index = int(line.group(1))
-        samples = [(forces[ns_of(m.header.stamp)], state_value(m, 'wheel_position'))
-                   for m in states if int(state_value(m, 'passage_index')) == index]
-        assert samples, f'no sample of passage {index}'
+    # passage: those whose samples all arrived (the next passage's have begun
+    # on both topics, which keep their order; the first line's passage may
+    # have begun before the probe matched, and a log line can overtake them).
+
+    def complete():
+        states = probe.take('wheel/state')
+        forces = {ns_of(m.header.stamp): m.wrench.force.z
+                  for m in probe.take('wheel/contact_force')}
+        by_passage = {}
+        for m in states:
+            by_passage.setdefault(int(state_value(m, 'passage_index')), []).append(m)
+        period = round(1e9 / OVERRIDES['sample_rate_hz'])
+        out = []
+        for line in found[1:]:
+            index = int(line.group(1))
+            if not all(by_passage.get(i) for i in (index - 1, index, index + 1)):
+                continue
+            # no sample missing: from the last of the passage before to the
+            # first of the next, the stamps are one sample period apart
+            stamps = sorted([ns_of(by_passage[index - 1][-1].header.stamp)]
+                            + [ns_of(m.header.stamp) for m in by_passage[index]]
+                            + [ns_of(by_passage[index + 1][0].header.stamp)])
+            if any(abs(b - a - period) > 1 for a, b in zip(stamps, stamps[1:])) or not all(
+                    ns_of(m.header.stamp) in forces for m in by_passage[index]):
+                continue
+            out.append((line, [(forces[ns_of(m.header.stamp)], state_value(m, 'wheel_position'))
+                               for m in by_passage[index]]))
+        return out
+
+    checked = wait_for(complete, 120.0, 'a passage line whose samples all arrived')
+    for line, samples in checked:
         peak, x = max(samples)
         rate = float(line.group(5))
         assert rate == 5000.0

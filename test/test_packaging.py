@@ -44,6 +44,8 @@ PYTHON_DEPENDS = {
     # it): apt's python3-numba depends on python3-llvmlite; pip pins it apart
     'llvmlite': ('python3-numba', 'llvmlite'),
     'tqdm': ('python3-tqdm', 'tqdm'),
+    # wheelflat-sim monitor's terminal view (wheelflat_ros/node/monitor.py)
+    'rich': ('python3-rich', 'rich'),
     'rosbags': ('python3-rosbags', 'rosbags'),
     'mcap': ('python3-mcap', 'mcap'),
     # wheelflat_ros/sweep/: parameter sweeps on Dask, their table in Parquet

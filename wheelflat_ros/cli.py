@@ -405,6 +405,12 @@ def add_plot(subparsers) -> None:
     register(subparsers)
 
 
+def add_monitor(subparsers) -> None:
+    """Register ``monitor`` (wheelflat_ros/node/monitor.py, a live view of the running node)."""
+    from .node.monitor import add_monitor as register
+    register(subparsers)
+
+
 def add_sweep(subparsers) -> None:
     """Register ``sweep`` (wheelflat_ros/sweep/command.py, parameter sweeps on Dask)."""
     from .sweep.command import add_sweep as register
@@ -417,7 +423,7 @@ def add_sweep(subparsers) -> None:
 # CommandError or ParameterError for a one-line error).  A new subcommand is
 # one more such function, here or in its own module, added to this tuple.
 SUBCOMMANDS = (add_run, add_params, add_profile, add_bench, add_record, add_bag_info, add_plot,
-               add_record_live, add_sweep)
+               add_record_live, add_monitor, add_sweep)
 
 
 def build_parser() -> argparse.ArgumentParser:
