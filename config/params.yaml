@@ -223,3 +223,7 @@
     publish_clock: true
     # Sleepers (1-based) whose pad force is published on track/sleepers.
     instrumented_sleepers: [27, 28, 29, 30, 31, 32, 33, 34, 35, 36]
+    # Rate, in wall time, of the MarkerArray on track/markers (the rail, the sleepers, the wheels, the contact forces) for rviz2 or Foxglove; 0 publishes none. [Hz]
+    marker_rate_hz: 5.0
+    # Factor on the displacements that track/markers draws (the sizes are true).
+    marker_exaggeration: 100.0

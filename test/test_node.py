@@ -53,9 +53,11 @@ from rclpy.qos import (qos_profile_sensor_data, QoSProfile,  # noqa: E402
                        ReliabilityPolicy)
 from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import Imu, JointState  # noqa: E402
+from visualization_msgs.msg import Marker, MarkerArray  # noqa: E402
 from wheelflat_ros import schema  # noqa: E402
 from wheelflat_ros.node import publishing  # noqa: E402
 from wheelflat_ros.node.sim_node import TrackSimNode  # noqa: E402
+from wheelflat_ros.model.compiled import compile_model  # noqa: E402
 from wheelflat_ros.schema import ParameterError  # noqa: E402
 from wheelflat_ros.solver.simulation import Simulation  # noqa: E402
 
@@ -76,6 +78,7 @@ TOPICS = {
     'wheel/state': JointState,
     'clock': Clock,
     'diagnostics': DiagnosticArray,
+    'track/markers': MarkerArray,
 }
 SAMPLE_TOPICS = ('wheel/contact_force', 'axlebox/imu', 'track/sleepers', 'wheel/state')
 #: The first start may compile the numba kernels.
@@ -243,6 +246,7 @@ def test_every_topic_appears_with_its_type(running):
         f'{NS}/wheel/state': 'sensor_msgs/msg/JointState',
         f'{NS}/clock': 'rosgraph_msgs/msg/Clock',
         f'{NS}/diagnostics': 'diagnostic_msgs/msg/DiagnosticArray',
+        f'{NS}/track/markers': 'visualization_msgs/msg/MarkerArray',
     }
 
     def advertised():
@@ -385,6 +389,29 @@ def test_one_line_per_passage_says_what_its_samples_said(running):
         assert abs(float(line.group(4)) - x) <= 0.0005 + 1e-12               # to 1 mm
         lost_ms = sum(force <= 0.0 for force, _ in samples) / rate * 1e3
         assert abs(float(line.group(6) or 0.0) - lost_ms) <= 0.05 + 1e-9
+
+
+def test_markers_draw_the_track_in_its_frame(running):
+    node, probe = running
+    wait_for(lambda: len(probe.take('track/markers')) >= 3, 60.0, 'three MarkerArrays')
+    arrays = probe.take('track/markers')
+    model = compile_model(node.values)
+    stamps = [ns_of(a.markers[0].header.stamp) for a in arrays]
+    assert stamps == sorted(stamps)
+    for array in arrays:
+        by_ns = {m.ns: m for m in array.markers}
+        assert set(by_ns) == {'rail', 'sleepers', 'wheel', 'contact_force'}
+        assert {m.header.frame_id for m in array.markers} == {publishing.FRAME_TRACK}
+        rail = by_ns['rail']
+        assert rail.type == Marker.LINE_STRIP and len(rail.points) == model.n_nodes
+        assert all(close(p.x, i * model.element_length) for i, p in enumerate(rail.points))
+        cubes = by_ns['sleepers']
+        assert len(cubes.points) == len(cubes.colors) == model.n_sleepers
+        wheel, arrow = by_ns['wheel'], by_ns['contact_force']
+        centre = sum(p.x for p in wheel.points[:-1]) / (len(wheel.points) - 1)
+        assert OVERRIDES['start_position_m'] - 1e-9 <= centre <= OVERRIDES['end_position_m'] + 1e-9
+        assert close(arrow.points[0].x, centre, rtol=1e-6)
+        assert arrow.points[1].z > arrow.points[0].z        # the wheel presses on the rail
 
 
 def test_sample_rate_and_clock_match_the_parameters(running):

@@ -469,6 +469,13 @@ PARAMETERS: Tuple[Parameter, ...] = (
     _p('instrumented_sleepers', 'int_list', list(range(27, 37)), '',
        'Sleepers (1-based) whose pad force is published on track/sleepers.',
        'output', live=False, min=1, max=2001),
+    _p('marker_rate_hz', 'float', 5.0, 'Hz',
+       'Rate, in wall time, of the MarkerArray on track/markers (the rail, the sleepers, '
+       'the wheels, the contact forces) for rviz2 or Foxglove; 0 publishes none.',
+       'output', min=0.0, max=30.0),
+    _p('marker_exaggeration', 'float', 100.0, '',
+       'Factor on the displacements that track/markers draws (the sizes are true).',
+       'output', min=1.0, max=1e5),
 )
 
 BY_NAME: Dict[str, Parameter] = {p.name: p for p in PARAMETERS}

@@ -169,6 +169,7 @@ CHUNK_FIELDS = (
     'solver_wall_s',    # wall time the solver took for them
     'newton_sum',       # Newton-Raphson iterations summed over the recorded steps
     'newton_max',       # and their maximum
+    'markers',          # (stamp ns, markers.Shapes) of the state at its end, or None
     'axles',            # per axle 2..n: {wheel channel: column} (empty for one wheel)
 )
 
@@ -274,7 +275,7 @@ def make_chunk(record, passage_first_step: int, info: PassageInfo, plan: Samplin
         info=info, final=final, stamps=stamps_ns[pick].tolist(),
         clock=stamps_ns[ticks].tolist(), steps=solver_steps, solver_wall_s=solver_wall_s,
         newton_sum=float(iterations.sum()) if n else 0.0,
-        newton_max=int(iterations.max()) if n else 0,
+        newton_max=int(iterations.max()) if n else 0, markers=None,
         **picked_channels(record, pick, sleepers))
 
 

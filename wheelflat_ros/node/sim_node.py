@@ -45,8 +45,9 @@ from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter as RosParameter
+from visualization_msgs.msg import MarkerArray
 
-from . import command_line, passage_log, publishing, ros_params
+from . import command_line, markers, passage_log, publishing, ros_params
 from .. import schema
 from ..model import irregularity
 from ..schema import NODE_NAME, ParameterError
@@ -64,6 +65,8 @@ POLL_S = 0.05
 ERROR_REPEAT_S = 10.0
 #: Exit status when the solver cannot be loaded at all (a broken install).
 EXIT_NO_SOLVER = 1
+#: Parameters whose change needs no new model (the publishing's own).
+NO_REBUILD = frozenset({'real_time_factor', 'marker_rate_hz', 'marker_exaggeration'})
 #: What /diagnostics says while the first model is built.
 STARTING = ('starting: loading the solver and building the model (the first start on a '
             'machine also compiles the numba kernels)')
@@ -147,6 +150,8 @@ class TrackSimNode(Node):
                                                   schema.axle_count(values))
         self._diagnostics = self.create_publisher(DiagnosticArray,
                                                   publishing.TOPIC_DIAGNOSTICS, 10)
+        self._markers = self.create_publisher(MarkerArray, markers.TOPIC_MARKERS, 2)
+        self._marker_taken = -math.inf      # wall time of the last markers snapshot
         self._queue: 'queue.Queue[publishing.Chunk]' = queue.Queue(maxsize=QUEUE_CHUNKS)
         self._stop = threading.Event()
         self._threads: List[threading.Thread] = []
@@ -374,7 +379,7 @@ class TrackSimNode(Node):
             return
         self.get_logger().info(f'passage {cursor.index}: applying ' + ', '.join(
             f'{n} = {pending[n]!r} (was {cursor.active[n]!r})' for n in names))
-        if any(n != 'real_time_factor' for n in names):
+        if any(n not in NO_REBUILD for n in names):
             cursor.sim = None
         cursor.active = pending
 
@@ -435,7 +440,7 @@ class TrackSimNode(Node):
         failed = False
         try:
             while not self._stop.is_set() and not passage.done:
-                chunk = self._advance(passage, info, first_step)
+                chunk = self._advance(passage, info, first_step, cursor.active)
                 if chunk is None:
                     break
                 cursor.step += chunk.steps
@@ -458,7 +463,8 @@ class TrackSimNode(Node):
             # without a step): back off instead of spinning on the scenario.
             self._stop.wait(1.0)
 
-    def _advance(self, passage, info: publishing.PassageInfo, first_step: int):
+    def _advance(self, passage, info: publishing.PassageInfo, first_step: int,
+                 values: Dict[str, Any]):
         """Advance one chunk; return it sampled, or None if no step was made.
 
         Only the steps on the sample and /clock grids are recorded (the
@@ -474,8 +480,21 @@ class TrackSimNode(Node):
         done = passage.steps - done_before
         if done == 0:
             return None
-        return publishing.make_chunk(record, first_step, info, plan, self._columns,
-                                     passage.done, wall, done)
+        chunk = publishing.make_chunk(record, first_step, info, plan, self._columns,
+                                      passage.done, wall, done)
+        chunk.markers = self._marker_shapes(passage, info, values)
+        return chunk
+
+    def _marker_shapes(self, passage, info: publishing.PassageInfo, values: Dict[str, Any]):
+        """Return (stamp, markers.Shapes) of the state when track/markers is due, else None."""
+        rate = values['marker_rate_hz']
+        now = time.monotonic()
+        if not rate or now - self._marker_taken < 1.0 / rate:
+            return None
+        self._marker_taken = now
+        snap = markers.passage_snapshot(passage, info.start_ns)
+        return snap.stamp_ns, markers.shapes(passage.sim.model, snap,
+                                             values['marker_exaggeration'])
 
     def _count(self, chunk: publishing.Chunk) -> None:
         with self._stats.lock:
@@ -551,6 +570,9 @@ class TrackSimNode(Node):
             stats.passages_done += int(chunk.final)
             stats.lag_s = schedule.lag_s
             stats.restarts += schedule.restarts - restarts
+        if chunk.markers is not None:
+            stamp_ns, shapes = chunk.markers
+            self._markers.publish(markers.marker_array(shapes, stamp_ns, publishing.FRAME_TRACK))
         self._log_passage(chunk, began, time.monotonic())
 
     def _log_passage(self, chunk: publishing.Chunk, began: float, ended: float) -> None:
