@@ -81,12 +81,16 @@ def test_no_node_is_one_line_and_status_1():
     assert "no track_sim node in namespace '/nobody_here' after 1 s" in out.stderr
 
 
-def test_a_bad_namespace_is_a_usage_error():
-    out = subprocess.run([sys.executable, '-m', 'wheelflat_ros.cli', 'monitor', '--namespace',
-                          'two words'], cwd=ROOT, env=_env(), capture_output=True, text=True,
-                         timeout=120)
+@pytest.mark.parametrize('args, words', [
+    (['--namespace', 'two words'], "--namespace: got 'two words', allowed a ROS namespace"),
+    (['--wait', '-1'], "--wait: got '-1', allowed a finite number of seconds >= 0"),
+    (['--wait', 'nan'], "--wait: got 'nan', allowed a finite number of seconds >= 0"),
+], ids=['namespace', 'negative-wait', 'nan-wait'])
+def test_bad_options_are_one_line_usage_errors(args, words):
+    out = subprocess.run([sys.executable, '-m', 'wheelflat_ros.cli', 'monitor', *args],
+                         cwd=ROOT, env=_env(), capture_output=True, text=True, timeout=120)
     assert out.returncode == 2
-    assert "--namespace: got 'two words', allowed a ROS namespace" in out.stderr
+    assert out.stderr.count('\n') == 1 and words in out.stderr
 
 
 @pytest.fixture(scope='module')

@@ -285,32 +285,27 @@ def test_signal_ends_the_node_cleanly(listener, sig):
     assert 'error' not in node.stderr.lower(), node.stderr
 
 
-def test_signal_while_building_the_model():
-    node = NodeProcess(*SHORT)
-    try:
-        node.wait_for_line('building the model', START_TIMEOUT_S)
-        took = node.stop(signal.SIGTERM)
-    finally:
-        node.kill()
-    print(f'SIGTERM while building the model: exited {took:.2f} s after the signal')
-    assert_clean_exit(node)
+@pytest.mark.parametrize('line, sig, during', [
+    ('publishing one solver step in', signal.SIGINT, 'the solver import'),
+    ('building the model', signal.SIGTERM, 'the first model build'),
+], ids=['solver-import', 'model-build'])
+def test_signal_while_the_solver_loads(line, sig, during):
+    """A signal during the solver thread's import of numba or its first model build.
 
-
-def test_signal_while_the_solver_loads():
-    """A signal just after the node is up lands in the solver thread's import of numba.
-
-    That import and the first model build (some 2.5 s) do not look at the
-    stop flag; stop() ends them with an exception raised in the thread.
+    Neither looks at the stop flag (some 2.5 s together); stop() ends them
+    with an exception raised in the thread.  The first line is logged just
+    before the import, the second just before the build.
     """
     node = NodeProcess(*SHORT)
     try:
-        node.wait_for_line('publishing one solver step in', START_TIMEOUT_S)
-        took = node.stop(signal.SIGINT)
+        node.wait_for_line(line, START_TIMEOUT_S)
+        took = node.stop(sig)
     finally:
         node.kill()
-    print(f'SIGINT while the solver loads: exited {took:.2f} s after the signal')
+    print(f'{signal.Signals(sig).name} during {during}: exited {took:.2f} s after the signal')
     assert_clean_exit(node)
-    assert 'model ready' not in node.stderr, 'the signal came too late to test the load'
+    if during == 'the solver import':
+        assert 'model ready' not in node.stderr, 'the signal came too late to test the import'
 
 
 def child_pids(pid):

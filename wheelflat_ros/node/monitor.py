@@ -182,10 +182,23 @@ def _namespace(text: str) -> str:
     return '/' + ''.join(f'{name}/' for name in names)
 
 
+def _wait_seconds(text) -> float:
+    """Return --wait's seconds (0: for ever), or raise UsageError naming what is allowed."""
+    if text is None:
+        return DEFAULT_WAIT_S
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not (math.isfinite(value) and value >= 0.0):
+        raise cli.UsageError(f'--wait: got {text!r}, allowed a finite number of seconds >= 0 '
+                             '(0 waits for ever)')
+    return value
+
+
 def _run(args) -> int:
     namespace = _namespace(args.namespace)
-    wait_s = 0.0 if args.wait in ('0', '0.0') else cli.parse_seconds(
-        '--wait', args.wait, DEFAULT_WAIT_S)
+    wait_s = _wait_seconds(args.wait)
     with StopSignals() as signals, _Keys() as keys:
         return _Monitor(namespace).run(wait_s, lambda: signals.received is not None or
                                        keys.quit())
