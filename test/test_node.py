@@ -287,14 +287,19 @@ def test_every_schema_parameter_is_described(running):
 
 def test_parameter_values_are_the_resolved_set(running):
     node, probe = running
+    # All in one request, as `ros2 param dump` asks: the service answers a
+    # request naming an unset parameter with nothing at all, so the empty
+    # lists must hold typed empty arrays.
     got_all = probe.get_typed(*[p.name for p in schema.PARAMETERS])
+    assert len(got_all) == len(schema.PARAMETERS)
     expected = schema.resolve(OVERRIDES)
+    arrays = {'int_list': Parameter.Type.INTEGER_ARRAY,
+              'float_list': Parameter.Type.DOUBLE_ARRAY}
+    assert any(spec.type in arrays and not expected[spec.name] for spec in schema.PARAMETERS)
     for spec, got in zip(schema.PARAMETERS, got_all):
-        if spec.type in ('int_list', 'float_list') and not expected[spec.name]:
-            # ROS has no typed empty array: an empty list is INTEGER_ARRAY, not set.
-            assert got.type_ == Parameter.Type.NOT_SET, spec.name
-            continue
-        value = list(got.value) if spec.type in ('int_list', 'float_list') else got.value
+        if spec.type in arrays:
+            assert got.type_ == arrays[spec.type], spec.name
+        value = list(got.value) if spec.type in arrays else got.value
         assert value == expected[spec.name], spec.name
     assert node.values == expected
 

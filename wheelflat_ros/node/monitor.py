@@ -30,7 +30,6 @@ it, so the drawing is tested on its own.
 """
 
 import collections
-import functools
 import math
 import os
 import select
@@ -316,23 +315,20 @@ class _Monitor:
         self.view.found = ('track_sim', self.view.shown_namespace) in names
         if self.view.found and now - self._asked >= PARAMETERS_EVERY_S \
                 and self._client.service_is_ready():
-            # One name a request: a name declared without a value (an empty
-            # list) makes the service answer nothing for the whole request.
             from rcl_interfaces.srv import GetParameters
             self._asked = now
-            for name in SHOWN_PARAMETERS:
-                future = self._client.call_async(GetParameters.Request(names=[name]))
-                future.add_done_callback(functools.partial(self._parameter, name))
+            future = self._client.call_async(GetParameters.Request(names=list(SHOWN_PARAMETERS)))
+            future.add_done_callback(self._parameters)
 
-    def _parameter(self, name: str, future) -> None:
+    def _parameters(self, future) -> None:
         from rclpy.parameter import parameter_value_to_python
         result = future.result()
-        if result is not None and result.values:
-            value = parameter_value_to_python(result.values[0])
-            self.view.parameters[name] = list(value) if hasattr(value, 'tolist') or \
-                isinstance(value, (list, tuple)) else value
-        elif result is not None:
-            self.view.parameters[name] = '(not set)'
+        if result is None:
+            return
+        for name, value in zip(SHOWN_PARAMETERS, result.values):
+            value = parameter_value_to_python(value)
+            scalar = isinstance(value, (str, bool, int, float))
+            self.view.parameters[name] = value if scalar else list(value)
 
     def _diagnostics(self, msg) -> None:
         for status in msg.status:

@@ -154,8 +154,9 @@ def to_ros(spec: schema.Parameter, value: Any) -> RosParameter:
 def declaration(spec: schema.Parameter, value: Any) -> Tuple[str, Any, ParameterDescriptor]:
     """Arguments of ``Node.declare_parameter`` for ``spec`` with its start-up value.
 
-    An empty int_list is declared by type (INTEGER_ARRAY, no value): rclpy
-    would infer BYTE_ARRAY from an empty list.
+    An empty list is declared by type (INTEGER_ARRAY or DOUBLE_ARRAY, no
+    value): rclpy would infer BYTE_ARRAY from an empty list.  The node then
+    sets the typed empty value (TrackSimNode._declare_parameters).
     """
     if spec.type in ('int_list', 'float_list') and not value:
         return spec.name, ROS_TYPES[spec.type], descriptor(spec)

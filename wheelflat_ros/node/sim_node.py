@@ -192,8 +192,26 @@ class TrackSimNode(Node):
             self.undeclare_parameter(spec.name)
         values = ros_params.startup_values(
             resolved, lambda name: given.get(name, 'parameter override'))
-        self.declare_parameters('', [ros_params.declaration(spec, values[spec.name])
-                                     for spec in schema.PARAMETERS], ignore_override=True)
+        declarations = [ros_params.declaration(spec, values[spec.name])
+                        for spec in schema.PARAMETERS]
+        # rclpy declares an empty list by its type only, without a value, and
+        # its get_parameters service answers nothing for a request that names
+        # one (`ros2 param dump` of the node came back empty).  So an empty
+        # list is declared writable, given its typed empty value (before the
+        # change callbacks exist), and then its own descriptor (read-only for
+        # the parameters that are): rclpy's public set_descriptor.
+        empty = [spec for spec in schema.PARAMETERS
+                 if spec.type in ('int_list', 'float_list') and not values[spec.name]]
+        final = {spec.name: ros_params.descriptor(spec) for spec in empty}
+        self.declare_parameters('', [
+            (name, value, ParameterDescriptor(description=desc.description))
+            if name in final else (name, value, desc) for name, value, desc in declarations],
+            ignore_override=True)
+        if empty:
+            self.set_parameters([ros_params.to_ros(spec, []) for spec in empty])
+            for spec in empty:
+                final[spec.name].type = ros_params.ROS_TYPES[spec.type].value
+                self.set_descriptor(spec.name, final[spec.name])
         self._warn_unmatched_files(argv, kwargs, given)
         return values
 
