@@ -370,6 +370,10 @@ class LiveRecorder:
             self.writer.write(topic.name, ticks[max(i, 0)] if ticks else 0, raw)
         self._pending = keep
 
+    def has_tick(self) -> bool:
+        """Return True once a /clock tick has been taken."""
+        return bool(self._tick_ns)
+
     def collect(self) -> None:
         """Take every message that has arrived and write it (see the class docstring)."""
         horizon = time.time_ns()
@@ -638,6 +642,25 @@ def _wait_for_matches(recorder, wait_s: float, stop) -> None:
         time.sleep(0.02)
 
 
+def _wait_for_first_tick(executor, recorder, wait_s: float, stop) -> None:
+    """``--use-sim-time``: record until the first /clock tick, up to ``wait_s``.
+
+    A matched /clock subscription can still get its first tick after the
+    samples' (the middleware delivers each reader on its own; on a loaded
+    machine more than 2 s later was seen), so ``--duration`` counts from
+    that tick; the messages received meanwhile are kept and get its time.
+    """
+    deadline = time.monotonic() + wait_s
+    while not stop() and not recorder.has_tick():
+        if time.monotonic() >= deadline:
+            _warn(f'no /clock tick arrived within {wait_s:g} s (--wait): the receive times '
+                  'are 0 until one does')
+            return
+        executor.spin_once(timeout_sec=0.05)
+        recorder.collect()
+        time.sleep(BATCH_S)
+
+
 def _run(args, node, executor, writer, recorder, found, classes, duration, stop,
          wait_s) -> int:
     """Subscribe, record until ``stop()`` or ``duration``, close the bag, report."""
@@ -648,6 +671,8 @@ def _run(args, node, executor, writer, recorder, found, classes, duration, stop,
         cls = message_class('rosgraph_msgs/msg/Clock')
         recorder.add('/clock', 'rosgraph_msgs/msg/Clock', cls, record=False)
     _wait_for_matches(recorder, wait_s, stop)
+    if args.use_sim_time:
+        _wait_for_first_tick(executor, recorder, wait_s, stop)
     quiet = args.quiet or not getattr(sys.stderr, 'isatty', lambda: False)()
     began = time.monotonic()
     flushed = progressed = discovered = began
@@ -723,7 +748,9 @@ def add_record_live(subparsers) -> None:
     p.add_argument('--out', metavar='DIR', required=True, help='bag directory to write')
     p.add_argument('--force', action='store_true',
                    help='replace DIR if it exists and is not empty')
-    p.add_argument('--duration', metavar='S', help='stop after S seconds of wall time')
+    p.add_argument('--duration', metavar='S',
+                   help='stop after S seconds of wall time (from the subscriptions matching '
+                        'and, with --use-sim-time, the first /clock tick)')
     p.add_argument('--storage', choices=STORAGES, default='mcap',
                    help='storage plugin of the bag (default mcap, as Jazzy)')
     p.add_argument('--wait', metavar='S',
