@@ -39,7 +39,7 @@ ROS; :func:`marker_array` makes the messages.
 """
 
 import math
-from typing import List, NamedTuple, Sequence
+from typing import List, NamedTuple
 
 import numpy as np
 
@@ -69,16 +69,6 @@ class Snapshot(NamedTuple):
     contact_force: np.ndarray    # (W,) N
 
 
-def snapshot(model, u: np.ndarray, pad_force: np.ndarray, stamp_ns: int,
-             wheel_x: Sequence[float], flat_angle: Sequence[float],
-             contact_force: Sequence[float]) -> Snapshot:
-    """Copy what the markers need from the state ``u`` of ``model``."""
-    return Snapshot(stamp_ns, u[0:2 * model.n_nodes:2].copy(), u[model.pad_sleeper].copy(),
-                    np.array(pad_force, dtype=float), np.array(wheel_x, dtype=float),
-                    u[model.contact_dofs].copy(), np.array(flat_angle, dtype=float),
-                    np.array(contact_force, dtype=float))
-
-
 def passage_snapshot(passage, start_ns: int) -> Snapshot:
     """Return the snapshot of ``passage``'s state now (after its last step).
 
@@ -90,10 +80,12 @@ def passage_snapshot(passage, start_ns: int) -> Snapshot:
     sim, state = passage.sim, passage.state
     model = sim.model
     t = float(state.clock[0])
-    return snapshot(model, state.u, pad_forces(model, state.u, state.v),
-                    start_ns + int(round(t * 1e9)), passage.position_m - model.axle_offsets,
+    u = state.u
+    return Snapshot(start_ns + int(round(t * 1e9)), u[0:2 * model.n_nodes:2].copy(),
+                    u[model.pad_sleeper].copy(), pad_forces(model, u, state.v),
+                    passage.position_m - model.axle_offsets, u[model.contact_dofs].copy(),
                     np.mod(state.beta_start - model.spin * t, 2.0 * math.pi),
-                    sim.work.window.contact[:, 0])
+                    sim.work.window.contact[:, 0].copy())
 
 
 class Shapes(NamedTuple):
