@@ -223,7 +223,69 @@
     publish_clock: true
     # Sleepers (1-based) whose pad force is published on track/sleepers.
     instrumented_sleepers: [27, 28, 29, 30, 31, 32, 33, 34, 35, 36]
+    # -- site
+    # Cribs (crib k lies between sleepers k and k+1) with a shear strain bridge on the rail web at their centre, read as EI w''' of the rail (track/shear_bridges); the default flanks each instrumented sleeper.
+    shear_bridge_cribs: [26, 27, 28, 29, 30, 31, 32, 33, 34, 35, 36]
+    # x of each rail-foot accelerometer along the track (track/rail_accelerometers); the default: above sleeper 31 and at the centre of crib 31. [m]
+    rail_accelerometer_positions_m: [16.305, 16.57675]
+    # -- output
     # Rate, in wall time, of the MarkerArray on track/markers (the rail, the sleepers, the wheels, the contact forces) for rviz2 or Foxglove; 0 publishes none. [Hz]
     marker_rate_hz: 5.0
     # Factor on the displacements that track/markers draws (the sizes are true).
     marker_exaggeration: 100.0
+    # -- daq
+    # 'ideal': the sensor topics carry the model's exact values, picked at the sample steps; 'daq': each measured channel goes through its transducer and the acquisition chain (gain and offset errors, noise, anti-alias filter, ADC), and the force channels get a peak-hold topic.
+    sensor_model: 'ideal'
+    # Seed of the acquisition chain's noise and of each channel's gain and offset errors.
+    sensor_seed: 7
+    # Resolution of the ADC over each chain's range.
+    daq_adc_bits: 16
+    # Order of the Butterworth anti-alias low-pass before decimation.
+    daq_antialias_order: 8
+    # Cut-off (-3 dB) of the anti-alias low-pass as a fraction of the published sample rate (0.4: 800 Hz at 2 kHz).
+    daq_antialias_cutoff_ratio: 0.4
+    # Full scale +- of the rail-seat load cell chain: the ADC range, where it clips. [kN]
+    load_cell_range_kn: 250.0
+    # One-sided density of the white noise added to each rail-seat load cell channel. [N/sqrt(Hz)]
+    load_cell_noise_n_rthz: 2.0
+    # Sensitivity tolerance of the rail-seat load cells: each channel's gain error is drawn from sensor_seed uniformly within +- this fraction.
+    load_cell_gain_error: 0.01
+    # Offset tolerance of the rail-seat load cells: each channel's offset is drawn uniformly within +- this. [kN]
+    load_cell_offset_kn: 0.5
+    # -3 dB band of the rail-seat load cell itself (2nd-order low-pass); 0 is a flat response. [Hz]
+    load_cell_bandwidth_hz: 0.0
+    # Full scale +- of the shear bridge chain: the ADC range, where it clips. [kN]
+    shear_bridge_range_kn: 400.0
+    # One-sided density of the white noise added to each shear bridge channel. [N/sqrt(Hz)]
+    shear_bridge_noise_n_rthz: 2.0
+    # Sensitivity tolerance of the shear bridges: each channel's gain error is drawn from sensor_seed uniformly within +- this fraction.
+    shear_bridge_gain_error: 0.02
+    # Offset tolerance of the shear bridges: each channel's offset is drawn uniformly within +- this. [kN]
+    shear_bridge_offset_kn: 0.5
+    # -3 dB band of the shear bridge itself (2nd-order low-pass); 0 is a flat response. [Hz]
+    shear_bridge_bandwidth_hz: 0.0
+    # Full scale +- of the axlebox accelerometer chain: the ADC range, where it clips. [m/s^2]
+    axlebox_accel_range_mps2: 4903.325
+    # One-sided density of the white noise added to each axlebox accelerometer channel. [m/s^2/sqrt(Hz)]
+    axlebox_accel_noise_mps2_rthz: 0.01
+    # Sensitivity tolerance of the axlebox accelerometers: each channel's gain error is drawn from sensor_seed uniformly within +- this fraction.
+    axlebox_accel_gain_error: 0.02
+    # Offset tolerance of the axlebox accelerometers: each channel's offset is drawn uniformly within +- this. [m/s^2]
+    axlebox_accel_offset_mps2: 0.0
+    # -3 dB band of the axlebox accelerometer itself (2nd-order low-pass); 0 is a flat response. [Hz]
+    axlebox_accel_bandwidth_hz: 1000.0
+    # Full scale +- of the rail-foot accelerometer chain: the ADC range, where it clips. [m/s^2]
+    rail_accel_range_mps2: 9806.65
+    # One-sided density of the white noise added to each rail-foot accelerometer channel. [m/s^2/sqrt(Hz)]
+    rail_accel_noise_mps2_rthz: 0.02
+    # Sensitivity tolerance of the rail-foot accelerometers: each channel's gain error is drawn from sensor_seed uniformly within +- this fraction.
+    rail_accel_gain_error: 0.02
+    # Offset tolerance of the rail-foot accelerometers: each channel's offset is drawn uniformly within +- this. [m/s^2]
+    rail_accel_offset_mps2: 0.0
+    # -3 dB band of the rail-foot accelerometer itself (2nd-order low-pass); 0 is a flat response. [Hz]
+    rail_accel_bandwidth_hz: 5000.0
+    # -- site
+    # Peak wheel load at which site/passage_report's status turns WARN (Sweden's 350 kN stop limit). [kN]
+    report_warn_kn: 350.0
+    # Peak wheel load at which the status turns ERROR (the US 90 kips, 400 kN, in-service limit; 80 kips, 356 kN, is the shop limit). [kN]
+    report_error_kn: 400.0

@@ -29,7 +29,12 @@ TYPES = {
     '/axlebox/imu': 'sensor_msgs/msg/Imu',
     '/track/sleepers': 'sensor_msgs/msg/JointState',
     '/wheel/state': 'sensor_msgs/msg/JointState',
+    '/track/shear_bridges': 'sensor_msgs/msg/JointState',
+    '/track/rail_accel_1': 'sensor_msgs/msg/Imu',
+    '/track/rail_accel_2': 'sensor_msgs/msg/Imu',
 }
+#: Messages per sample instant (every topic but /clock).
+SAMPLE_TOPIC_COUNT = len(TYPES) - 1
 SAMPLE_NS = 500_000                    # 2 kHz
 
 

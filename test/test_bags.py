@@ -27,8 +27,8 @@ import numpy as np
 import pytest
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import get_typestore, Stores
-from bag_scenario import (PASSAGES, PREFIX, record_argv, reference_runs, SAMPLE_NS, SETTINGS,
-                          TYPES)
+from bag_scenario import (PASSAGES, PREFIX, record_argv, reference_runs, SAMPLE_NS,
+                          SAMPLE_TOPIC_COUNT, SETTINGS, TYPES)
 from wheelflat_ros import bags, schema
 from wheelflat_ros.bags.cdr import BulkCdr
 from wheelflat_ros.bags.writer import _template, typestore
@@ -37,7 +37,8 @@ from wheelflat_ros.node import sampling
 import yaml
 
 FRAMES = {'/wheel/contact_force': 'wheel_contact', '/axlebox/imu': 'axlebox',
-          '/track/sleepers': 'track', '/wheel/state': 'track'}
+          '/track/sleepers': 'track', '/wheel/state': 'track', '/track/shear_bridges': 'track',
+          '/track/rail_accel_1': 'rail_accel_1', '/track/rail_accel_2': 'rail_accel_2'}
 
 
 @pytest.fixture(scope='module')
@@ -93,7 +94,7 @@ def test_metadata_for_jazzy(bag, reference):
     assert isinstance(meta['custom_data'], dict)          # a map, as rosbag2 decodes it
     assert isinstance(meta['ros_distro'], str)
     samples, ticks = expected_counts(reference)
-    total = 4 * samples + ticks
+    total = SAMPLE_TOPIC_COUNT * samples + ticks
     assert meta['message_count'] == total
     assert meta['starting_time']['nanoseconds_since_epoch'] == SAMPLE_NS
     assert meta['duration']['nanoseconds'] == (samples - 1) * SAMPLE_NS
@@ -142,6 +143,9 @@ def test_read_with_mcap(bag, reference):
             if topic == '/track/sleepers':
                 assert list(decoded.name) == [f'sleeper_{j}' for j in range(27, 37)]
                 assert len(decoded.effort) == 10
+            if topic == '/track/shear_bridges':
+                assert list(decoded.name) == [f'crib_{k}' for k in range(26, 37)]
+                assert len(decoded.effort) == 11
     assert counts == {t: (ticks if t == '/clock' else samples) for t in TYPES}
     grid = SAMPLE_NS * np.arange(1, samples + 1)
     for topic in FRAMES:
@@ -192,6 +196,12 @@ def test_values_equal_the_offline_run(data, reference, params):
         np.testing.assert_array_equal(sleepers['effort'][rows], rec.pad_force[at][:, cols])
         np.testing.assert_array_equal(sleepers['position'][rows],
                                       rec.sleeper_displacement[at][:, cols])
+        np.testing.assert_array_equal(data['/track/shear_bridges']['effort'][rows],
+                                      rec.rail_shear_force[at])
+        for k in (1, 2):
+            np.testing.assert_array_equal(
+                data[f'/track/rail_accel_{k}']['linear_acceleration'][rows, 2],
+                rec.rail_acceleration[at, k - 1] + params['gravity_mps2'])
         np.testing.assert_array_equal(state['wheel_position'][rows], rec.wheel_position[at])
         np.testing.assert_array_equal(state['flat_angle'][rows], rec.flat_angle[at])
         entry = state['flat_entry_angle'][rows]
@@ -226,10 +236,10 @@ def test_read_refuses(bag, tmp_path):
 def test_bulk_cdr_is_rosbags_serialisation(data):
     """The bulk bytes of a message are rosbags' own serialisation of it."""
     store = typestore()
-    constants = sampling.constant_fields([27, 28, 29])
+    constants = sampling.constant_fields(sampling.TopicSet(instrumented=(27, 28, 29)))
     widths = {'position': 3, 'velocity': 3, 'effort': 3}
-    template = _template(store, sampling.TOPIC_SLEEPERS, constants[sampling.TOPIC_SLEEPERS],
-                         widths)
+    template = _template(store, sampling.TOPIC_TYPES[sampling.TOPIC_SLEEPERS],
+                         constants[sampling.TOPIC_SLEEPERS], widths)
     bulk = BulkCdr(store, template, 'header.stamp', widths)
     rng = np.random.default_rng(1)
     fields = {name: rng.normal(size=(5, 3)) for name in widths}
@@ -261,7 +271,7 @@ def test_bag_info(bag, capsys, reference):
     assert main(['bag-info', str(bag)]) == 0
     text = capsys.readouterr().out
     assert 'Storage id:         mcap' in text
-    assert f'Messages:           {4 * samples + ticks}' in text
+    assert f'Messages:           {SAMPLE_TOPIC_COUNT * samples + ticks}' in text
     assert (f'Topic: /wheel/contact_force | Type: geometry_msgs/msg/WrenchStamped | '
             f'Count: {samples} | Serialization Format: cdr') in text
 

@@ -32,7 +32,7 @@ import numpy as np
 import pytest
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import get_typestore, Stores
-from bag_scenario import PREFIX, SAMPLE_NS
+from bag_scenario import PREFIX, SAMPLE_NS, TYPES
 from wheelflat_ros import bags
 from wheelflat_ros.bags import unfinished
 from wheelflat_ros.bags.writer import RawBagWriter
@@ -43,7 +43,7 @@ import yaml
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 #: Long enough that a signal always comes mid-way (some 10 s of solver time).
 LONG = ['--duration', '3', '--quiet', '--set', 'flat_angle_mode=random']
-SAMPLE_TOPICS = ('/wheel/contact_force', '/axlebox/imu', '/track/sleepers', '/wheel/state')
+SAMPLE_TOPICS = tuple(t for t in TYPES if t != '/clock')
 
 
 def _env():
@@ -133,8 +133,9 @@ def test_sigint_closes_a_readable_bag(interrupted):
     assert meta['custom_data']['wheelflat_ros.complete'] == 'false'
     assert meta['custom_data']['wheelflat_ros.stopped_by'] == 'SIGINT'
     n = _assert_grid_prefix(bags.read(out))
-    assert 4 * n + n // 10 >= before          # nothing flushed before the signal is lost
-    assert meta['message_count'] == 4 * n + n // 10 and 'stopped by SIGINT' in stdout
+    total = len(SAMPLE_TOPICS) * n + n // 10
+    assert total >= before          # nothing flushed before the signal is lost
+    assert meta['message_count'] == total and 'stopped by SIGINT' in stdout
 
 
 def test_bag_info_says_the_bag_was_stopped(interrupted, capsys):
@@ -165,7 +166,7 @@ def test_sigkill_keeps_what_was_flushed(tmp_path, capsys, interrupted, storage):
     assert 'Status:             unfinished: no metadata.yaml' in text
     data = bags.read(out)
     n = _assert_grid_prefix(data)
-    assert 4 * n + n // 10 >= before          # the kill lost no flushed chunk
+    assert len(SAMPLE_TOPICS) * n + n // 10 >= before          # the kill lost no flushed chunk
     # the same stream as the closed bag: equal samples where both have them
     other = bags.read(interrupted[0])
     m = min(n, len(other['/wheel/contact_force']['stamp_ns']))

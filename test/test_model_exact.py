@@ -28,7 +28,7 @@ from wheelflat_ros.model.contact import (equivalent_modulus, full_window, hertz_
 from wheelflat_ros.model.rail import element_matrices
 from wheelflat_ros.model.wheel import exact_radius, flat_depth, radius_table
 from wheelflat_ros.solver.newmark import advance, new_state, window_set
-from wheelflat_ros.solver.record import n_columns, Record
+from wheelflat_ros.solver.record import n_columns, Record, record_sizes
 from wheelflat_ros.solver.simulation import Simulation, SolverError
 
 
@@ -253,12 +253,12 @@ def test_undamped_linear_run_conserves_energy():
 
     e0 = energy(state)
     scale = 0.5 * state.v @ (mass @ state.v) + 0.5 * state.u @ (stiff @ state.u)
-    out = np.empty((500, n_columns(model.n_sleepers)))
+    out = np.empty((500, n_columns(**record_sizes(model))))
     drift = []
     for _ in range(4):
         assert advance(model, integ, state, sim.work, 500, 1e9, 1, 0, out) == (500, 500)
         drift.append(abs(energy(state) - e0) / scale)
-    rec = Record.from_rows(out, model.n_sleepers)
+    rec = Record.from_rows(out, **record_sizes(model))
     assert np.all(rec.contact_force == 0.0)
     assert max(drift) < 1e-9
 

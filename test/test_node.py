@@ -337,6 +337,7 @@ def test_every_topic_carries_the_same_samples(running):
 PASSAGE_LINE = re.compile(
     r'passage (\d+): (.+?); peak contact force ([\d.]+) kN at x (-?[\d.]+) m '
     r'\(largest of the ([\d.]+) Hz samples\); (?:no loss of contact|contact lost ([\d.]+) ms); '
+    r'site report(?: (?:OK|WARN|ERROR) \(peak load [\d.]+ kN, ratio [\d.]+\)|: not measured); '
     r'real-time factor [\d.]+(?: \((\d+) passages? since the last line not shown\))?$')
 
 

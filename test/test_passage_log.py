@@ -18,15 +18,35 @@ from types import SimpleNamespace
 
 from wheelflat_ros import schema
 from wheelflat_ros.node import passage_log
+from wheelflat_ros.wayside.report import WheelReport
 
 
-def chunk(stamps_ms, forces, positions):
+def chunk(stamps_ms, forces, positions, report=None):
     """Return a chunk of axle 1 and axles 2.. (``forces``, ``positions``: a list per axle)."""
     return SimpleNamespace(
         stamps=[int(ms * 1e6) for ms in stamps_ms], contact_force=forces[0],
-        wheel_position=positions[0],
+        wheel_position=positions[0], report=report,
         axles=tuple({'contact_force': f, 'wheel_position': x}
                     for f, x in zip(forces[1:], positions[1:])))
+
+
+def wheel(axle, level, peak_kn, mean_kn=100.0):
+    """Return a site report of one wheel with the given level and loads."""
+    nan = float('nan')
+    return WheelReport(axle, level, 100.0, mean_kn, peak_kn, peak_kn / mean_kn, nan, nan, 40,
+                       100.0, 100.0, peak_kn, nan, nan)
+
+
+def test_the_line_names_the_site_reports_worst_level_and_largest_peak():
+    tally = passage_log.PassageTally(3, 4)
+    report = [wheel(1, 'OK', 120.0), wheel(2, 'OK', 110.0), wheel(3, 'WARN', 361.26, 98.0),
+              wheel(4, '', float('nan'))]
+    tally.add(chunk([0.5], [[1e5]] * 4, [[4.0]] * 4, report=report), 1.0, 1.5)
+    assert tally.line('h', 2000.0).endswith(
+        '; no loss of contact; site report WARN (peak load 361.3 kN on axle 3, ratio 3.69)')
+    quarter = passage_log.PassageTally(0, 1)
+    quarter.add(chunk([0.5], [[1e5]], [[4.0]], report=[wheel(1, '', float('nan'))]), 1.0, 1.5)
+    assert quarter.line('h', 2000.0).endswith('; site report: not measured')
 
 
 def test_a_wagon_line_names_the_axle_of_the_peak_and_each_loss_of_contact():

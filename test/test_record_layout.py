@@ -33,17 +33,27 @@ from wheelflat_ros.model.contact import full_window
 from wheelflat_ros.model.rail import shape
 from wheelflat_ros.solver import record
 from wheelflat_ros.solver.newmark import advance
+from wheelflat_ros.solver.reference import rail_sensors
 from wheelflat_ros.solver.simulation import Simulation
 
 
-def test_layout_is_contiguous_and_covers_the_row():
-    n_sleepers = 7
-    layout = record.channel_layout(n_sleepers)
-    columns = sorted(c for s in layout.values() for c in range(s.start, s.stop))
-    assert columns == list(range(record.n_columns(n_sleepers)))
+@pytest.mark.parametrize('sizes', [dict(n_sleepers=7), dict(n_sleepers=7, n_wheels=4),
+                                   dict(n_sleepers=7, n_wheels=4, n_bridges=3,
+                                        n_accelerometers=2)])
+def test_layout_is_contiguous_and_covers_the_row(sizes):
+    columns = sorted(c for w in range(sizes.get('n_wheels', 1))
+                     for s in record.channel_layout(wheel=w, **sizes).values()
+                     for c in range(s.start, s.stop))
+    assert sorted(set(columns)) == list(range(record.n_columns(**sizes)))
     assert record.Record._fields == tuple(ch.name for ch in record.CHANNELS)
+    rows = np.arange(2.0 * record.n_columns(**sizes)).reshape(2, -1)
+    rec = record.Record.from_rows(rows, **sizes)
+    assert rec.rail_shear_force.shape == (2, sizes.get('n_bridges', 0))
+    assert rec.rail_acceleration.shape == (2, sizes.get('n_accelerometers', 0))
+    assert rec.sizes == dict(dict(n_wheels=1, n_bridges=0, n_accelerometers=0), **sizes)
+    assert rec.axle(rec.n_wheels).sizes == rec.sizes
     with pytest.raises(ValueError, match='columns'):
-        record.Record.from_rows(np.zeros((2, record.n_columns(n_sleepers) + 1)), n_sleepers)
+        record.Record.from_rows(np.zeros((2, record.n_columns(**sizes) + 1)), **sizes)
 
 
 def _expected(sim, passage):
@@ -79,6 +89,7 @@ def _expected(sim, passage):
     q, r = m.pad_sleeper, m.pad_rail
     e0 = min(int(xc / le), m.n_elements - 1)
     n0, _, _ = shape(xc / le - e0, le)
+    shear, accel = rail_sensors(m, u, a)
     return {
         't': t, 'contact_force': f.sum(),
         'friction_force': -(f * mu * m.cos_psi).sum(),
@@ -91,6 +102,7 @@ def _expected(sim, passage):
         'pad_force': m.pad_k * (u[q] - u[r]) + m.pad_c * (v[q] - v[r]),
         'sleeper_displacement': u[q], 'sleeper_velocity': v[q],
         'rail_irregularity': irregularity.rail_unevenness(sim.params, np.array([xc]))[0][0],
+        'rail_shear_force': shear, 'rail_acceleration': accel,
     }
 
 
@@ -138,13 +150,13 @@ def test_every_channel_is_written_where_the_layout_says(rail):
     smooth = Simulation(schema.resolve(start)) if rail == 'rough' else None
     passage = sim.start_passage()
     seen = {ch.name: [] for ch in record.CHANNELS}
-    n_sleepers = sim.model.n_sleepers
     for _ in range(12):
-        rows = np.full((1, record.n_columns(n_sleepers)), np.nan)    # unwritten stays NaN
+        rows = np.full((1, record.n_columns(**record.record_sizes(sim.model))),
+                       np.nan)                                      # unwritten stays NaN
         assert advance(sim.model, sim.integrator, passage.state, sim.work, 1, passage.x_end,
                        1, 0, rows) == (1, 1)
         assert passage.state.status[0] == 0
-        sim_record = record.Record.from_rows(rows, n_sleepers)
+        sim_record = record.Record.from_rows(rows, **record.record_sizes(sim.model))
         expected = _expected(sim, passage)
         if smooth is not None:
             assert _check_rail_surface_gap(sim, smooth, passage) > 1e-6   # it is uneven
@@ -170,7 +182,7 @@ def test_every_channel_is_written_where_the_layout_says(rail):
             seen[ch.name].append(np.copy(got))
     # the steps did exercise the channels: none of them stayed constant
     changing = ('contact_force', 'friction_force', 'friction_torque', 'max_penetration',
-                'pad_force', 'vehicle_acceleration')
+                'pad_force', 'vehicle_acceleration', 'rail_shear_force', 'rail_acceleration')
     for name in changing + (('rail_irregularity',) if rail == 'rough' else ()):
         values = np.array(seen[name])
         assert np.ptp(values, axis=0).max() > 0.0, name

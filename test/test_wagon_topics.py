@@ -27,7 +27,7 @@ import numpy as np
 import pytest
 
 from wheelflat_ros import bags, schema
-from wheelflat_ros.bags.live import default_topics, node_wheels
+from wheelflat_ros.bags.live import default_topics, node_wheels, site_topics
 from wheelflat_ros.cli import main, resolve_params
 from wheelflat_ros.node import sampling
 from wheelflat_ros.solver.simulation import Simulation
@@ -44,7 +44,8 @@ def test_one_wheel_has_the_topics_of_today():
                                          'track/sleepers', 'wheel/state')
     assert sampling.sample_topics() == sampling.SAMPLE_TOPICS
     assert sampling.topic_types(1) == sampling.TOPIC_TYPES
-    assert set(sampling.constant_fields([27], 1)) == set(sampling.SAMPLE_TOPICS)
+    assert set(sampling.constant_fields(sampling.TopicSet(instrumented=(27,)))) == \
+        set(sampling.SAMPLE_TOPICS)
     assert default_topics(1) == ['/clock', '/wheel/contact_force', '/axlebox/imu',
                                  '/track/sleepers', '/wheel/state']
 
@@ -58,7 +59,7 @@ def test_four_wheels_add_axles_2_to_4():
     for k in (2, 3, 4):
         for kind, msgtype in AXLE_TYPES.items():
             assert types[f'axle_{k}/{kind}'] == msgtype
-    constants = sampling.constant_fields([27, 28], 4)
+    constants = sampling.constant_fields(sampling.TopicSet(instrumented=(27, 28), n_wheels=4))
     assert set(constants) == set(topics)
     assert constants['axle_3/contact_force']['header.frame_id'] == 'wheel_contact_3'
     assert constants['axle_3/imu']['header.frame_id'] == 'axlebox_3'
@@ -94,9 +95,12 @@ def wagon_reference():
 
 def test_wagon_bag_holds_the_node_topics(wagon_bag):
     topics = {t['topic']: t['type'] for t in bags.info(wagon_bag)['topics']}
-    expected = {bags.writer.bag_topic(t): ty for t, ty in sampling.topic_types(4).items()}
+    wagon = sampling.topic_set(resolve_params(None, WAGON_SETTINGS))
+    expected = {bags.writer.bag_topic(t): ty for t, ty in sampling.topic_types(wagon).items()}
     assert topics == expected
-    assert sorted(topics) == sorted(default_topics(4))
+    site = ['/track/shear_bridges', '/track/rail_accel_1', '/track/rail_accel_2']
+    assert sorted(topics) == sorted(default_topics(4) + site)
+    assert site_topics(topics) == sorted(site)
 
 
 def test_wagon_bag_carries_each_axle(wagon_bag, wagon_reference):
@@ -236,7 +240,8 @@ def test_record_live_of_a_wagon_node_is_the_offline_bag(tmp_path):
         assert node.end(signal.SIGINT) == 0, node.stderr
     assert_clean(proc, status)
     got = raw_by_stamp(out)
-    expected = {bags.writer.bag_topic(t) for t in sampling.topic_types(4)}
+    live = sampling.topic_set(resolve_params(None, LIVE_SETTINGS))
+    expected = {bags.writer.bag_topic(t) for t in sampling.topic_types(live)}
     assert set(got) == expected
     last_ns = max(max(by_stamp) for by_stamp in got.values())
     offline = tmp_path / 'offline'

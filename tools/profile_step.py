@@ -48,7 +48,7 @@ import numpy as np
 
 from wheelflat_ros import schema
 from wheelflat_ros.solver import newmark
-from wheelflat_ros.solver.record import n_columns
+from wheelflat_ros.solver.record import n_columns, record_sizes
 from wheelflat_ros.solver.simulation import Simulation
 
 
@@ -119,7 +119,7 @@ def main():
     advance = instrumented_advance()
     names = newmark.SECTIONS
     profile = sim.work.profile
-    out = np.zeros((args.steps, n_columns(sim.model.n_sleepers, sim.model.n_wheels)))
+    out = np.zeros((args.steps, n_columns(**record_sizes(sim.model))))
 
     def run():
         passage = sim.start_passage()

@@ -469,6 +469,15 @@ PARAMETERS: Tuple[Parameter, ...] = (
     _p('instrumented_sleepers', 'int_list', list(range(27, 37)), '',
        'Sleepers (1-based) whose pad force is published on track/sleepers.',
        'output', live=False, min=1, max=2001),
+    # -- site (the measuring site's rail sensors) ------------------------------------
+    _p('shear_bridge_cribs', 'int_list', list(range(26, 37)), '',
+       'Cribs (crib k lies between sleepers k and k+1) with a shear strain bridge on the '
+       "rail web at their centre, read as EI w''' of the rail (track/shear_bridges); the "
+       'default flanks each instrumented sleeper.', 'site', live=False, min=1, max=2000),
+    _p('rail_accelerometer_positions_m', 'float_list', [16.305, 16.57675], 'm',
+       'x of each rail-foot accelerometer along the track (track/rail_accelerometers); '
+       'the default: above sleeper 31 and at the centre of crib 31.', 'site', live=False,
+       min=0.0, max=1e4),
     _p('marker_rate_hz', 'float', 5.0, 'Hz',
        'Rate, in wall time, of the MarkerArray on track/markers (the rail, the sleepers, '
        'the wheels, the contact forces) for rviz2 or Foxglove; 0 publishes none.',
@@ -477,6 +486,66 @@ PARAMETERS: Tuple[Parameter, ...] = (
        'Factor on the displacements that track/markers draws (the sizes are true).',
        'output', min=1.0, max=1e5),
 )
+
+
+def _sensor_kind(prefix: str, what: str, force: bool, full_scale: float, noise: float,
+                 gain: float, offset: float, bandwidth: float) -> Tuple[Parameter, ...]:
+    """The five acquisition parameters of one channel kind (sensor_model daq)."""
+    unit, name_unit = ('kN', 'kn') if force else ('m/s^2', 'mps2')
+    noise_unit, noise_name = ('N/sqrt(Hz)', 'n') if force else ('m/s^2/sqrt(Hz)', 'mps2')
+    return (
+        _p(f'{prefix}_range_{name_unit}', 'float', full_scale, unit,
+           f'Full scale +- of the {what} chain: the ADC range, where it clips.', 'daq',
+           live=False, min=0.0, max=1e6, exclusive_min=True),
+        _p(f'{prefix}_noise_{noise_name}_rthz', 'float', noise, noise_unit,
+           f'One-sided density of the white noise added to each {what} channel.', 'daq',
+           live=False, min=0.0, max=1e6),
+        _p(f'{prefix}_gain_error', 'float', gain, '',
+           f"Sensitivity tolerance of the {what}s: each channel's gain error is drawn "
+           'from sensor_seed uniformly within +- this fraction.', 'daq', live=False,
+           min=0.0, max=0.5),
+        _p(f'{prefix}_offset_{name_unit}', 'float', offset, unit,
+           f"Offset tolerance of the {what}s: each channel's offset is drawn uniformly "
+           'within +- this.', 'daq', live=False, min=0.0, max=1e6),
+        _p(f'{prefix}_bandwidth_hz', 'float', bandwidth, 'Hz',
+           f"-3 dB band of the {what} itself (2nd-order low-pass); 0 is a flat response.",
+           'daq', live=False, min=0.0, max=1e6),
+    )
+
+
+#: The measuring site: its acquisition chain (wayside.acquisition) and its report.
+SITE_PARAMETERS: Tuple[Parameter, ...] = (
+    _p('sensor_model', 'str', 'ideal', '',
+       "'ideal': the sensor topics carry the model's exact values, picked at the sample "
+       "steps; 'daq': each measured channel goes through its transducer and the "
+       'acquisition chain (gain and offset errors, noise, anti-alias filter, ADC), and '
+       'the force channels get a peak-hold topic.', 'daq', live=False,
+       choices=('ideal', 'daq')),
+    _p('sensor_seed', 'int', 7, '', "Seed of the acquisition chain's noise and of each "
+       "channel's gain and offset errors.", 'daq', live=False, min=0, max=2**31 - 1),
+    _p('daq_adc_bits', 'int', 16, '', 'Resolution of the ADC over each chain\'s range.',
+       'daq', live=False, min=8, max=32),
+    _p('daq_antialias_order', 'int', 8, '', 'Order of the Butterworth anti-alias '
+       'low-pass before decimation.', 'daq', live=False, min=1, max=16),
+    _p('daq_antialias_cutoff_ratio', 'float', 0.4, '',
+       'Cut-off (-3 dB) of the anti-alias low-pass as a fraction of the published '
+       'sample rate (0.4: 800 Hz at 2 kHz).', 'daq', live=False, min=0.01, max=0.5),
+) + _sensor_kind('load_cell', 'rail-seat load cell', True, 250.0, 2.0, 0.01, 0.5, 0.0) \
+  + _sensor_kind('shear_bridge', 'shear bridge', True, 400.0, 2.0, 0.02, 0.5, 0.0) \
+  + _sensor_kind('axlebox_accel', 'axlebox accelerometer', False, 4903.325, 0.01, 0.02,
+                 0.0, 1000.0) \
+  + _sensor_kind('rail_accel', 'rail-foot accelerometer', False, 9806.65, 0.02, 0.02, 0.0,
+                 5000.0) + (
+    _p('report_warn_kn', 'float', 350.0, 'kN',
+       "Peak wheel load at which site/passage_report's status turns WARN (Sweden's "
+       '350 kN stop limit).', 'site', min=0.0, max=1e4, exclusive_min=True),
+    _p('report_error_kn', 'float', 400.0, 'kN',
+       "Peak wheel load at which the status turns ERROR (the US 90 kips, 400 kN, "
+       'in-service limit; 80 kips, 356 kN, is the shop limit).', 'site',
+       min=0.0, max=1e4, exclusive_min=True),
+)
+
+PARAMETERS = PARAMETERS + SITE_PARAMETERS
 
 BY_NAME: Dict[str, Parameter] = {p.name: p for p in PARAMETERS}
 
@@ -647,7 +716,21 @@ def check_consistency(values: Mapping[str, Any]) -> None:
             raise ParameterError(
                 f'parameter {name!r}: sleeper {bad[0]} does not exist, allowed '
                 f"1..{values['n_sleepers']}")
+    bad = [k for k in values['shear_bridge_cribs'] if k > values['n_sleepers'] - 1]
+    if bad:
+        raise ParameterError(
+            f"parameter 'shear_bridge_cribs': crib {bad[0]} does not exist, allowed "
+            f"1..{values['n_sleepers'] - 1} (crib k lies between sleepers k and k+1)")
+    bad = [x for x in values['rail_accelerometer_positions_m'] if x > track_length]
+    if bad:
+        raise ParameterError(
+            f"parameter 'rail_accelerometer_positions_m': got {bad[0]:g}, allowed "
+            f'[0, {track_length:g}] m (the track)')
     _check_irregularities(values, track_length)
+    if values['report_error_kn'] < values['report_warn_kn']:
+        raise ParameterError(
+            f"parameter 'report_error_kn': got {values['report_error_kn']:g}, must be at "
+            f"least report_warn_kn ({values['report_warn_kn']:g} kN)")
     rate_max = 1.0 / values['time_step_s']
     if values['sample_rate_hz'] > rate_max * (1 + 1e-12):
         raise ParameterError(

@@ -16,8 +16,9 @@
 
 One array per :data:`~wheelflat_ros.solver.record.CHANNELS` entry, under the
 channel's name (one row per time step; the vehicle channels have 4 columns,
-m_bg1..m_bg4, the sleeper channels one column per sleeper), plus
-``sleeper_numbers``, the 1-based number of each sleeper column.  SI units,
+m_bg1..m_bg4, the sleeper channels one column per sleeper, the rail
+sensors one per shear bridge or accelerometer), plus ``sleeper_numbers``,
+the 1-based number of each sleeper column.  SI units,
 forces compression positive, motions positive upwards (docs/OUTPUTS.md).
 """
 
@@ -26,7 +27,7 @@ from typing import Tuple
 
 import numpy as np
 
-from ..solver.record import channel_layout, CHANNELS, n_columns, Record
+from ..solver.record import channel_layout, CHANNELS, n_columns, Record, SENSOR_WIDTHS
 
 FILE_NAME = 'timeseries.npz'
 
@@ -65,13 +66,15 @@ def read_timeseries(path: str) -> Tuple[Record, np.ndarray]:
             record = Record(**{name: data[name] for name, *_ in CHANNELS})
             return record, data['sleeper_numbers']
         n, n_wheels = data['contact_force'].shape
-        n_sleepers = data['sleeper_numbers'].shape[0]
-        rows = np.empty((n, n_columns(n_sleepers, n_wheels)))
+        sizes = dict(n_sleepers=data['sleeper_numbers'].shape[0], n_wheels=n_wheels,
+                     **{count: data[ch.name].shape[1] for ch in CHANNELS
+                        for width, count in SENSOR_WIDTHS.items() if ch.width == width})
+        rows = np.empty((n, n_columns(**sizes)))
         for w in range(n_wheels):
-            layout = channel_layout(n_sleepers, n_wheels, w)
+            layout = channel_layout(wheel=w, **sizes)
             for ch in CHANNELS:
                 value = data[ch.name]
                 if ch.width in ('W', 'V'):
                     value = value[:, w]
                 rows[:, layout[ch.name]] = value.reshape(n, -1)
-        return Record.from_rows(rows, n_sleepers, n_wheels), data['sleeper_numbers']
+        return Record.from_rows(rows, **sizes), data['sleeper_numbers']

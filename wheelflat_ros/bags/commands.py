@@ -50,6 +50,7 @@ def record_command(args) -> int:
     from tqdm import tqdm
 
     from ..solver.simulation import Simulation, SolverError
+    from ..node.sampling import topic_set
     from .record import passage_chunks, record_plan, total_steps
     from .writer import BagWriter
 
@@ -67,9 +68,8 @@ def record_command(args) -> int:
     try:
         with StopSignals() as stop:
             place.prepare()
-            writer = BagWriter(out, plan, sim.params['instrumented_sleepers'],
-                               storage=args.storage, publish_clock=sim.params['publish_clock'],
-                               n_wheels=sim.model.n_wheels)
+            writer = BagWriter(out, plan, topic_set(sim.params), storage=args.storage,
+                               publish_clock=sim.params['publish_clock'])
             with open(os.path.join(out, 'params.yaml'), 'w', encoding='utf-8') as stream:
                 stream.write(cli.params_yaml(sim.params))
             for chunk in passage_chunks(sim, plan, passages=passages, duration_s=duration):

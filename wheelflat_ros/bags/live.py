@@ -154,6 +154,13 @@ def default_topics(n_wheels: int = 1) -> List[str]:
     return [TOPIC_CLOCK] + [bag_topic(t) for t in sample_topics(n_wheels)]
 
 
+def site_topics(graph_topics) -> List[str]:
+    """Return the node's site topics (bridges, rail accelerometers, peak-hold) in the graph."""
+    from ..node.sampling import base_topic, SITE_TOPIC_TYPES
+    return sorted(t for t in set(graph_topics)
+                  if t.startswith('/') and base_topic(t[1:]) in SITE_TOPIC_TYPES)
+
+
 def node_wheels(graph_topics) -> int:
     """Return the wheels of the node whose topics include ``graph_topics``' (1 without axle_k/).
 
@@ -314,11 +321,10 @@ class LiveRecorder:
                          durability=DurabilityPolicy.VOLATILE)
         topic = _Topic(name, msgtype, has_stamp(self.store, msgtype), record)
         if record:
-            from ..node.sampling import MAX_WHEELS, topic_types
-            from .writer import bag_topic, offered_qos
-            node_types = {bag_topic(t): ty for t, ty in topic_types(MAX_WHEELS).items()}
-            offered = ([offered_qos(default_plan())] if node_types.get(name) == msgtype
-                       else bag_qos(publishers))
+            from ..node.sampling import node_topic_type
+            from .writer import offered_qos
+            ours = name.startswith('/') and node_topic_type(name) == msgtype
+            offered = [offered_qos(default_plan())] if ours else bag_qos(publishers)
             self.writer.add_topic(name, msgtype, offered)
         topic.sub = self.node.create_subscription(
             cls, name, lambda raw, info, t=topic: self._take(t, raw, info), qos, raw=True)
@@ -545,10 +551,13 @@ def _record(args, place, named, duration, wait_s, depth, stop) -> int:
             found = _wait_for_all(node, wait_s, stop, own)
         else:
             found = _wait_for_topics(node, named, wait_s, stop, own)
-            if not args.topics:          # the node's topics: those of its axles too
+            if not args.topics:          # the node's topics: its axles' and site's too
                 wheels = _wait_for_axles(node, stop, own)
-                if wheels > 1:
-                    found = _wait_for_topics(node, default_topics(wheels), wait_s, stop, own)
+                site = site_topics(t for t, _ in node.get_topic_names_and_types()
+                                   if _publishers(node, t, own))
+                if wheels > 1 or site:
+                    found = _wait_for_topics(node, default_topics(wheels) + site, wait_s,
+                                             stop, own)
         classes = {}
         for topic, (msgtype, _) in sorted(found.items()):
             cls, reason = _recordable(store, topic, msgtype)

@@ -30,6 +30,7 @@ from typing import Any, Dict, Iterator, Optional
 
 
 from ..node.sampling import Chunk, make_chunk, passage_info, SamplingPlan, sampling_plan
+from ..wayside.acquisition import acquisition_for
 
 #: Solver steps per chunk offline (0.1 s of simulated time at the default step).
 RECORD_CHUNK_STEPS = 2000
@@ -59,6 +60,7 @@ def passage_chunks(sim, plan: SamplingPlan, passages: Optional[int] = None,
     """
     params = sim.params
     columns = [j - 1 for j in params['instrumented_sleepers']]
+    acquisition = acquisition_for(params, sim.model, plan.rate_hz, columns)
     budget = math.inf if duration_s is None else int(round(duration_s / sim.integrator.dt))
     count = 1 if passages is None and duration_s is None else passages
     step, start_ns, index, done_total = 1, 0, 0, 0
@@ -82,7 +84,7 @@ def passage_chunks(sim, plan: SamplingPlan, passages: Optional[int] = None,
             last_t = passage.time_s
             final = passage.done or done_total >= budget
             yield make_chunk(record, first_step, info, plan, columns, final,
-                             time.perf_counter() - began, done)
+                             time.perf_counter() - began, done, acquisition)
         start_ns += int(round(last_t * 1e9))
         if step == first_step:          # no step at all: nothing more will come
             break

@@ -28,14 +28,14 @@ The messages are the same fields as the node's (:func:`topic_fields` and
 imports no ROS package.
 """
 
-from typing import Dict, Sequence
+from typing import Dict
 
 import numpy as np
 
 from .. import __version__
 from ..node.sampling import (
-    Chunk, constant_fields, MAX_WHEELS, qos_depth, sample_topics, SamplingPlan, STAMP_FIELD,
-    TOPIC_CLOCK, topic_fields, topic_types)
+    Chunk, constant_fields, qos_depth, sample_topics, SamplingPlan, STAMP_FIELD,
+    TOPIC_CLOCK, topic_fields, topic_types, TopicSet)
 from .cdr import BulkCdr
 
 #: Storage plugins by the name ``--storage`` takes.
@@ -67,13 +67,12 @@ def offered_qos(plan: SamplingPlan):
                liveliness_lease_duration=infinite, avoid_ros_namespace_conventions=False)
 
 
-def _template(store, topic: str, constants: Dict[str, object], widths: Dict[str, int]):
-    """Return a rosbags message of ``topic`` with its constants, zeros elsewhere."""
+def _template(store, msgtype: str, constants: Dict[str, object], widths: Dict[str, int]):
+    """Return a rosbags message of type ``msgtype`` with its constants, zeros elsewhere."""
     t = store.types
     time = t['builtin_interfaces/msg/Time'](sec=0, nanosec=0)
     header = t['std_msgs/msg/Header'](stamp=time, frame_id=constants['header.frame_id'])
     vec = t['geometry_msgs/msg/Vector3']
-    msgtype = topic_types(MAX_WHEELS)[topic]
     if msgtype == 'geometry_msgs/msg/WrenchStamped':
         wrench = t['geometry_msgs/msg/Wrench'](force=vec(x=0.0, y=0.0, z=0.0),
                                                torque=vec(x=0.0, y=0.0, z=0.0))
@@ -195,24 +194,23 @@ def flush_storage(writer) -> None:
 class BagWriter:
     """Write a bag of the node's topics at ``path`` (which must not exist yet).
 
-    The topics are those the node publishes for a vehicle of ``n_wheels``
+    The topics are those the node publishes for the :class:`TopicSet` ``topics``
     wheels (:func:`~wheelflat_ros.node.sampling.sample_topics`).  Use as a
     context manager, or call :meth:`close`: rosbags writes metadata.yaml
     (and MCAP's summary) on close.
     """
 
-    def __init__(self, path, plan: SamplingPlan, instrumented: Sequence[int],
-                 storage: str = 'mcap', publish_clock: bool = True, n_wheels: int = 1):
+    def __init__(self, path, plan: SamplingPlan, topics: TopicSet, storage: str = 'mcap',
+                 publish_clock: bool = True):
         self.bag = RawBagWriter(path, storage)
         self.store = self.bag.store
         self.storage = storage
         self.counts = self.bag.counts
         self._plan = plan
-        self._instrumented = list(instrumented)
         self._publish_clock = publish_clock
-        self._n_wheels = n_wheels
-        self._sample_topics = sample_topics(n_wheels)
-        self._types = topic_types(n_wheels)
+        self._sample_topics = sample_topics(topics)
+        self._types = topic_types(topics)
+        self._constants = constant_fields(topics)
         self._layouts: Dict[str, BulkCdr] = {}
         self.bag.set_custom_data('wheelflat_ros.sample_rate_hz', f'{plan.rate_hz:.12g}')
         qos = [offered_qos(plan)]
@@ -229,8 +227,8 @@ class BagWriter:
         layout = self._layouts.get(topic)
         if layout is None:
             widths = _widths(fields)
-            constants = constant_fields(self._instrumented, self._n_wheels)[topic]
-            template = _template(self.store, topic, constants, widths)
+            template = _template(self.store, self._types[topic], self._constants[topic],
+                                 widths)
             layout = self._layouts[topic] = BulkCdr(self.store, template, STAMP_FIELD, widths)
         return layout
 

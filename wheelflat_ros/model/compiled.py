@@ -31,9 +31,9 @@ import scipy.sparse as sp
 
 from ..schema import contact_window_half_width_m
 from .contact import equivalent_modulus, window_directions
-from .rail import shape_polynomials
+from .rail import bridge_elements, shape_polynomials
 from .rail_surface import rail_surface, RailSurface
-from .track import assemble, Layout
+from .track import assemble, Layout, rail_bending_stiffness
 from .wheel import dip_table, wheel_profile
 
 
@@ -119,6 +119,11 @@ class Model(NamedTuple):
     mu: float
     slip_scale: float
     flat_depth: np.ndarray       # (W,) depth of each wheel's flat, m (0: round)
+    # the site's rail sensors (solver.record widths 'B' and 'A')
+    bending_stiffness: float     # E_R J_yR of the rail, N m^2
+    bridge_x: np.ndarray         # (B,) x of each shear bridge (a crib centre), m
+    bridge_elements: np.ndarray  # (B, 2) the rail elements whose mean shear it reads
+    accelerometer_x: np.ndarray  # (A,) x of each rail-foot accelerometer, m
 
 
 def compile_model(p, rail_profile=None, vehicle=None) -> Model:
@@ -155,6 +160,7 @@ def compile_model(p, rail_profile=None, vehicle=None) -> Model:
     wheels, wheel_table = wheel_profiles(p, asm.vehicle.contact_mass.size)
     poly = shape_polynomials(lay.element_length)
     vehicle = asm.vehicle
+    bridge_x = crib_centres_m(p, p['shear_bridge_cribs'])
     return Model(
         n_dofs=lay.n_dofs, n_nodes=lay.n_nodes, n_elements=lay.n_elements,
         n_sleepers=lay.n_sleepers, elements_per_bay=lay.elements_per_bay,
@@ -185,7 +191,16 @@ def compile_model(p, rail_profile=None, vehicle=None) -> Model:
         speed=speed, spin=speed / radius,
         head_height=p['rail_head_height_mm'] * 1e-3, mu=p['friction_coefficient'],
         slip_scale=p['friction_slip_scale'],
-        flat_depth=np.array([wheels[i].depth for i in wheel_table]))
+        flat_depth=np.array([wheels[i].depth for i in wheel_table]),
+        bending_stiffness=rail_bending_stiffness(p),
+        bridge_x=bridge_x,
+        bridge_elements=bridge_elements(bridge_x, lay.element_length, lay.n_elements),
+        accelerometer_x=np.array(p['rail_accelerometer_positions_m'], dtype=np.float64))
+
+
+def crib_centres_m(p, cribs):
+    """x of the centre of each crib (crib k lies between sleepers k and k+1, 1-based) [m]."""
+    return np.array([(k - 0.5) * p['sleeper_spacing_m'] for k in cribs], dtype=np.float64)
 
 
 def wheel_profiles(p, count):

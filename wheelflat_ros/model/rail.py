@@ -105,6 +105,39 @@ def rail_displacement_at(poly_n, u, x, element_length, n_elements):
     return ((c3 * xi + c2) * xi + c1) * xi + c0
 
 
+@numba.njit(cache=True, nogil=True, fastmath={'contract'}, inline='always')
+def element_shear(poly_n, u, e, bending_stiffness, element_length):
+    """Shear force EI w''' on rail element ``e`` (w''' is constant on a Hermite cubic).
+
+    The sign is that of d/dx of the bending moment EI w'': across a rail
+    segment free of wheels it grows by the pad forces in it (compression
+    positive) less the segment's inertia, for EI w'''' = q - rho A w_tt.
+    """
+    c3 = 0.0
+    for a in range(4):
+        c3 += poly_n[a, 3] * u[2 * e + a]
+    return 6.0 * bending_stiffness * c3 / (element_length * element_length * element_length)
+
+
+def bridge_elements(x, element_length, n_elements):
+    """The two rail elements whose shear a bridge at ``x`` reads, as an (n, 2) array.
+
+    Inside an element, that element twice; on a node (within 1e-9 of an
+    element), the elements on either side, whose mean is then the bridge's
+    reading (the shear jumps at a node by its nodal load).
+    """
+    out = np.zeros((len(x), 2), dtype=np.int64)
+    for i, xb in enumerate(x):
+        xu = xb / element_length
+        node = int(round(xu))
+        if abs(xu - node) <= 1e-9:
+            out[i] = (max(node - 1, 0), min(node, n_elements - 1))
+        else:
+            e = min(max(int(xu), 0), n_elements - 1)
+            out[i] = (e, e)
+    return out
+
+
 def shape_polynomials(length):
     """Coefficients (in powers of xi) of N, dN/dx and the products the contact needs.
 

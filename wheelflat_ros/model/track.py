@@ -137,6 +137,11 @@ class Assembled(NamedTuple):
     vehicle: Vehicle             # the vehicle in its own unknowns (model.vehicle)
 
 
+def rail_bending_stiffness(p):
+    """Bending stiffness E_R J_yR of the rail [N m^2] (Eq. 4)."""
+    return p['rail_youngs_modulus_gpa'] * 1e9 * p['rail_second_moment_m4']
+
+
 def assemble(p, vehicle=None):
     """Assemble M, C, K and the weight vector for ``p`` (and ``vehicle``: vehicle_of(p))."""
     vehicle = vehicle_of(p) if vehicle is None else vehicle
@@ -146,7 +151,7 @@ def assemble(p, vehicle=None):
     load = np.zeros(lay.n_dofs)
 
     # rail: Eqs. 1-14
-    bending = p['rail_youngs_modulus_gpa'] * 1e9 * p['rail_second_moment_m4']
+    bending = rail_bending_stiffness(p)
     mass_per_length = p['rail_density_kg_m3'] * p['rail_area_m2']
     me, ke = element_matrices(lay.element_length, bending, mass_per_length,
                               p['rail_axial_force_kn'] * 1e3)

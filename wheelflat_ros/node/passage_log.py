@@ -21,7 +21,9 @@ time (short passages are counted and named in the next line).  The figures
 are those of the published samples, as a subscriber saw them: the peak is
 the largest sample, not the solver's largest step (at 2 kHz a sample can
 miss an impact's top by tens of kN), and the loss of contact is the number
-of samples without contact times the sample period.  No ROS import here.
+of samples without contact times the sample period.  The site's report
+(wayside.report, on the passage's last chunk) adds its worst level and its
+largest measured peak load.  No ROS import here.
 """
 
 import math
@@ -30,6 +32,7 @@ from typing import Optional
 import numpy as np
 
 from .. import schema
+from ..wayside.report import worst_level
 
 #: Wall seconds between two passage lines at least.
 LOG_EVERY_S = 2.0
@@ -48,9 +51,12 @@ class PassageTally:
         self.last_ns: Optional[int] = None
         self.first_wall: Optional[float] = None
         self.last_wall: Optional[float] = None
+        self.report = None                         # the site's report (wayside.report)
 
     def add(self, chunk, wall_began: float, wall_ended: float) -> None:
         """Take a chunk published between the two wall times (time.monotonic)."""
+        if chunk.report is not None:
+            self.report = chunk.report
         if not chunk.stamps:
             return
         wheels = [{'contact_force': chunk.contact_force,
@@ -84,6 +90,8 @@ class PassageTally:
                 for k, ms in enumerate(lost) if ms))
         else:
             words.append('no loss of contact')
+        if self.report is not None:
+            words.append(report_words(self.report))
         rtf = self.real_time_factor()
         if rtf is not None:
             words.append(f'real-time factor {rtf:.2f}')
@@ -101,6 +109,17 @@ class PassageTally:
         if wall <= 0.0 or self.last_ns == self.first_ns:
             return None
         return (self.last_ns - self.first_ns) * 1e-9 / wall
+
+
+def report_words(reports) -> str:
+    """The site's report in a few words: its worst level and the largest measured peak."""
+    measured = [r for r in reports if r.level]
+    if not measured:
+        return 'site report: not measured'
+    top = max(measured, key=lambda r: r.peak_load_kn)
+    axle = f' on axle {top.axle}' if len(reports) > 1 else ''
+    return (f'site report {worst_level(reports)} (peak load {top.peak_load_kn:.1f} kN{axle}, '
+            f'ratio {top.dynamic_ratio:.2f})')
 
 
 def headline(params) -> str:

@@ -37,7 +37,8 @@ from .sampling import (  # noqa: F401  (re-exported for the node and its tests)
     FRAME_CONTACT, FRAME_TRACK, make_chunk, passage_info, PassageInfo, picked_channels, qos_depth,
     RECORD_CHANNELS, resolve_path, SAMPLE_TOPICS, sample_topics, sampling_plan, SamplingPlan,
     sleeper_names, TOPIC_CLOCK, TOPIC_CONTACT, TOPIC_DIAGNOSTICS, TOPIC_IMU, TOPIC_SLEEPERS,
-    TOPIC_STATE, TOPIC_TYPES, topic_fields, topic_types, WHEEL_STATE_NAMES)
+    TOPIC_REPORT, TOPIC_STATE, TOPIC_TYPES, topic_fields, topic_set, topic_types, TopicSet,
+    WHEEL_STATE_NAMES)
 
 #: rclpy message class of each sample topic of one wheel.
 MESSAGE_CLASSES = {TOPIC_CONTACT: WrenchStamped, TOPIC_IMU: Imu,
@@ -54,6 +55,34 @@ def publisher_qos(plan: SamplingPlan) -> QoSProfile:
                       durability=DurabilityPolicy.VOLATILE)
 
 
+def report_qos() -> QoSProfile:
+    """site/passage_report: reliable, transient local, the last report kept for late joiners."""
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                      reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+#: DiagnosticStatus level of each level of wayside.report ('': the wheel was not measured).
+REPORT_LEVELS = {'OK': DiagnosticStatus.OK, 'WARN': DiagnosticStatus.WARN,
+                 'ERROR': DiagnosticStatus.ERROR, '': DiagnosticStatus.STALE}
+
+
+def report_array(reports, info: PassageInfo, ns: Optional[int]) -> DiagnosticArray:
+    """Return the site's report of one passage: one status per wheel, axle 1 first."""
+    out = DiagnosticArray()
+    if ns is not None:
+        set_stamp(out.header.stamp, ns)
+    for report in reports:
+        status = DiagnosticStatus(
+            level=REPORT_LEVELS[report.level],
+            name=f'wheel impact load detector: axle {report.axle}',
+            message=report.line(), hardware_id='wheelflat_ros')
+        status.values = [KeyValue(key=key, value=_text(value))
+                         for key, value in [('passage', info.index)] + report.key_values()]
+        out.status.append(status)
+    return out
+
+
 def set_stamp(time_msg, ns: int) -> None:
     """Set a builtin_interfaces/Time message in place from integer nanoseconds."""
     time_msg.sec = ns // 1_000_000_000
@@ -66,18 +95,17 @@ class TopicPublishers:
     The messages are filled from :func:`.sampling.constant_fields` once and
     from :func:`.sampling.topic_fields` per sample, the mapping the bag
     writer uses too; the topics are :func:`.sampling.sample_topics` of
-    ``n_wheels``.
+    ``topics`` (a :class:`.sampling.TopicSet`).
     """
 
-    def __init__(self, node, plan: SamplingPlan, instrumented: Sequence[int],
-                 publish_clock: bool, n_wheels: int = 1):
+    def __init__(self, node, plan: SamplingPlan, topics: TopicSet, publish_clock: bool):
         qos = publisher_qos(plan)
         self.clock = node.create_publisher(Clock, TOPIC_CLOCK, qos) if publish_clock else None
         self._clock = Clock()
-        constants = constant_fields(instrumented, n_wheels)
-        types = topic_types(n_wheels)
+        constants = constant_fields(topics)
+        types = topic_types(topics)
         self._topics = []           # (topic, publisher, message) in sample_topics order
-        for topic in sample_topics(n_wheels):
+        for topic in sample_topics(topics):
             cls = TYPE_CLASSES[types[topic]]
             msg = cls()
             for path, value in constants[topic].items():

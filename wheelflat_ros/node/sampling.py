@@ -36,6 +36,15 @@ installed) share its one mapping from a sample to message fields,
 :func:`topic_fields` and :func:`constant_fields`, and the topic set
 :func:`sample_topics`.
 
+The measuring site (:class:`TopicSet`): ``track/shear_bridges`` (the
+cribs' shear bridges), ``track/rail_accel_k`` (the rail-foot
+accelerometers, k = 1.. in the order of their parameter) and, with
+``sensor_model: daq``, the peak-hold topics ``track/sleepers_peak`` and
+``track/shear_bridges_peak``.  With ``daq`` the measured channels (the
+load cells' pad forces, the shear bridges, the axlebox's and the rail's
+accelerations) are those of the acquisition chain
+(:mod:`wheelflat_ros.wayside.acquisition`); the rest stays exact.
+
 Axles: the quarter model has one wheel, the wagon four (axle 1 leading).
 The topics without an axle number (``wheel/contact_force``, ``axlebox/imu``,
 ``wheel/state``) carry axle 1; axles 2.. get ``axle_k/contact_force``,
@@ -63,6 +72,15 @@ TOPIC_SLEEPERS = 'track/sleepers'
 TOPIC_STATE = 'wheel/state'
 TOPIC_CLOCK = '/clock'
 TOPIC_DIAGNOSTICS = '/diagnostics'
+TOPIC_BRIDGES = 'track/shear_bridges'
+TOPIC_SLEEPERS_PEAK = 'track/sleepers_peak'
+TOPIC_BRIDGES_PEAK = 'track/shear_bridges_peak'
+TOPIC_REPORT = 'site/passage_report'
+#: The topic of rail-foot accelerometer k >= 1 (``str.format(k=k)``) and its frame.
+RAIL_ACCEL_TOPIC = 'track/rail_accel_{k}'
+FRAME_RAIL_ACCEL = 'rail_accel_{k}'
+#: Most rail-foot accelerometers the topic names are matched for (bags/live).
+MAX_RAIL_ACCELEROMETERS = 100
 
 FRAME_CONTACT = 'wheel_contact'
 FRAME_AXLEBOX = 'axlebox'
@@ -95,6 +113,30 @@ WHEEL_STATE_NAMES = (
 )
 
 
+class TopicSet(NamedTuple):
+    """What decides the sample topics of a run: the vehicle and the site's sensors."""
+
+    instrumented: tuple = ()      # sleepers (1-based) with a load cell: track/sleepers
+    n_wheels: int = 1
+    bridge_cribs: tuple = ()      # cribs with a shear bridge: track/shear_bridges
+    n_accelerometers: int = 0     # rail-foot accelerometers: track/rail_accel_k
+    peak_hold: bool = False       # sensor_model daq: the *_peak topics
+
+
+def topic_set(params) -> TopicSet:
+    """Return the :class:`TopicSet` of a resolved parameter set."""
+    return TopicSet(instrumented=tuple(params['instrumented_sleepers']),
+                    n_wheels=schema.axle_count(params),
+                    bridge_cribs=tuple(params['shear_bridge_cribs']),
+                    n_accelerometers=len(params['rail_accelerometer_positions_m']),
+                    peak_hold=params['sensor_model'] == 'daq')
+
+
+def _as_set(topics) -> TopicSet:
+    """A TopicSet, from itself or from a number of wheels (no site sensors)."""
+    return topics if isinstance(topics, TopicSet) else TopicSet(n_wheels=topics)
+
+
 class SamplingPlan(NamedTuple):
     """How solver steps become samples, /clock ticks and chunks."""
 
@@ -125,8 +167,10 @@ def sampling_plan(params) -> SamplingPlan:
     per_clock = max(1, int(math.floor(CLOCK_PERIOD_S / dt + 1e-9)))
     clock_step = k * (per_clock // k) if k <= per_clock else per_clock
     chunk = max(1, int(round(CHUNK_S / dt)))
+    # the acquisition chain (sensor_model daq) filters every solver step
+    record_step = 1 if params['sensor_model'] == 'daq' else math.gcd(k, clock_step)
     return SamplingPlan(dt=dt, sample_step=k, clock_step=clock_step,
-                        record_step=math.gcd(k, clock_step), chunk_steps=chunk,
+                        record_step=record_step, chunk_steps=chunk,
                         rate_hz=1.0 / (k * dt), requested_hz=rate)
 
 
@@ -171,6 +215,9 @@ CHUNK_FIELDS = (
     'newton_max',       # and their maximum
     'markers',          # (stamp ns, markers.Shapes) of the state at its end, or None
     'axles',            # per axle 2..n: {wheel channel: column} (empty for one wheel)
+    'pad_force_peak',   # daq: peak-hold of the load cells per sample interval, else None
+    'rail_shear_force_peak',   # daq: and of the shear bridges
+    'report',           # the last chunk of a passage: the site's report (wayside.report)
 )
 
 
@@ -255,7 +302,7 @@ def _wheel_channels(record, pick) -> Dict[str, object]:
 
 def make_chunk(record, passage_first_step: int, info: PassageInfo, plan: SamplingPlan,
                sleepers: Sequence[int], final: bool, solver_wall_s: float,
-               solver_steps: int) -> Chunk:
+               solver_steps: int, acquisition=None) -> Chunk:
     """Pick the samples and clock ticks of ``record``.
 
     ``record`` holds the solver steps on the grid of ``plan.record_step``;
@@ -263,7 +310,9 @@ def make_chunk(record, passage_first_step: int, info: PassageInfo, plan: Samplin
     step, so a row at passage time t is step passage_first_step + t / dt - 1;
     ``solver_steps`` counts all the steps the chunk advanced; ``sleepers``
     are the 0-based columns of the instrumented sleepers.  The Newton
-    statistics are those of the recorded steps.
+    statistics are those of the recorded steps.  With an ``acquisition``
+    (:class:`wheelflat_ros.wayside.acquisition.Acquisition`, fed every
+    solver step) the measured channels are its output (:func:`measured_channels`).
     """
     n = record.n_samples
     steps = passage_first_step + np.rint(record.t / plan.dt).astype(np.int64) - 1
@@ -271,17 +320,50 @@ def make_chunk(record, passage_first_step: int, info: PassageInfo, plan: Samplin
     ticks = np.nonzero(steps % plan.clock_step == 0)[0]
     stamps_ns = info.start_ns + np.rint(record.t * 1e9).astype(np.int64)
     iterations = record.newton_iterations
+    channels = picked_channels(record, pick, sleepers)
+    channels.update(pad_force_peak=None, rail_shear_force_peak=None)
+    if acquisition is not None:
+        measured_channels(channels, acquisition.measure(record, pick))
     return Chunk(
         info=info, final=final, stamps=stamps_ns[pick].tolist(),
         clock=stamps_ns[ticks].tolist(), steps=solver_steps, solver_wall_s=solver_wall_s,
         newton_sum=float(iterations.sum()) if n else 0.0,
-        newton_max=int(iterations.max()) if n else 0, markers=None,
-        **picked_channels(record, pick, sleepers))
+        newton_max=int(iterations.max()) if n else 0, markers=None, report=None,
+        **channels)
+
+
+def measured_channels(channels: dict, measured: dict) -> None:
+    """Put the acquisition chain's ``measured`` (Acquisition.measure) into ``channels``.
+
+    The load cells replace ``pad_force``, the bridges ``rail_shear_force``,
+    the rail accelerometers ``rail_acceleration``, and each axlebox
+    accelerometer the axlebox's (m_bg2's) column of its axle's
+    ``vehicle_acceleration``; the peak-hold values fill the ``*_peak`` fields.
+    """
+    channels['pad_force'], channels['pad_force_peak'] = measured['load_cell']
+    channels['rail_shear_force'], channels['rail_shear_force_peak'] = measured['shear_bridge']
+    channels['rail_acceleration'] = measured['rail_accelerometer'][0]
+    axlebox = measured['axlebox_accelerometer'][0]
+    wheels = [channels] + list(channels['axles'])
+    for k, wheel in enumerate(wheels):
+        vehicle = np.array(wheel['vehicle_acceleration'], dtype=np.float64)
+        vehicle[:, 1] = axlebox[:, k]
+        wheel['vehicle_acceleration'] = vehicle
 
 
 def sleeper_names(instrumented: Sequence[int]) -> List[str]:
     """``sleeper_NN`` (1-based, two digits at least) of each instrumented sleeper."""
     return [f'sleeper_{j:02d}' for j in instrumented]
+
+
+def crib_names(cribs: Sequence[int]) -> List[str]:
+    """``crib_NN`` of each crib with a shear bridge (crib k: between sleepers k and k+1)."""
+    return [f'crib_{k:02d}' for k in cribs]
+
+
+def rail_accel_topics(count: int) -> List[str]:
+    """``track/rail_accel_k`` of each rail-foot accelerometer, k = 1..count."""
+    return [RAIL_ACCEL_TOPIC.format(k=k) for k in range(1, count + 1)]
 
 
 #: Message type of each topic of one wheel (ROS 2 names, as rosbag2 and
@@ -292,6 +374,13 @@ TOPIC_TYPES = {
     TOPIC_SLEEPERS: 'sensor_msgs/msg/JointState',
     TOPIC_STATE: 'sensor_msgs/msg/JointState',
     TOPIC_CLOCK: 'rosgraph_msgs/msg/Clock',
+}
+#: Message type of each topic of the site (:class:`TopicSet`); track/rail_accel_k is an Imu.
+SITE_TOPIC_TYPES = {
+    TOPIC_BRIDGES: 'sensor_msgs/msg/JointState',
+    TOPIC_SLEEPERS_PEAK: 'sensor_msgs/msg/JointState',
+    TOPIC_BRIDGES_PEAK: 'sensor_msgs/msg/JointState',
+    RAIL_ACCEL_TOPIC: 'sensor_msgs/msg/Imu',
 }
 #: The sample topics of one wheel, in the order the node publishes a sample's messages.
 SAMPLE_TOPICS = (TOPIC_CONTACT, TOPIC_IMU, TOPIC_SLEEPERS, TOPIC_STATE)
@@ -309,34 +398,61 @@ def axle_topics(axle: int) -> Dict[str, str]:
     return {fmt.format(k=axle): base for fmt, base in AXLE_TOPIC_FORMATS}
 
 
-def sample_topics(n_wheels: int = 1) -> tuple:
-    """Return the sample topics of a vehicle of ``n_wheels`` wheels, in publishing order.
+def sample_topics(topics=1) -> tuple:
+    """Return the sample topics of a :class:`TopicSet` (or a number of wheels), in order.
 
     :data:`SAMPLE_TOPICS` (axle 1 and the sleepers), then the topics of axles
-    2..n_wheels (:func:`axle_topics`), axle by axle.
+    2..n_wheels (:func:`axle_topics`), axle by axle, then the site's:
+    the shear bridges, the rail accelerometers, the peak-hold topics.
     """
-    if not 1 <= n_wheels <= MAX_WHEELS:
-        raise ValueError(f'{n_wheels} wheels, allowed 1..{MAX_WHEELS}')
+    topics = _as_set(topics)
+    if not 1 <= topics.n_wheels <= MAX_WHEELS:
+        raise ValueError(f'{topics.n_wheels} wheels, allowed 1..{MAX_WHEELS}')
     out = list(SAMPLE_TOPICS)
-    for k in range(2, n_wheels + 1):
+    for k in range(2, topics.n_wheels + 1):
         out.extend(axle_topics(k))
+    if topics.bridge_cribs:
+        out.append(TOPIC_BRIDGES)
+    out.extend(rail_accel_topics(topics.n_accelerometers))
+    if topics.peak_hold:
+        out.append(TOPIC_SLEEPERS_PEAK)
+        if topics.bridge_cribs:
+            out.append(TOPIC_BRIDGES_PEAK)
     return tuple(out)
 
 
 def base_topic(topic: str) -> str:
-    """Return the topic of axle 1 (or the topic itself) whose messages ``topic`` mirrors."""
+    """Return the topic whose messages ``topic`` mirrors: axle 1's, the rail accelerometers'.
+
+    ``axle_k/imu`` gives ``axlebox/imu``, ``track/rail_accel_k`` gives
+    :data:`RAIL_ACCEL_TOPIC`; any other topic itself.
+    """
     for k in range(2, MAX_WHEELS + 1):
         base = axle_topics(k).get(topic)
         if base is not None:
             return base
+    head, _, number = topic.rpartition('_')
+    if head + '_{k}' == RAIL_ACCEL_TOPIC and number.isdigit() and not number.startswith('0'):
+        return RAIL_ACCEL_TOPIC
     return topic
 
 
-def topic_types(n_wheels: int = 1) -> Dict[str, str]:
-    """Return the message type of /clock and of every sample topic of ``n_wheels`` wheels."""
+def node_topic_type(topic: str) -> str:
+    """Return the message type of one of the node's topics ('' if it publishes none such).
+
+    ``topic`` as the node names it, or fully qualified in the root namespace.
+    """
+    if topic != TOPIC_CLOCK and topic.startswith('/'):
+        topic = topic[1:]
+    base = base_topic(topic)
+    return TOPIC_TYPES.get(base) or SITE_TOPIC_TYPES.get(base, '')
+
+
+def topic_types(topics=1) -> Dict[str, str]:
+    """Return the message type of /clock and of every sample topic of ``topics``."""
     out = dict(TOPIC_TYPES)
-    for topic in sample_topics(n_wheels)[len(SAMPLE_TOPICS):]:
-        out[topic] = TOPIC_TYPES[base_topic(topic)]
+    for topic in sample_topics(topics)[len(SAMPLE_TOPICS):]:
+        out[topic] = node_topic_type(topic)
     return out
 
 
@@ -349,24 +465,34 @@ def qos_depth(plan: SamplingPlan) -> int:
     return max(1000, 2 * plan.samples_per_chunk)
 
 
-def constant_fields(instrumented: Sequence[int],
-                    n_wheels: int = 1) -> Dict[str, Dict[str, object]]:
-    """Return, per sample topic, the fields every message of a run shares (by dotted path).
+def constant_fields(topics) -> Dict[str, Dict[str, object]]:
+    """Return, per sample topic of a :class:`TopicSet`, the fields its messages share.
 
-    Axle k >= 2's topics are axle 1's with the frames ``wheel_contact_k``
-    and ``axlebox_k``.
+    By dotted path.  Axle k >= 2's topics are axle 1's with the frames
+    ``wheel_contact_k`` and ``axlebox_k``; rail accelerometer k's frame is
+    ``rail_accel_k``.
     """
+    topics = _as_set(topics)
     no_orientation = [0.0] * 9
     no_orientation[0] = -1.0                      # REP 145: no orientation estimate
+    sleepers = sleeper_names(topics.instrumented)
     out = {
         TOPIC_CONTACT: {'header.frame_id': FRAME_CONTACT},
         TOPIC_IMU: {'header.frame_id': FRAME_AXLEBOX,
                     'orientation_covariance': no_orientation},
-        TOPIC_SLEEPERS: {'header.frame_id': FRAME_TRACK, 'name': sleeper_names(instrumented)},
+        TOPIC_SLEEPERS: {'header.frame_id': FRAME_TRACK, 'name': sleepers},
         TOPIC_STATE: {'header.frame_id': FRAME_TRACK, 'name': list(WHEEL_STATE_NAMES)},
+        TOPIC_BRIDGES: {'header.frame_id': FRAME_TRACK,
+                        'name': crib_names(topics.bridge_cribs)},
+        TOPIC_SLEEPERS_PEAK: {'header.frame_id': FRAME_TRACK, 'name': list(sleepers)},
+        TOPIC_BRIDGES_PEAK: {'header.frame_id': FRAME_TRACK,
+                             'name': crib_names(topics.bridge_cribs)},
     }
+    for k, topic in enumerate(rail_accel_topics(topics.n_accelerometers), start=1):
+        out[topic] = {'header.frame_id': FRAME_RAIL_ACCEL.format(k=k),
+                      'orientation_covariance': list(no_orientation)}
     frames = {TOPIC_CONTACT: FRAME_CONTACT_AXLE, TOPIC_IMU: FRAME_AXLEBOX_AXLE}
-    for k in range(2, n_wheels + 1):
+    for k in range(2, topics.n_wheels + 1):
         for topic, base in axle_topics(k).items():
             fields = dict(out[base])
             if base in frames:
@@ -376,7 +502,7 @@ def constant_fields(instrumented: Sequence[int],
             if 'orientation_covariance' in fields:
                 fields['orientation_covariance'] = list(no_orientation)
             out[topic] = fields
-    return out
+    return {topic: out[topic] for topic in sample_topics(topics)}
 
 
 def topic_fields(chunk: Chunk) -> Dict[str, Dict[str, np.ndarray]]:
@@ -386,7 +512,8 @@ def topic_fields(chunk: Chunk) -> Dict[str, Dict[str, np.ndarray]]:
     sample of ``chunk``: 1-D for a float64 field, 2-D for a float64 sequence.
     Every other field is :func:`constant_fields` or 0; the stamp is the
     sample's (``chunk.stamps``).  Units are the record's (docs/NODE.md).
-    The topics are those of :func:`sample_topics` for the chunk's wheels.
+    The topics are those of :func:`sample_topics` for the chunk's wheels
+    and sensors (the site's only where the chunk has their channels).
     """
     axle_1 = {name: getattr(chunk, name) for name in WHEEL_CHANNELS}
     out = _wheel_fields(chunk, axle_1, 1)
@@ -399,6 +526,26 @@ def topic_fields(chunk: Chunk) -> Dict[str, Dict[str, np.ndarray]]:
         fields = _wheel_fields(chunk, wheel, k)
         for topic, base in axle_topics(k).items():
             out[topic] = fields[base]
+    out.update(_site_fields(chunk))
+    return out
+
+
+def _site_fields(chunk: Chunk) -> Dict[str, Dict[str, np.ndarray]]:
+    """Return the fields of the site's topics that ``chunk`` has channels for."""
+    out = {}
+    shear = np.asarray(chunk.rail_shear_force, dtype=np.float64)
+    if shear.ndim == 2 and shear.shape[1]:
+        out[TOPIC_BRIDGES] = {'effort': shear}
+    accel = np.asarray(chunk.rail_acceleration, dtype=np.float64)
+    for k, topic in enumerate(rail_accel_topics(accel.shape[1] if accel.ndim == 2 else 0)):
+        # REP 145 as for the axlebox: +g upwards at rest
+        out[topic] = {'linear_acceleration.z': accel[:, k] + chunk.info.gravity_mps2}
+    if chunk.pad_force_peak is not None:
+        out[TOPIC_SLEEPERS_PEAK] = {'effort': np.asarray(chunk.pad_force_peak,
+                                                         dtype=np.float64)}
+    if chunk.rail_shear_force_peak is not None and shear.ndim == 2 and shear.shape[1]:
+        out[TOPIC_BRIDGES_PEAK] = {'effort': np.asarray(chunk.rail_shear_force_peak,
+                                                        dtype=np.float64)}
     return out
 
 

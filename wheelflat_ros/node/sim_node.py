@@ -145,13 +145,16 @@ class TrackSimNode(Node):
         self.plan = publishing.sampling_plan(values)
         self._columns = [j - 1 for j in values['instrumented_sleepers']]
         self._topics = publishing.TopicPublishers(self, self.plan,
-                                                  values['instrumented_sleepers'],
-                                                  values['publish_clock'],
-                                                  schema.axle_count(values))
+                                                  publishing.topic_set(values),
+                                                  values['publish_clock'])
         self._diagnostics = self.create_publisher(DiagnosticArray,
                                                   publishing.TOPIC_DIAGNOSTICS, 10)
         self._markers = self.create_publisher(MarkerArray, markers.TOPIC_MARKERS, 2)
         self._marker_taken = -math.inf      # wall time of the last markers snapshot
+        self._report = self.create_publisher(DiagnosticArray, publishing.TOPIC_REPORT,
+                                             publishing.report_qos())
+        self._acquisition = None            # sensor_model daq: the solver thread's chain
+        self._reporter = None               # the solver thread's passage report
         self._queue: 'queue.Queue[publishing.Chunk]' = queue.Queue(maxsize=QUEUE_CHUNKS)
         self._stop = threading.Event()
         self._threads: List[threading.Thread] = []
@@ -452,7 +455,16 @@ class TrackSimNode(Node):
     def _run_passage(self, cursor: '_Cursor', passage) -> None:
         """Run ``passage`` chunk by chunk onto the queue; a solver error ends it."""
         from ..solver.simulation import SolverError
+        from ..wayside.report import PassageReporter
         info = self._passage_info(cursor, passage)
+        self._reporter = PassageReporter(cursor.active, cursor.sim.model,
+                                         passage.static_contact_forces)
+        if self._acquisition is None:
+            # its settings are read-only: one chain, its filters running on
+            # across passages and model rebuilds, as a site's acquisition unit
+            from ..wayside.acquisition import acquisition_for
+            self._acquisition = acquisition_for(cursor.active, cursor.sim.model,
+                                                self.plan.rate_hz, self._columns)
         first_step = cursor.step
         last_t = 0.0                     # passage time at the end of the last good chunk
         failed = False
@@ -499,8 +511,11 @@ class TrackSimNode(Node):
         if done == 0:
             return None
         chunk = publishing.make_chunk(record, first_step, info, plan, self._columns,
-                                      passage.done, wall, done)
+                                      passage.done, wall, done, self._acquisition)
         chunk.markers = self._marker_shapes(passage, info, values)
+        self._reporter.add(record, chunk)
+        if passage.done:
+            chunk.report = self._reporter.reports()
         return chunk
 
     def _marker_shapes(self, passage, info: publishing.PassageInfo, values: Dict[str, Any]):
@@ -588,6 +603,9 @@ class TrackSimNode(Node):
             stats.passages_done += int(chunk.final)
             stats.lag_s = schedule.lag_s
             stats.restarts += schedule.restarts - restarts
+        if chunk.report is not None:
+            self._report.publish(publishing.report_array(chunk.report, chunk.info,
+                                                         last_ns))
         if chunk.markers is not None:
             stamp_ns, shapes = chunk.markers
             self._markers.publish(markers.marker_array(shapes, stamp_ns, publishing.FRAME_TRACK))

@@ -70,15 +70,15 @@ from .record import (COL_CONTACT_FORCE, COL_CONTACT_LENGTH, COL_FLAT_ANGLE,
                      COL_FRICTION_FORCE, COL_FRICTION_TORQUE, COL_MAX_PENETRATION,
                      COL_NEWTON_ITERATIONS, COL_RAIL_DISPLACEMENT, COL_RAIL_IRREGULARITY, COL_T,
                      COL_VEHICLE_ACCELERATION, COL_VEHICLE_DISPLACEMENT, COL_VEHICLE_VELOCITY,
-                     COL_WHEEL_POSITION, N_VEHICLE, SLEEPER_DISPLACEMENT, SLEEPER_PAD_FORCE,
-                     SLEEPER_VELOCITY, STEP_COLUMNS, WHEEL_COLUMNS)
+                     COL_WHEEL_POSITION, N_PER_SLEEPER, N_VEHICLE, SLEEPER_DISPLACEMENT,
+                     SLEEPER_PAD_FORCE, SLEEPER_VELOCITY, STEP_COLUMNS, WHEEL_COLUMNS)
 from .substructure import solve, solve_work, SolveWork, substructure, Substructure, \
     track_partition
 from ..model.compiled import Csr, Model, to_scipy
 from ..model.contact import (candidate_range, contact_law, friction_outputs, law_forces,
                              pad_force, pad_law, rail_reach, screened_points,
                              window_geometry, window_trend, WindowGeometry)
-from ..model.rail import rail_displacement_at
+from ..model.rail import element_shear, rail_displacement_at
 from ..model.rail_surface import unevenness_at
 
 BETA = 0.25
@@ -948,11 +948,32 @@ def chain_point(chain, first_vehicle, w, k, x):
 
 
 @numba.njit(cache=True, nogil=True, fastmath={'contract'}, inline='always')
+def write_rail_sensors(row, model, first, u, a):
+    """Write the site's rail sensors into ``row`` from column ``first`` on.
+
+    Each shear bridge reads EI w''' at its crib (the mean of the elements
+    either side when it stands on a node), each rail-foot accelerometer the
+    rail's w_tt at its x from the Hermite interpolation of the accelerations.
+    """
+    n_b = model.bridge_elements.shape[0]
+    for b in range(n_b):
+        row[first + b] = 0.5 * (
+            element_shear(model.poly_n, u, model.bridge_elements[b, 0],
+                          model.bending_stiffness, model.element_length)
+            + element_shear(model.poly_n, u, model.bridge_elements[b, 1],
+                            model.bending_stiffness, model.element_length))
+    for i in range(model.accelerometer_x.shape[0]):
+        row[first + n_b + i] = rail_displacement_at(model.poly_n, a, model.accelerometer_x[i],
+                                                    model.element_length, model.n_elements)
+
+
+@numba.njit(cache=True, nogil=True, fastmath={'contract'}, inline='always')
 def write_record(row, model, win, t, x_lead, iterations, u, v, a):
     """Write one record row (solver.record's layout): the virtual sensors of a step.
 
     Per wheel: ``win.contact`` (contact force, largest penetration, points in
-    contact), ``win.friction`` (force, torque), its flat angle ``win.beta``.
+    contact), ``win.friction`` (force, torque), its flat angle ``win.beta``;
+    then the sleepers and the rail sensors (:func:`write_rail_sensors`).
     """
     ns = model.n_sleepers
     n_w = model.n_wheels
@@ -988,6 +1009,7 @@ def write_record(row, model, win, t, x_lead, iterations, u, v, a):
         row[pad_cols + j] = pad_force(pads, j, u, v)
         row[sleepers_u + j] = u[pads.sleeper[j]]
         row[sleepers_v + j] = v[pads.sleeper[j]]
+    write_rail_sensors(row, model, first + N_PER_SLEEPER * ns, u, a)
 
 
 @numba.njit(cache=True, nogil=True, fastmath={'contract'}, inline='always')

@@ -21,8 +21,11 @@ columns are laid out once, here, by :data:`CHANNELS`: the module constants
 it.  A row is: the channels of the step (width 1), then one block of
 :data:`WHEEL_COLUMNS` per wheel, axle 1 first (width 'W': one column;
 width 'V': four, the chain m_bg1..m_bg4 seen from that wheel, model.vehicle),
-then the channels of width 'S', one column per sleeper.  ``COL_*`` of a
-wheel channel is its column inside the block.  Units are SI; forces are
+then the channels of width 'S', one column per sleeper, then those of
+the site's rail sensors: width 'B', one column per shear bridge, and width
+'A', one column per rail-foot accelerometer (their counts come from the
+parameters, :func:`wheelflat_ros.model.compiled.compile_model`).  ``COL_*``
+of a wheel channel is its column inside the block.  Units are SI; forces are
 compression positive; vertical displacements, velocities and accelerations
 are positive upwards.
 """
@@ -39,7 +42,8 @@ class Channel(NamedTuple):
     """One recorded quantity."""
 
     name: str
-    width: object       # 1 (per step), 'W' (per wheel), 'V' (m_bg1..4 per wheel), 'S'
+    width: object       # 1 (per step), 'W' (per wheel), 'V' (m_bg1..4 per wheel), 'S',
+    #                     'B' (per shear bridge), 'A' (per rail accelerometer)
     unit: str
     meaning: str
 
@@ -69,9 +73,16 @@ CHANNELS = (
     Channel('pad_force', 'S', 'N', 'rail-pad force at each sleeper (compression positive)'),
     Channel('sleeper_displacement', 'S', 'm', 'displacement of each sleeper'),
     Channel('sleeper_velocity', 'S', 'm/s', 'velocity of each sleeper'),
+    Channel('rail_shear_force', 'B', 'N', "shear force EI w''' in the rail at each shear "
+            'bridge (a crib centre; positive when the rail ahead pushes the rail behind '
+            'down)'),
+    Channel('rail_acceleration', 'A', 'm/s^2', 'vertical acceleration of the rail at each '
+            'rail-foot accelerometer'),
 )
 
-_ORDER = {1: 0, 'W': 1, 'V': 1, 'S': 2}
+_ORDER = {1: 0, 'W': 1, 'V': 1, 'S': 2, 'B': 3, 'A': 4}
+#: The channels whose width is a count of the site's sensors, with that count's name.
+SENSOR_WIDTHS = {'B': 'n_bridges', 'A': 'n_accelerometers'}
 
 
 def _offsets():
@@ -84,6 +95,9 @@ def _offsets():
         last = _ORDER[ch.width]
         if ch.width == 'S':
             per_sleeper.append(ch.name)
+        elif ch.width in SENSOR_WIDTHS:
+            if sum(c.width == ch.width for c in CHANNELS) != 1:
+                raise ValueError(f'record width {ch.width!r} must have one channel')
         elif ch.width == 1:
             offsets[ch.name] = step_cols
             step_cols += 1
@@ -116,6 +130,7 @@ COL_VEHICLE_ACCELERATION = _OFFSETS['vehicle_acceleration']
 SLEEPER_PAD_FORCE = PER_SLEEPER.index('pad_force')
 SLEEPER_DISPLACEMENT = PER_SLEEPER.index('sleeper_displacement')
 SLEEPER_VELOCITY = PER_SLEEPER.index('sleeper_velocity')
+N_PER_SLEEPER = len(PER_SLEEPER)
 
 
 def first_sleeper_column(n_wheels: int) -> int:
@@ -123,12 +138,24 @@ def first_sleeper_column(n_wheels: int) -> int:
     return STEP_COLUMNS + n_wheels * WHEEL_COLUMNS
 
 
-def channel_layout(n_sleepers: int, n_wheels: int = 1, wheel: int = 0) -> Dict[str, slice]:
+def first_bridge_column(n_sleepers: int, n_wheels: int) -> int:
+    """Column of the first shear bridge (width 'B'); the accelerometers follow the bridges."""
+    return first_sleeper_column(n_wheels) + len(PER_SLEEPER) * n_sleepers
+
+
+def channel_layout(n_sleepers: int, n_wheels: int = 1, wheel: int = 0, n_bridges: int = 0,
+                   n_accelerometers: int = 0) -> Dict[str, slice]:
     """Column slice of each channel in a record row, the wheel channels of ``wheel``."""
     layout = {}
     block = STEP_COLUMNS + wheel * WHEEL_COLUMNS
+    bridges = first_bridge_column(n_sleepers, n_wheels)
     for ch in CHANNELS:
-        if ch.width == 'S':
+        if ch.width == 'B':
+            layout[ch.name] = slice(bridges, bridges + n_bridges)
+        elif ch.width == 'A':
+            layout[ch.name] = slice(bridges + n_bridges,
+                                    bridges + n_bridges + n_accelerometers)
+        elif ch.width == 'S':
             first = first_sleeper_column(n_wheels) + PER_SLEEPER.index(ch.name) * n_sleepers
             layout[ch.name] = slice(first, first + n_sleepers)
         elif ch.width == 1:
@@ -139,16 +166,25 @@ def channel_layout(n_sleepers: int, n_wheels: int = 1, wheel: int = 0) -> Dict[s
     return layout
 
 
-def n_columns(n_sleepers: int, n_wheels: int = 1) -> int:
+def n_columns(n_sleepers: int, n_wheels: int = 1, n_bridges: int = 0,
+              n_accelerometers: int = 0) -> int:
     """Width of one record row."""
-    return first_sleeper_column(n_wheels) + len(PER_SLEEPER) * n_sleepers
+    return first_bridge_column(n_sleepers, n_wheels) + n_bridges + n_accelerometers
+
+
+def record_sizes(model) -> Dict[str, int]:
+    """Return the sizes of a record row of ``model`` (a compiled Model), as keywords."""
+    return dict(n_sleepers=model.n_sleepers, n_wheels=model.n_wheels,
+                n_bridges=model.bridge_elements.shape[0],
+                n_accelerometers=model.accelerometer_x.shape[0])
 
 
 class Record(namedtuple('Record', [ch.name for ch in CHANNELS])):
     """Named views on record rows, one field per channel, one row per recorded step.
 
     Scalar channels are 1-D; vehicle channels are (n, 4), sleeper channels
-    (n, n_sleepers).  The wheel channels are those of one wheel, axle 1's
+    (n, n_sleepers), the rail sensors' (n, n_bridges) and (n,
+    n_accelerometers).  The wheel channels are those of one wheel, axle 1's
     unless the record was taken with :meth:`axle`: for the quarter model,
     its only wheel.
     """
@@ -157,20 +193,31 @@ class Record(namedtuple('Record', [ch.name for ch in CHANNELS])):
 
     @classmethod
     def from_rows(cls, rows: np.ndarray, n_sleepers: int, n_wheels: int = 1,
-                  wheel: int = 0) -> 'Record':
+                  wheel: int = 0, n_bridges: int = 0, n_accelerometers: int = 0) -> 'Record':
         """Wrap a (n_steps, n_columns) array; scalar channels become 1-D views."""
-        if rows.ndim != 2 or rows.shape[1] != n_columns(n_sleepers, n_wheels):
-            raise ValueError(f'record rows must have {n_columns(n_sleepers, n_wheels)} '
-                             f'columns for {n_sleepers} sleepers and {n_wheels} wheels, '
-                             f'not shape {rows.shape}')
+        width = n_columns(n_sleepers, n_wheels, n_bridges, n_accelerometers)
+        if rows.ndim != 2 or rows.shape[1] != width:
+            raise ValueError(f'record rows must have {width} columns for {n_sleepers} '
+                             f'sleepers, {n_wheels} wheels, {n_bridges} shear bridges and '
+                             f'{n_accelerometers} rail accelerometers, not shape {rows.shape}')
         if not 0 <= wheel < n_wheels:
             raise ValueError(f'wheel {wheel} does not exist, allowed 0..{n_wheels - 1}')
-        layout = channel_layout(n_sleepers, n_wheels, wheel)
+        layout = channel_layout(n_sleepers, n_wheels, wheel, n_bridges, n_accelerometers)
         record = cls(*[rows[:, layout[ch.name]][:, 0] if ch.width in (1, 'W')
                        else rows[:, layout[ch.name]] for ch in CHANNELS])
         record.__dict__.update(rows=rows, n_sleepers=n_sleepers, n_wheels=n_wheels,
-                               wheel=wheel)
+                               wheel=wheel, n_bridges=n_bridges,
+                               n_accelerometers=n_accelerometers)
         return record
+
+    @property
+    def sizes(self) -> Dict[str, int]:
+        """Return the sizes of the rows (:func:`record_sizes`)."""
+        d = self.__dict__
+        return dict(n_sleepers=self.pad_force.shape[1], n_wheels=self.n_wheels,
+                    n_bridges=d.get('n_bridges', self.rail_shear_force.shape[1]),
+                    n_accelerometers=d.get('n_accelerometers',
+                                           self.rail_acceleration.shape[1]))
 
     @property
     def n_samples(self) -> int:
@@ -193,7 +240,7 @@ class Record(namedtuple('Record', [ch.name for ch in CHANNELS])):
             raise ValueError(f'axle {number} does not exist, allowed 1..{self.n_wheels}')
         if 'rows' not in self.__dict__:
             return self
-        return Record.from_rows(self.rows, self.n_sleepers, self.n_wheels, number - 1)
+        return Record.from_rows(self.rows, wheel=number - 1, **self.sizes)
 
     def axles(self):
         """Return the record of every axle, axle 1 first."""
@@ -211,6 +258,6 @@ class Record(namedtuple('Record', [ch.name for ch in CHANNELS])):
         if records and all('rows' in r.__dict__ for r in records):
             first = records[0]
             return Record.from_rows(np.concatenate([r.rows for r in records]),
-                                    first.n_sleepers, first.n_wheels, first.wheel)
+                                    wheel=first.wheel, **first.sizes)
         return Record(*[np.concatenate([getattr(r, f) for r in records])
                         for f in Record._fields])

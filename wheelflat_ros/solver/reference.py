@@ -28,6 +28,7 @@ import scipy.sparse.linalg as spla
 from .newmark import BETA, GAMMA, newmark_matrix, nonlinear_set
 from ..model.compiled import to_scipy
 from ..model.contact import full_window, nonlinear_forces, pad_forces
+from ..model.rail import hermite_coefficients, shape, x_derivative
 
 
 def reference_steps(sim, n_steps, flat_angle_rad=None, tolerance=1e-12,
@@ -37,8 +38,9 @@ def reference_steps(sim, n_steps, flat_angle_rad=None, tolerance=1e-12,
     Returns a dict of t, contact_force (n, wheels), pad_force (n, n_sleepers,
     compression positive; a voided pad's only beyond its gap, as the node
     records it), vehicle_acceleration (n, wheels, 4: each wheel's chain
-    m_bg1..m_bg4, model.vehicle) and vehicle_unknowns (n, vehicle unknowns:
-    the accelerations).
+    m_bg1..m_bg4, model.vehicle), vehicle_unknowns (n, vehicle unknowns:
+    the accelerations), rail_shear_force (n, bridges) and rail_acceleration
+    (n, accelerometers) (:func:`rail_sensors`).
     """
     model = sim.model
     dt = sim.integrator.dt
@@ -55,7 +57,7 @@ def reference_steps(sim, n_steps, flat_angle_rad=None, tolerance=1e-12,
     a4, a5, a6 = GAMMA / (BETA * dt), GAMMA / BETA - 1, dt * (GAMMA / (2 * BETA) - 1)
     rates = (a4, model.damping_factor, model.pad_c)
     out = {'t': [], 'contact_force': [], 'pad_force': [], 'vehicle_acceleration': [],
-           'vehicle_unknowns': []}
+           'vehicle_unknowns': [], 'rail_shear_force': [], 'rail_acceleration': []}
     for step in range(1, n_steps + 1):
         t = step * dt
         x_lead = x0 + model.speed * t
@@ -103,4 +105,33 @@ def reference_steps(sim, n_steps, flat_angle_rad=None, tolerance=1e-12,
         out['pad_force'].append(pad_forces(model, u, v))
         out['vehicle_acceleration'].append(np.einsum('wkj,j->wk', model.chain, a[fv:]))
         out['vehicle_unknowns'].append(a[fv:].copy())
+        shear, accel = rail_sensors(model, u, a)
+        out['rail_shear_force'].append(shear)
+        out['rail_acceleration'].append(accel)
     return {k: np.array(val) for k, val in out.items()}
+
+
+def rail_sensors(model, u, a):
+    """The shear bridges' EI w''' and the rail accelerometers' w_tt, from the shape functions.
+
+    Evaluated with ``model.rail.shape`` and its third derivative taken anew
+    (not the kernel's tables): a bridge on a node reads the mean of the
+    elements either side, a point inside an element that element.
+    """
+    length = model.element_length
+    third = x_derivative(x_derivative(x_derivative(hermite_coefficients(length), length),
+                                      length), length)[:, 0]      # N_a''' (constants)
+    shear = np.empty(model.bridge_x.size)
+    for i, xb in enumerate(model.bridge_x):
+        xu = xb / length
+        node = int(round(xu))
+        sides = ([node - 1, node] if abs(xu - node) <= 1e-9 else [int(xu)])
+        sides = [min(max(e, 0), model.n_elements - 1) for e in sides]
+        shear[i] = np.mean([model.bending_stiffness * third @ u[2 * e:2 * e + 4]
+                            for e in sides])
+    accel = np.empty(model.accelerometer_x.size)
+    for i, xa in enumerate(model.accelerometer_x):
+        e = min(int(xa / length), model.n_elements - 1)
+        n, _, _ = shape(xa / length - e, length)
+        accel[i] = n @ a[2 * e:2 * e + 4]
+    return shear, accel

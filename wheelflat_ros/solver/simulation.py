@@ -30,7 +30,7 @@ import numpy as np
 
 from .newmark import (advance, make_integrator, make_work, new_state, State,
                       STATUS_NEWTON_FAILED, STATUS_OK)
-from .record import n_columns, Record
+from .record import n_columns, Record, record_sizes
 from .static import StaticSolver
 from ..model import irregularity
 from ..model.compiled import compile_model, Model
@@ -107,13 +107,13 @@ class Passage:
         if record_every < 1:
             raise ValueError('record_every must be at least 1')
         if self._chunk is None or self._chunk.shape[0] < n_steps:
-            self._chunk = np.empty((n_steps, n_columns(model.n_sleepers, model.n_wheels)))
+            self._chunk = np.empty((n_steps, n_columns(**record_sizes(model))))
         _, rows = advance(model, self.sim.integrator, self.state, self.sim.work, n_steps,
                           self.x_end, record_every, record_phase % record_every, self._chunk)
         status = int(self.state.status[0])
         if status != STATUS_OK:
             raise SolverError(self._failure(status))
-        return Record.from_rows(self._chunk[:rows].copy(), model.n_sleepers, model.n_wheels)
+        return Record.from_rows(self._chunk[:rows].copy(), **record_sizes(model))
 
     def _failure(self, status: int) -> str:
         t, res, its = self.state.status[1:4]
@@ -207,7 +207,7 @@ class Simulation:
                 progress(done, total)
         m = self.model
         record = Record.concatenate(pieces) if pieces else Record.from_rows(
-            np.empty((0, n_columns(m.n_sleepers, m.n_wheels))), m.n_sleepers, m.n_wheels)
+            np.empty((0, n_columns(**record_sizes(m)))), **record_sizes(m))
         return RunResult(self.params, self.model, record, passage.static_contact_force,
                          time.perf_counter() - t0, done, self.integrator.dt,
                          passage.static_contact_forces)

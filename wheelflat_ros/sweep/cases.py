@@ -92,7 +92,8 @@ def run_passages_with_bag(params: Mapping[str, Any], passages: int, bag_dir: str
     from ..analysis.summary import summarize
     from ..bags.record import record_plan
     from ..bags.writer import BagWriter
-    from ..node.sampling import make_chunk, passage_info
+    from ..node.sampling import make_chunk, passage_info, topic_set
+    from ..wayside.acquisition import acquisition_for
     from ..solver.record import Record
     from ..solver.simulation import RunResult, Simulation
 
@@ -100,8 +101,8 @@ def run_passages_with_bag(params: Mapping[str, Any], passages: int, bag_dir: str
     p = sim.params
     plan = record_plan(p)
     columns = [j - 1 for j in p['instrumented_sleepers']]
-    writer = BagWriter(bag_dir, plan, p['instrumented_sleepers'],
-                       publish_clock=p['publish_clock'], n_wheels=sim.model.n_wheels)
+    acquisition = acquisition_for(p, sim.model, plan.rate_hz, columns)
+    writer = BagWriter(bag_dir, plan, topic_set(p), publish_clock=p['publish_clock'])
     summaries, angles = [], []
     step, start_ns = 1, 0
     try:
@@ -129,7 +130,7 @@ def run_passages_with_bag(params: Mapping[str, Any], passages: int, bag_dir: str
                 final = done >= total or passage.done
                 chunk = make_chunk(_decimate(record, counts, first_step - 1, plan.record_step),
                                    first_step, info, plan, columns, final,
-                                   time.perf_counter() - began, advanced)
+                                   time.perf_counter() - began, advanced, acquisition)
                 writer.write_chunk(chunk)
                 writer.flush()
             record = Record.concatenate(pieces)

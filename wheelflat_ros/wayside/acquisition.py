@@ -1,0 +1,226 @@
+# Copyright 2026 The wheelflat_ros Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""The site's acquisition chain: from the model's exact values to measured samples.
+
+``sensor_model: ideal`` publishes the record's values picked at every k-th
+solver step (node.sampling).  ``daq`` runs each measured channel through
+what a real site's transducer and data acquisition unit do to it, at the
+solver's rate (the record of every step), in this order:
+
+1. the transducer: a sensitivity (gain) error and an offset, drawn once per
+   channel from ``sensor_seed`` uniformly within the kind's tolerances,
+   and the transducer's own band (a 2nd-order Butterworth low-pass at
+   ``*_bandwidth_hz``; 0 is a flat response);
+2. additive white noise of a one-sided density ``*_noise_density`` (unit
+   per square root of Hz: variance density^2 fs / 2 at the solver rate fs);
+3. the anti-alias filter: a Butterworth low-pass of ``daq_antialias_order``
+   at ``daq_antialias_cutoff_ratio`` times the published sample rate;
+4. decimation to the published samples (the same steps as ``ideal``);
+5. the ADC: ``daq_adc_bits`` over the kind's range +-``*_range``, a
+   mid-tread quantiser that clips at the range.
+
+Beside the decimated value, the force channels (load cells, shear bridges)
+get a *peak-hold* value per sample interval, as acquisition units offer:
+the value of largest magnitude of the oversampled stream after step 2 over
+the solver steps since the previous sample, through the same ADC.  It
+finds an impact's peak that the anti-alias filter flattens and that
+picked samples miss (docs/OUTPUTS.md, "The acquisition chain").
+
+Everything streams: the filters' states, the peak being held and the
+noise generators carry from one chunk to the next, so the result does not
+depend on how the steps are cut into chunks.  No ROS import.
+"""
+
+from typing import Dict, NamedTuple, Optional, Sequence
+
+import numpy as np
+from scipy import signal
+
+#: The measured channel kinds: (kind, record channel, parameter prefix, force).
+KINDS = (
+    ('load_cell', 'pad_force', 'load_cell', True),
+    ('shear_bridge', 'rail_shear_force', 'shear_bridge', True),
+    ('axlebox_accelerometer', 'vehicle_acceleration', 'axlebox_accel', False),
+    ('rail_accelerometer', 'rail_acceleration', 'rail_accel', False),
+)
+
+
+class KindSettings(NamedTuple):
+    """The acquisition settings of one channel kind, in SI units."""
+
+    range: float               # +- full scale of the ADC, in the channel's unit
+    noise_density: float       # one-sided, unit / sqrt(Hz)
+    gain_tolerance: float      # each channel's sensitivity error is drawn in +- this
+    offset_tolerance: float    # each channel's offset is drawn in +- this, unit
+    bandwidth_hz: float        # the transducer's -3 dB, 0 for a flat response
+
+
+def kind_settings(params, prefix: str) -> KindSettings:
+    """Return the settings of the kind whose parameters start with ``prefix`` (schema)."""
+    scale = 1e3 if prefix in ('load_cell', 'shear_bridge') else 1.0    # kN -> N
+    unit = 'kn' if scale == 1e3 else 'mps2'
+    noise_unit = 'n' if scale == 1e3 else 'mps2'
+    return KindSettings(
+        range=params[f'{prefix}_range_{unit}'] * scale,
+        noise_density=params[f'{prefix}_noise_{noise_unit}_rthz'],
+        gain_tolerance=params[f'{prefix}_gain_error'],
+        offset_tolerance=params[f'{prefix}_offset_{unit}'] * scale,
+        bandwidth_hz=params[f'{prefix}_bandwidth_hz'])
+
+
+def antialias_filter(params, rate_hz: float, fs_hz: float) -> np.ndarray:
+    """Return the anti-alias low-pass (second-order sections) at the solver rate ``fs_hz``."""
+    cutoff = params['daq_antialias_cutoff_ratio'] * rate_hz
+    return signal.butter(params['daq_antialias_order'], cutoff, fs=fs_hz, output='sos')
+
+
+def transducer_filter(bandwidth_hz: float, fs_hz: float) -> Optional[np.ndarray]:
+    """Return the transducer's band (2nd-order Butterworth), or None for a flat response.
+
+    A band at or above 0.45 fs cannot be represented at the solver rate and
+    is taken as flat.
+    """
+    if bandwidth_hz <= 0.0 or bandwidth_hz >= 0.45 * fs_hz:
+        return None
+    return signal.butter(2, bandwidth_hz, fs=fs_hz, output='sos')
+
+
+def quantise(x: np.ndarray, full_scale: float, bits: int) -> np.ndarray:
+    """Return ``x`` through a mid-tread ADC of ``bits`` over +-``full_scale`` (clipping)."""
+    lsb = 2.0 * full_scale / 2 ** bits
+    return np.clip(np.rint(x / lsb) * lsb, -full_scale, full_scale - lsb)
+
+
+class _Stream:
+    """One kind's channels through the chain, with the state carried between chunks."""
+
+    def __init__(self, settings: KindSettings, n_channels: int, antialias: np.ndarray,
+                 fs_hz: float, bits: int, seed: int, index: int, force: bool):
+        draw = np.random.default_rng([seed, index, 0])
+        self.gain = 1.0 + draw.uniform(-1.0, 1.0, n_channels) * settings.gain_tolerance
+        self.offset = draw.uniform(-1.0, 1.0, n_channels) * settings.offset_tolerance
+        self.noise = np.random.default_rng([seed, index, 1])
+        self.sigma = settings.noise_density * np.sqrt(0.5 * fs_hz)
+        self.sensor = transducer_filter(settings.bandwidth_hz, fs_hz)
+        self.antialias = antialias
+        self.settings = settings
+        self.bits = bits
+        self.force = force
+        self.n_channels = n_channels
+        self._sensor_zi = None
+        self._aa_zi = None
+        self._held = None          # the peak held since the last sample, per channel
+
+    def _filter(self, sos, x, which):
+        zi = getattr(self, which)
+        if zi is None:            # start from the steady state of the first value
+            zi = signal.sosfilt_zi(sos)[:, :, None] * x[0][None, None, :]
+        y, zi = signal.sosfilt(sos, x, axis=0, zi=zi)
+        setattr(self, which, zi)
+        return y
+
+    def run(self, exact: np.ndarray, pick: np.ndarray):
+        """Return (decimated, peak-hold or None) at the rows ``pick`` of ``exact`` (n, c)."""
+        if self.n_channels == 0 or exact.shape[0] == 0:
+            empty = np.empty((pick.size, self.n_channels))
+            return empty, (empty.copy() if self.force else None)
+        x = exact * self.gain + self.offset
+        if self.sensor is not None:
+            x = self._filter(self.sensor, x, '_sensor_zi')
+        if self.sigma > 0.0:
+            x = x + self.sigma * self.noise.standard_normal(x.shape)
+        measured = self._filter(self.antialias, x, '_aa_zi')[pick]
+        out = quantise(measured, self.settings.range, self.bits)
+        peak = self._peak_hold(x, pick) if self.force else None
+        return out, peak
+
+    def _peak_hold(self, x: np.ndarray, pick: np.ndarray) -> np.ndarray:
+        """The value of largest magnitude of ``x`` over each sample's interval, quantised."""
+        held = self._held
+        if pick.size == 0:
+            self._held = _extreme(held, _segment_extremes(x, np.array([0]))[0])
+            return np.empty((0, self.n_channels))
+        starts = np.concatenate(([0], pick[:-1] + 1))
+        peaks = _segment_extremes(x[:pick[-1] + 1], starts)
+        if held is not None:
+            peaks[0] = _extreme(held, peaks[0])
+        tail = x[pick[-1] + 1:]
+        self._held = _segment_extremes(tail, np.array([0]))[0] if len(tail) else None
+        return quantise(peaks, self.settings.range, self.bits)
+
+
+def _segment_extremes(x: np.ndarray, starts: np.ndarray) -> np.ndarray:
+    """Per segment of rows beginning at ``starts``: each column's value of largest magnitude."""
+    largest = np.maximum.reduceat(np.abs(x), starts, axis=0)
+    highest = np.maximum.reduceat(x, starts, axis=0)
+    return np.where(highest >= largest, highest, -largest)
+
+
+def _extreme(a: Optional[np.ndarray], b: np.ndarray) -> np.ndarray:
+    """Element-wise, the one of ``a`` and ``b`` of larger magnitude (``b`` without ``a``)."""
+    if a is None:
+        return b
+    return np.where(np.abs(a) >= np.abs(b), a, b)
+
+
+class Acquisition:
+    """The acquisition chain of one run, fed the record of every solver step.
+
+    ``sleepers`` are the 0-based columns of the instrumented sleepers (the
+    load cells); every shear bridge, axlebox and rail accelerometer of the
+    model is measured.  :meth:`measure` takes consecutive chunks.
+    """
+
+    def __init__(self, params, model, rate_hz: float, sleepers: Sequence[int]):
+        dt = params['time_step_s']
+        fs = 1.0 / dt
+        self.rate_hz = rate_hz
+        self.sleepers = list(sleepers)
+        aa = antialias_filter(params, rate_hz, fs)
+        counts = {'load_cell': len(self.sleepers),
+                  'shear_bridge': model.bridge_elements.shape[0],
+                  'axlebox_accelerometer': model.n_wheels,
+                  'rail_accelerometer': model.accelerometer_x.shape[0]}
+        self.streams: Dict[str, _Stream] = {}
+        for index, (kind, _, prefix, force) in enumerate(KINDS):
+            self.streams[kind] = _Stream(kind_settings(params, prefix), counts[kind], aa, fs,
+                                         params['daq_adc_bits'], params['sensor_seed'],
+                                         index, force)
+
+    def exact(self, record) -> Dict[str, np.ndarray]:
+        """Return the exact value of each kind's channels in ``record``, (n, channels)."""
+        return {
+            'load_cell': record.pad_force[:, self.sleepers],
+            'shear_bridge': record.rail_shear_force,
+            'axlebox_accelerometer': np.stack(
+                [axle.axlebox_acceleration for axle in record.axles()], axis=1),
+            'rail_accelerometer': record.rail_acceleration,
+        }
+
+    def measure(self, record, pick: np.ndarray) -> Dict[str, tuple]:
+        """Return, per kind, (measured, peak-hold or None) at the rows ``pick`` of ``record``.
+
+        ``record`` must hold every solver step since the previous call.
+        """
+        return {kind: self.streams[kind].run(values, pick)
+                for kind, values in self.exact(record).items()}
+
+
+def acquisition_for(params, model, rate_hz: float, sleepers: Sequence[int]
+                    ) -> Optional[Acquisition]:
+    """Return the run's :class:`Acquisition` under ``sensor_model: daq``, None if ideal."""
+    if params['sensor_model'] != 'daq':
+        return None
+    return Acquisition(params, model, rate_hz, sleepers)
