@@ -244,6 +244,17 @@ def write_outputs(out: str, result, summary: Dict[str, Any]) -> list:
     return write_staged(out, write)
 
 
+def site_report(result) -> List[Dict[str, Any]]:
+    """Return the measuring site's report of a run (summary.json's ``site_report``)."""
+    from .node.sampling import sampling_plan
+    from .wayside.report import run_report, summary_entries
+    statics = result.static_contact_forces
+    if statics is None:
+        statics = [result.static_contact_force]
+    return summary_entries(run_report(result.params, result.model, result.record, statics,
+                                      sampling_plan(result.params).sample_step))
+
+
 def format_summary(s: Dict[str, Any]) -> str:
     """Return the human-readable summary of a run printed by ``run``."""
     losses = ', '.join(f'{a:.5f}-{b:.5f}' for a, b in s['contact_loss_intervals_s'])
@@ -277,7 +288,18 @@ def format_summary(s: Dict[str, Any]) -> str:
                       f"({s['steps']} steps of {s['dt_s']:g} s, {s['n_dofs']} DOFs)"),
         ('real-time factor', f'{rtf:.2f} (simulated s per wall-clock s)'),
     ]
+    for entry in s.get('site_report', []):
+        rows.insert(-2, (f"site report, axle {entry['axle']}", _report_text(entry)))
     return '\n'.join(f'{label:<24}{value}' for label, value in rows)
+
+
+def _report_text(entry: Dict[str, Any]) -> str:
+    """One wheel's site report in the printed summary."""
+    if not entry['level']:
+        return 'not measured (the passage did not cross the shear bridges)'
+    return (f"{entry['level']}: peak {entry['peak_load_kN']:.1f} kN (truth "
+            f"{entry['truth_peak_load_kN']:.1f}), nominal {entry['mean_load_kN']:.1f} kN, "
+            f"ratio {entry['dynamic_ratio']:.2f}, {entry['speed_kmh']:.1f} km/h")
 
 
 def run_command(args) -> int:
@@ -315,6 +337,7 @@ def run_command(args) -> int:
     finally:
         bar.close()
     summary = summarize(result)
+    summary['site_report'] = site_report(result)
     try:
         names = write_outputs(out, result, summary)
     except OSError as exc:

@@ -41,6 +41,7 @@ flat's angle) so that a user sees the detector's error.  No ROS import.
 """
 
 import math
+from types import SimpleNamespace
 from typing import List, NamedTuple, Optional, Sequence
 
 import numpy as np
@@ -243,3 +244,37 @@ class PassageReporter:
             out.append(wheel_report(w + 1, t, x[:, w], shear, cells, self.site,
                                     self.thresholds, truth))
         return out
+
+
+def run_report(params, model, record, static_forces, sample_step: int) -> List[WheelReport]:
+    """Return the site's report of one offline passage from its record of every step.
+
+    The detector sees the samples the node would publish (every
+    ``sample_step``-th step from the passage's first), through a fresh
+    acquisition chain under ``sensor_model: daq``.
+    """
+    from .acquisition import acquisition_for
+    columns = [j - 1 for j in params['instrumented_sleepers']]
+    rate_hz = 1.0 / (sample_step * params['time_step_s'])
+    chain = acquisition_for(params, model, rate_hz, columns)
+    pick = np.nonzero((np.arange(record.n_samples) + 1) % sample_step == 0)[0]
+    axles = record.axles()
+    samples = SimpleNamespace(
+        n_samples=pick.size, t=record.t[pick], wheel_position=axles[0].wheel_position[pick],
+        axles=[{'wheel_position': a.wheel_position[pick]} for a in axles[1:]],
+        rail_shear_force=record.rail_shear_force[pick],
+        pad_force=record.pad_force[pick][:, columns])
+    if chain is not None:
+        measured = chain.measure(record, pick)
+        samples.pad_force = measured['load_cell'][0]
+        samples.rail_shear_force = measured['shear_bridge'][0]
+    reporter = PassageReporter(params, model, static_forces)
+    reporter.add(record, samples)
+    return reporter.reports()
+
+
+def summary_entries(reports: Sequence[WheelReport]) -> List[dict]:
+    """Return the reports as the offline summary's ``site_report``: one dict per wheel."""
+    return [dict([('level', r.level)] + [(k, None if isinstance(v, float) and
+                                          not math.isfinite(v) else v)
+                                         for k, v in r.key_values()]) for r in reports]
