@@ -41,9 +41,11 @@ CASES = [
     ({}, 2e-5, 1e-10),
     ({}, 1e-6, 1e-8),
     ({'elements_per_bay': 1, 'n_sleepers': 9, 'start_position_m': 1.0,
-      'end_position_m': 3.0, 'instrumented_sleepers': [4, 5]}, 5e-5, 1e-10),
+      'end_position_m': 3.0, 'instrumented_sleepers': [4, 5],
+      'shear_bridge_cribs': [3, 4, 5], 'rail_accelerometer_positions_m': [2.0]}, 5e-5, 1e-10),
     ({'elements_per_bay': 2, 'n_sleepers': 3, 'start_position_m': 0.3,
-      'end_position_m': 0.7, 'instrumented_sleepers': [2]}, 5e-5, 1e-10),
+      'end_position_m': 0.7, 'instrumented_sleepers': [2],
+      'shear_bridge_cribs': [1, 2], 'rail_accelerometer_positions_m': []}, 5e-5, 1e-10),
     ({'elements_per_bay': 3, 'voided_sleepers': [5, 6], 'rail_rayleigh_alpha_per_s': 4.0,
       'rail_rayleigh_beta_s': 2e-5}, 5e-5, 1e-10),
     # the wagon: four windows, the cross bands between them, voided pads between axles

@@ -63,6 +63,11 @@ def test_the_view_shows_what_arrived():
     assert 'pad force sleeper_28' in text and '55.0 kN' in text
     assert 'passage 3: 100 km/h, chord flat 100 mm' in text
     assert 'vehicle_model = quarter' in text and 'speed_kmh = 100.0' in text
+    assert 'no site report yet' in text
+    view.report_lines = ['passage 3, axle 1: peak 354.4 kN (truth 537.9), nominal 99.4 kN']
+    console = Console(width=100, record=True, file=open(os.devnull, 'w'))
+    console.print(view.render(100))
+    assert 'passage 3, axle 1: peak 354.4 kN (truth 537.9)' in console.export_text()
 
 
 def _env():

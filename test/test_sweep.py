@@ -290,7 +290,7 @@ def test_failing_case_is_recorded(tmp_path, capsys):
 def test_passages_and_bags(tmp_path):
     """--passages 2 --bags: a list of two summaries (two passages of one Simulation), a bag."""
     from wheelflat_ros import bags
-    from wheelflat_ros.analysis.summary import summarize
+    from wheelflat_ros.analysis.summary import run_summary
     from wheelflat_ros.cli import resolve_params
     from wheelflat_ros.solver.simulation import Simulation
     settings = SETTINGS + ['flat_angle_mode=random', 'random_seed=7']
@@ -302,7 +302,7 @@ def test_passages_and_bags(tmp_path):
     params = resolve_params(None, settings + ['speed_kmh=60'])
     assert cid == store.case_id(params, 2)
     sim = Simulation(params)
-    expected = [summarize(sim.run()) for _ in range(2)]
+    expected = [run_summary(sim.run()) for _ in range(2)]
     draws = np.random.default_rng(7).uniform(0.0, 2.0 * np.pi, size=2)
     summaries = json.loads((folder / 'summary.json').read_text())
     assert [_results(s) for s in summaries] == [_results(s) for s in expected]

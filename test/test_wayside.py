@@ -99,7 +99,7 @@ def test_a_bridge_reads_about_half_the_load_either_side_of_a_passing_wheel():
 # -- the acquisition chain ---------------------------------------------------------------
 
 def daq_params(**over):
-    """The defaults with the chain made exact unless ``over`` says otherwise."""
+    """Return the defaults with the chain made exact unless ``over`` says otherwise."""
     exact = {f'{prefix}_{name}': 0.0 for _, _, prefix, force in acquisition.KINDS
              for name in ('gain_error', 'bandwidth_hz')}
     for _, _, prefix, force in acquisition.KINDS:
@@ -149,8 +149,9 @@ def test_the_antialias_filter_attenuates_as_designed(f_hz):
     chain, record = load_cell_chain(params)
     t = np.arange(1, int(0.5 * FS) + 1) / FS
     x = 1e3 * np.sin(2 * np.pi * f_hz * t)
-    out = 1e-3 * np.concatenate([chain.measure(record(part), np.arange(len(part)))['load_cell'][0]
-                          for part in np.array_split(x, 7)])[:, 0]
+    parts = [chain.measure(record(part), np.arange(len(part)))['load_cell'][0]
+             for part in np.array_split(x, 7)]
+    out = 1e-3 * np.concatenate(parts)[:, 0]
     late = t > 0.3
     basis = np.column_stack((np.sin(2 * np.pi * f_hz * t[late]), np.cos(2 * np.pi * f_hz
                                                                           * t[late])))

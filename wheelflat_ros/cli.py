@@ -244,17 +244,6 @@ def write_outputs(out: str, result, summary: Dict[str, Any]) -> list:
     return write_staged(out, write)
 
 
-def site_report(result) -> List[Dict[str, Any]]:
-    """Return the measuring site's report of a run (summary.json's ``site_report``)."""
-    from .node.sampling import sampling_plan
-    from .wayside.report import run_report, summary_entries
-    statics = result.static_contact_forces
-    if statics is None:
-        statics = [result.static_contact_force]
-    return summary_entries(run_report(result.params, result.model, result.record, statics,
-                                      sampling_plan(result.params).sample_step))
-
-
 def format_summary(s: Dict[str, Any]) -> str:
     """Return the human-readable summary of a run printed by ``run``."""
     losses = ', '.join(f'{a:.5f}-{b:.5f}' for a, b in s['contact_loss_intervals_s'])
@@ -310,7 +299,7 @@ def run_command(args) -> int:
     # The solver (numba) and matplotlib load only when a run is due.
     from tqdm import tqdm
 
-    from .analysis.summary import summarize
+    from .analysis.summary import run_summary
     from .solver.simulation import Simulation, SolverError
 
     check_out_names(out, args.out, output_names())
@@ -336,8 +325,7 @@ def run_command(args) -> int:
         raise CommandError(f'the run failed: {exc}') from None
     finally:
         bar.close()
-    summary = summarize(result)
-    summary['site_report'] = site_report(result)
+    summary = run_summary(result)
     try:
         names = write_outputs(out, result, summary)
     except OSError as exc:

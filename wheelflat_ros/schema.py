@@ -490,7 +490,7 @@ PARAMETERS: Tuple[Parameter, ...] = (
 
 def _sensor_kind(prefix: str, what: str, force: bool, full_scale: float, noise: float,
                  gain: float, offset: float, bandwidth: float) -> Tuple[Parameter, ...]:
-    """The five acquisition parameters of one channel kind (sensor_model daq)."""
+    """Return the five acquisition parameters of one channel kind (sensor_model daq)."""
     unit, name_unit = ('kN', 'kn') if force else ('m/s^2', 'mps2')
     noise_unit, noise_name = ('N/sqrt(Hz)', 'n') if force else ('m/s^2/sqrt(Hz)', 'mps2')
     return (

@@ -181,3 +181,21 @@ def summarize(result) -> Dict[str, Any]:
         'sim_time_s': _time(t[-1]),
         'wall_time_s': float(result.wall_time_s),
     }
+
+
+def run_summary(result) -> Dict[str, Any]:
+    """Return summary.json of a run: :func:`summarize` and the site's report.
+
+    ``site_report`` is what the measuring site's detector reports of the
+    passage (wayside.report), from the samples the node would publish.
+    """
+    from ..node.sampling import sampling_plan
+    from ..wayside.report import run_report, summary_entries
+    summary = summarize(result)
+    statics = result.static_contact_forces
+    if statics is None:
+        statics = [result.static_contact_force]
+    summary['site_report'] = summary_entries(run_report(
+        result.params, result.model, result.record, statics,
+        sampling_plan(result.params).sample_step))
+    return summary

@@ -199,7 +199,7 @@ def compile_model(p, rail_profile=None, vehicle=None) -> Model:
 
 
 def crib_centres_m(p, cribs):
-    """x of the centre of each crib (crib k lies between sleepers k and k+1, 1-based) [m]."""
+    """Return the x of each crib's centre (crib k: between sleepers k and k+1, 1-based) [m]."""
     return np.array([(k - 0.5) * p['sleeper_spacing_m'] for k in cribs], dtype=np.float64)
 
 

@@ -120,7 +120,7 @@ def element_shear(poly_n, u, e, bending_stiffness, element_length):
 
 
 def bridge_elements(x, element_length, n_elements):
-    """The two rail elements whose shear a bridge at ``x`` reads, as an (n, 2) array.
+    """Return the two rail elements whose shear a bridge at ``x`` reads, as (n, 2).
 
     Inside an element, that element twice; on a node (within 1e-9 of an
     element), the elements on either side, whose mean is then the bridge's

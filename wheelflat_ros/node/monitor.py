@@ -16,8 +16,9 @@
 
 It subscribes, in the node's namespace, to the contact force and the pad
 forces (best effort: a slow terminal never holds the node back), to
-/diagnostics for the real-time factors and to /rosout for the node's line
-per passage, and asks the node's parameter service for its parameters every
+/diagnostics for the real-time factors, to site/passage_report (transient
+local: the last report even if it came before the monitor) and to /rosout
+for the node's line per passage, and asks the node's parameter service for its parameters every
 few seconds.  The screen (drawn with ``rich``) shows the contact force and
 the pad force of the middle instrumented sleeper as sparklines of the last
 seconds, each column the largest sample it covers, so that impacts stay
@@ -35,11 +36,11 @@ import os
 import select
 import sys
 import time
-from typing import Dict, Sequence
+from typing import Dict, List, Sequence
 
 from .. import cli
 from ..bags.place import StopSignals
-from .sampling import TOPIC_CONTACT, TOPIC_DIAGNOSTICS, TOPIC_SLEEPERS
+from .sampling import TOPIC_CONTACT, TOPIC_DIAGNOSTICS, TOPIC_REPORT, TOPIC_SLEEPERS
 
 #: Seconds of samples the sparklines show.
 HISTORY_S = 4.0
@@ -88,6 +89,7 @@ class MonitorView:
         self.level = ''
         self.message = ''
         self.passage_line = ''
+        self.report_lines: List[str] = []   # the site's last report, one line per wheel
         self.parameters: Dict[str, object] = {}
 
     @property
@@ -143,6 +145,8 @@ class MonitorView:
         return Panel(Group(
             status, Text(''), lines, Text(''),
             Text(self.passage_line or 'no passage finished yet', style='bold'), Text(''),
+            Panel(Text('\n'.join(self.report_lines) or 'no site report yet (a passage over '
+                       'the shear bridges gives one)'), title='site/passage_report'),
             Panel(params, title='parameters'),
             Text(f'the last {HISTORY_S:g} s of samples, each column the largest; q quits',
                  style='dim')), title=title)
@@ -304,6 +308,10 @@ class _Monitor:
                                  lambda m: self.view.add_sleepers(m.name, m.effort),
                                  qos_profile_sensor_data)
         node.create_subscription(DiagnosticArray, TOPIC_DIAGNOSTICS, self._diagnostics, 10)
+        report = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                            durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        node.create_subscription(DiagnosticArray, self.namespace + TOPIC_REPORT, self._report,
+                                 report)
         rosout = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
         node.create_subscription(Log, '/rosout', self._log, rosout)
@@ -338,6 +346,12 @@ class _Monitor:
                     int.from_bytes(status.level, 'little') if isinstance(status.level, bytes)
                     else int(status.level), '')
                 self.view.message = status.message
+
+    def _report(self, msg) -> None:
+        passage = next((kv.value for status in msg.status[:1] for kv in status.values
+                        if kv.key == 'passage'), '?')
+        self.view.report_lines = [f'passage {passage}, {status.message}'
+                                  for status in msg.status]
 
     def _log(self, msg) -> None:
         logger = self.fqn.strip('/').replace('/', '.')

@@ -112,7 +112,7 @@ class PassageTally:
 
 
 def report_words(reports) -> str:
-    """The site's report in a few words: its worst level and the largest measured peak."""
+    """Return the site's report in a few words: its worst level, the largest peak."""
     measured = [r for r in reports if r.level]
     if not measured:
         return 'site report: not measured'

@@ -133,7 +133,7 @@ def topic_set(params) -> TopicSet:
 
 
 def _as_set(topics) -> TopicSet:
-    """A TopicSet, from itself or from a number of wheels (no site sensors)."""
+    """Return a TopicSet, itself or that of a number of wheels (no site sensors)."""
     return topics if isinstance(topics, TopicSet) else TopicSet(n_wheels=topics)
 
 

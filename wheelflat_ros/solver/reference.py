@@ -112,7 +112,7 @@ def reference_steps(sim, n_steps, flat_angle_rad=None, tolerance=1e-12,
 
 
 def rail_sensors(model, u, a):
-    """The shear bridges' EI w''' and the rail accelerometers' w_tt, from the shape functions.
+    """Return the bridges' EI w''' and the rail accelerometers' w_tt from the shape functions.
 
     Evaluated with ``model.rail.shape`` and its third derivative taken anew
     (not the kernel's tables): a bridge on a node reads the mean of the

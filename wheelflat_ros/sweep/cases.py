@@ -20,7 +20,7 @@ it (so the entry flat angles are drawn from ``random_seed`` in order, as
 ``record --passages K`` and the node draw them), and writes the case
 directory through a temporary sibling (:func:`.store.begin_case`).  Without
 bags each passage is ``Simulation.run`` and its summary
-:func:`~wheelflat_ros.analysis.summary.summarize`, the code path of
+:func:`~wheelflat_ros.analysis.summary.run_summary`, the code path of
 ``wheelflat-sim run``.  With bags each passage is advanced once, recording
 every step: the summary comes from all the steps, the bag (``bag/``, the
 writer of ``wheelflat-sim record``) from the steps on the node's record
@@ -72,12 +72,12 @@ def _track_angles(sim, angles) -> None:
 
 def run_passages(params: Mapping[str, Any], passages: int):
     """Return the summaries and entry angles of ``passages`` passages (``run``'s code path)."""
-    from ..analysis.summary import summarize
+    from ..analysis.summary import run_summary
     from ..solver.simulation import Simulation
     sim = Simulation(dict(params))
     angles: list = []
     _track_angles(sim, angles)
-    summaries = [summarize(sim.run()) for _ in range(passages)]
+    summaries = [run_summary(sim.run()) for _ in range(passages)]
     return summaries, angles
 
 
@@ -89,7 +89,7 @@ def _decimate(record, counts: np.ndarray, phase: int, every: int):
 
 def run_passages_with_bag(params: Mapping[str, Any], passages: int, bag_dir: str):
     """Run the passages once, return their summaries and angles and write the bag."""
-    from ..analysis.summary import summarize
+    from ..analysis.summary import run_summary
     from ..bags.record import record_plan
     from ..bags.writer import BagWriter
     from ..node.sampling import make_chunk, passage_info, topic_set
@@ -137,7 +137,7 @@ def run_passages_with_bag(params: Mapping[str, Any], passages: int, bag_dir: str
             result = RunResult(p, sim.model, record, passage.static_contact_force,
                                time.perf_counter() - t0, done, sim.integrator.dt,
                                passage.static_contact_forces)
-            summaries.append(summarize(result))
+            summaries.append(run_summary(result))
             start_ns += int(round(last_t * 1e9))
         writer.set_custom_data('wheelflat_ros.complete', 'true')
         writer.close()

@@ -147,7 +147,7 @@ class _Stream:
         return out, peak
 
     def _peak_hold(self, x: np.ndarray, pick: np.ndarray) -> np.ndarray:
-        """The value of largest magnitude of ``x`` over each sample's interval, quantised."""
+        """Return the value of largest magnitude over each sample's interval, quantised."""
         held = self._held
         if pick.size == 0:
             self._held = _extreme(held, _segment_extremes(x, np.array([0]))[0])

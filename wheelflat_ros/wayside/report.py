@@ -94,7 +94,7 @@ class WheelReport(NamedTuple):
 
 
 def _plain(value):
-    """A number as a Python int or float (numpy's scalars print their type)."""
+    """Return a number as a Python int or float (numpy's scalars print their type)."""
     return int(value) if isinstance(value, (int, np.integer)) else float(value)
 
 
