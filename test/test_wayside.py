@@ -267,11 +267,12 @@ def test_the_adc_quantises_and_clips_at_its_range():
 def test_gain_and_offset_errors_are_drawn_within_their_tolerances():
     params = daq_params(load_cell_gain_error=0.02, load_cell_offset_kn=1.0)
     chain, record = load_cell_chain(params, n_channels=50)
-    stream = chain.streams['load_cell']
-    assert np.all(np.abs(stream.gain - 1.0) <= 0.02) and np.ptp(stream.gain) > 0.02
-    assert np.all(np.abs(stream.offset) <= 1e3) and np.ptp(stream.offset) > 1e3
+    cells = chain.columns['load_cell']
+    gain, offset = chain.gain[cells], chain.offset[cells]
+    assert np.all(np.abs(gain - 1.0) <= 0.02) and np.ptp(gain) > 0.02
+    assert np.all(np.abs(offset) <= 1e3) and np.ptp(offset) > 1e3
     out = chain.measure(record(np.full((2000, 50), 50e3)), np.arange(1999, 2000))
-    np.testing.assert_allclose(out['load_cell'][0][0], 50e3 * stream.gain + stream.offset,
+    np.testing.assert_allclose(out['load_cell'][0][0], 50e3 * gain + offset,
                                rtol=0, atol=1e-3)                       # lsb 4.7e-4 N
 
 

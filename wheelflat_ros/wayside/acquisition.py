@@ -45,6 +45,7 @@ depend on how the steps are cut into chunks.  No ROS import.
 
 from typing import Dict, NamedTuple, Optional, Sequence
 
+import numba
 import numpy as np
 from scipy import signal
 
@@ -103,64 +104,6 @@ def quantise(x: np.ndarray, full_scale: float, bits: int) -> np.ndarray:
     return np.clip(np.rint(x / lsb) * lsb, -full_scale, full_scale - lsb)
 
 
-class _Stream:
-    """One kind's channels through the chain, with the state carried between chunks."""
-
-    def __init__(self, settings: KindSettings, n_channels: int, antialias: np.ndarray,
-                 fs_hz: float, bits: int, seed: int, index: int, force: bool):
-        draw = np.random.default_rng([seed, index, 0])
-        self.gain = 1.0 + draw.uniform(-1.0, 1.0, n_channels) * settings.gain_tolerance
-        self.offset = draw.uniform(-1.0, 1.0, n_channels) * settings.offset_tolerance
-        self.noise = np.random.default_rng([seed, index, 1])
-        self.sigma = settings.noise_density * np.sqrt(0.5 * fs_hz)
-        self.sensor = transducer_filter(settings.bandwidth_hz, fs_hz)
-        self.antialias = antialias
-        self.settings = settings
-        self.bits = bits
-        self.force = force
-        self.n_channels = n_channels
-        self._sensor_zi = None
-        self._aa_zi = None
-        self._held = None          # the peak held since the last sample, per channel
-
-    def _filter(self, sos, x, which):
-        zi = getattr(self, which)
-        if zi is None:            # start from the steady state of the first value
-            zi = signal.sosfilt_zi(sos)[:, :, None] * x[0][None, None, :]
-        y, zi = signal.sosfilt(sos, x, axis=0, zi=zi)
-        setattr(self, which, zi)
-        return y
-
-    def run(self, exact: np.ndarray, pick: np.ndarray):
-        """Return (decimated, peak-hold or None) at the rows ``pick`` of ``exact`` (n, c)."""
-        if self.n_channels == 0 or exact.shape[0] == 0:
-            empty = np.empty((pick.size, self.n_channels))
-            return empty, (empty.copy() if self.force else None)
-        x = exact * self.gain + self.offset
-        if self.sensor is not None:
-            x = self._filter(self.sensor, x, '_sensor_zi')
-        if self.sigma > 0.0:
-            x = x + self.sigma * self.noise.standard_normal(x.shape)
-        measured = self._filter(self.antialias, x, '_aa_zi')[pick]
-        out = quantise(measured, self.settings.range, self.bits)
-        peak = self._peak_hold(x, pick) if self.force else None
-        return out, peak
-
-    def _peak_hold(self, x: np.ndarray, pick: np.ndarray) -> np.ndarray:
-        """Return the value of largest magnitude over each sample's interval, quantised."""
-        held = self._held
-        if pick.size == 0:
-            self._held = _extreme(held, _segment_extremes(x, np.array([0]))[0])
-            return np.empty((0, self.n_channels))
-        starts = np.concatenate(([0], pick[:-1] + 1))
-        peaks = _segment_extremes(x[:pick[-1] + 1], starts)
-        if held is not None:
-            peaks[0] = _extreme(held, peaks[0])
-        tail = x[pick[-1] + 1:]
-        self._held = _segment_extremes(tail, np.array([0]))[0] if len(tail) else None
-        return quantise(peaks, self.settings.range, self.bits)
-
-
 def _segment_extremes(x: np.ndarray, starts: np.ndarray) -> np.ndarray:
     """Per segment of rows beginning at ``starts``: each column's value of largest magnitude."""
     largest = np.maximum.reduceat(np.abs(x), starts, axis=0)
@@ -175,29 +118,96 @@ def _extreme(a: Optional[np.ndarray], b: np.ndarray) -> np.ndarray:
     return np.where(np.abs(a) >= np.abs(b), a, b)
 
 
+@numba.njit(cache=True, nogil=True)
+def sos_filter(sos, x, zi):
+    """Filter the columns of ``x`` (n, c) in place by the sections ``sos``; update ``zi``.
+
+    The transposed direct form II of each second-order section, as
+    scipy.signal.sosfilt computes it (``zi`` (sections, 2, c) as its ``zi``
+    along axis 0); compiled, because scipy's call costs some 200 us per
+    chunk whatever its size.
+    """
+    n, c = x.shape
+    for i in range(n):
+        for k in range(c):
+            v = x[i, k]
+            for s in range(sos.shape[0]):
+                b0, b1, b2 = sos[s, 0], sos[s, 1], sos[s, 2]
+                a1, a2 = sos[s, 4], sos[s, 5]
+                y = b0 * v + zi[s, 0, k]
+                zi[s, 0, k] = b1 * v - a1 * y + zi[s, 1, k]
+                zi[s, 1, k] = b2 * v - a2 * y
+                v = y
+            x[i, k] = v
+
+
+class _Filter:
+    """A low-pass on some columns, its state carried from one chunk to the next."""
+
+    def __init__(self, sos: np.ndarray, columns: np.ndarray):
+        self.sos = sos
+        self.columns = columns
+        self.zi = None
+
+    def run(self, x: np.ndarray) -> np.ndarray:
+        """Return ``x`` (n, columns) filtered; the first call starts from its first row's state."""
+        if self.zi is None:
+            self.zi = np.ascontiguousarray(signal.sosfilt_zi(self.sos)[:, :, None]
+                                           * x[0][None, None, :])
+        y = np.array(x, dtype=np.float64, order='C')
+        sos_filter(self.sos, y, self.zi)
+        return y
+
+
 class Acquisition:
     """The acquisition chain of one run, fed the record of every solver step.
 
     ``sleepers`` are the 0-based columns of the instrumented sleepers (the
     load cells); every shear bridge, axlebox and rail accelerometer of the
-    model is measured.  :meth:`measure` takes consecutive chunks.
+    model is measured.  All channels run side by side as the columns of one
+    array (:attr:`columns` says which are whose), so that each filter is one
+    call per chunk; each kind keeps its own random streams.  :meth:`measure`
+    takes consecutive chunks.
     """
 
     def __init__(self, params, model, rate_hz: float, sleepers: Sequence[int]):
-        dt = params['time_step_s']
-        fs = 1.0 / dt
+        fs = 1.0 / params['time_step_s']
         self.rate_hz = rate_hz
         self.sleepers = list(sleepers)
-        aa = antialias_filter(params, rate_hz, fs)
+        self.bits = params['daq_adc_bits']
         counts = {'load_cell': len(self.sleepers),
                   'shear_bridge': model.bridge_elements.shape[0],
                   'axlebox_accelerometer': model.n_wheels,
                   'rail_accelerometer': model.accelerometer_x.shape[0]}
-        self.streams: Dict[str, _Stream] = {}
-        for index, (kind, _, prefix, force) in enumerate(KINDS):
-            self.streams[kind] = _Stream(kind_settings(params, prefix), counts[kind], aa, fs,
-                                         params['daq_adc_bits'], params['sensor_seed'],
-                                         index, force)
+        self.columns: Dict[str, slice] = {}
+        gain, offset, sigma, full_scale, force, bands = [], [], [], [], [], {}
+        self._noise = []              # (kind's generator, its column count)
+        first = 0
+        for index, (kind, _, prefix, is_force) in enumerate(KINDS):
+            n = counts[kind]
+            settings = kind_settings(params, prefix)
+            self.columns[kind] = slice(first, first + n)
+            draw = np.random.default_rng([params['sensor_seed'], index, 0])
+            gain.append(1.0 + draw.uniform(-1.0, 1.0, n) * settings.gain_tolerance)
+            offset.append(draw.uniform(-1.0, 1.0, n) * settings.offset_tolerance)
+            sigma.append(np.full(n, settings.noise_density * np.sqrt(0.5 * fs)))
+            full_scale.append(np.full(n, settings.range))
+            force.append(np.full(n, is_force))
+            self._noise.append((np.random.default_rng([params['sensor_seed'], index, 1]), n))
+            band = settings.bandwidth_hz
+            if n and transducer_filter(band, fs) is not None:
+                bands.setdefault(band, []).extend(range(first, first + n))
+            first += n
+        self.gain, self.offset = np.concatenate(gain), np.concatenate(offset)
+        self.sigma, self.full_scale = np.concatenate(sigma), np.concatenate(full_scale)
+        self.force = np.nonzero(np.concatenate(force))[0]
+        self._transducers = [_Filter(transducer_filter(band, fs), np.array(cols))
+                             for band, cols in bands.items()]
+        self._antialias = _Filter(antialias_filter(params, rate_hz, fs), np.arange(first))
+        self._held = None             # the force channels' peak since the last sample
+        self.n_channels = first
+        sos_filter(self._antialias.sos, np.zeros((1, 1)), np.zeros((self._antialias.sos.shape[0],
+                                                                    2, 1)))   # compiled now
 
     def exact(self, record) -> Dict[str, np.ndarray]:
         """Return the exact value of each kind's channels in ``record``, (n, channels)."""
@@ -212,10 +222,46 @@ class Acquisition:
     def measure(self, record, pick: np.ndarray) -> Dict[str, tuple]:
         """Return, per kind, (measured, peak-hold or None) at the rows ``pick`` of ``record``.
 
-        ``record`` must hold every solver step since the previous call.
+        ``record`` must hold every solver step since the previous call; the
+        peak-hold is that of the force kinds (load cells, shear bridges).
         """
-        return {kind: self.streams[kind].run(values, pick)
-                for kind, values in self.exact(record).items()}
+        exact = self.exact(record)
+        n = record.pad_force.shape[0]
+        if n == 0 or self.n_channels == 0:
+            measured = np.empty((pick.size, self.n_channels))
+            peaks = np.empty((pick.size, self.force.size))
+        else:
+            x = np.concatenate([exact[kind] for kind, *_ in KINDS], axis=1)
+            x = x * self.gain + self.offset
+            for band in self._transducers:
+                x[:, band.columns] = band.run(x[:, band.columns])
+            x += np.concatenate([rng.standard_normal((n, count)) for rng, count in self._noise],
+                                axis=1) * self.sigma
+            measured = quantise(self._antialias.run(x)[pick], self.full_scale, self.bits)
+            peaks = quantise(self._peak_hold(x[:, self.force], pick),
+                             self.full_scale[self.force], self.bits)
+        out = {}
+        held = {int(c): i for i, c in enumerate(self.force)}
+        for kind, _, _, is_force in KINDS:
+            cols = self.columns[kind]
+            peak = (peaks[:, [held[c] for c in range(cols.start, cols.stop)]]
+                    if is_force else None)
+            out[kind] = (measured[:, cols], peak)
+        return out
+
+    def _peak_hold(self, x: np.ndarray, pick: np.ndarray) -> np.ndarray:
+        """Return the value of largest magnitude over each sample's interval (rows of ``pick``)."""
+        held = self._held
+        if pick.size == 0:
+            self._held = _extreme(held, _segment_extremes(x, np.array([0]))[0])
+            return np.empty((0, x.shape[1]))
+        starts = np.concatenate(([0], pick[:-1] + 1))
+        peaks = _segment_extremes(x[:pick[-1] + 1], starts)
+        if held is not None:
+            peaks[0] = _extreme(held, peaks[0])
+        tail = x[pick[-1] + 1:]
+        self._held = _segment_extremes(tail, np.array([0]))[0] if len(tail) else None
+        return peaks
 
 
 def acquisition_for(params, model, rate_hz: float, sleepers: Sequence[int]
