@@ -20,6 +20,7 @@ import numpy as np
 import pytest
 
 from wheelflat_ros import schema
+from wheelflat_ros.solver import record
 from wheelflat_ros.solver.reference import reference_steps
 from wheelflat_ros.solver.simulation import Simulation
 
@@ -90,3 +91,25 @@ def test_decimated_record_equals_every_kth_step():
     np.testing.assert_array_equal(force, full.contact_force[6::7])
     np.testing.assert_array_equal(pads, full.pad_force[6::7])
     assert passage.steps == 300
+
+
+def test_friction_only_where_asked_the_rest_of_every_row_as_ever():
+    # friction_every skips the friction outputs of the rows off its grid (NaN
+    # there); every other column, and the friction on the grid, are the full
+    # record's bit for bit, with a phase kept across chunks.
+    sim = Simulation(schema.resolve({'flat_angle_deg': 8.0}))
+    angle = math.radians(8.0)
+    full = sim.start_passage(angle).advance(300)
+    passage = sim.start_passage(angle)
+    parts = [passage.advance(n, record_every=1, record_phase=5, friction_every=4)
+             for n in (100, 13, 187)]
+    rows = np.concatenate([p.rows for p in parts])
+    on_grid = (np.arange(1, 301) + 5) % 4 == 0
+    layout = record.channel_layout(**full.sizes)
+    friction = np.zeros(rows.shape[1], dtype=bool)
+    for name in ('friction_force', 'friction_torque'):
+        friction[layout[name]] = True
+    np.testing.assert_array_equal(rows[:, ~friction], full.rows[:, ~friction])
+    np.testing.assert_array_equal(rows[on_grid][:, friction], full.rows[on_grid][:, friction])
+    assert np.all(np.isnan(rows[~on_grid][:, friction]))
+    assert np.abs(full.friction_force).max() > 0.0

@@ -256,7 +256,7 @@ def test_undamped_linear_run_conserves_energy():
     out = np.empty((500, n_columns(**record_sizes(model))))
     drift = []
     for _ in range(4):
-        assert advance(model, integ, state, sim.work, 500, 1e9, 1, 0, out) == (500, 500)
+        assert advance(model, integ, state, sim.work, 500, 1e9, 1, 0, 1, out) == (500, 500)
         drift.append(abs(energy(state) - e0) / scale)
     rec = Record.from_rows(out, **record_sizes(model))
     assert np.all(rec.contact_force == 0.0)

@@ -154,7 +154,7 @@ def test_every_channel_is_written_where_the_layout_says(rail):
         rows = np.full((1, record.n_columns(**record.record_sizes(sim.model))),
                        np.nan)                                      # unwritten stays NaN
         assert advance(sim.model, sim.integrator, passage.state, sim.work, 1, passage.x_end,
-                       1, 0, rows) == (1, 1)
+                       1, 0, 1, rows) == (1, 1)
         assert passage.state.status[0] == 0
         sim_record = record.Record.from_rows(rows, **record.record_sizes(sim.model))
         expected = _expected(sim, passage)

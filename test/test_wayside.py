@@ -363,3 +363,30 @@ def test_the_levels_switch_at_the_thresholds():
         ['OK', 'WARN', 'WARN', 'ERROR', 'ERROR']
     with pytest.raises(schema.ParameterError, match='report_error_kn'):
         schema.resolve({'report_warn_kn': 300.0, 'report_error_kn': 250.0})
+
+
+def test_the_compiled_filter_is_scipys():
+    """sos_filter is the transposed direct form II of scipy.signal.sosfilt, state included."""
+    sos = acquisition.antialias_filter(schema.resolve({}), RATE, FS)
+    rng = np.random.default_rng(3)
+    x, zi = rng.normal(size=(500, 7)), rng.normal(size=(sos.shape[0], 2, 7))
+    expected, zf = signal.sosfilt(sos, x, axis=0, zi=zi)
+    got, state = x.copy(), zi.copy()
+    acquisition.sos_filter(sos, got, state)
+    np.testing.assert_allclose(got, expected, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(state, zf, rtol=1e-12, atol=1e-12)
+
+
+def test_each_wagon_wheel_gets_its_report():
+    """The wagon with a flat on axle 3: four reports, axle 3's the largest peak."""
+    params = schema.resolve({'vehicle_model': 'wagon', 'axle_flat_lengths_mm': [0, 0, 100, 0]})
+    reports, _, _ = passage_report(params)
+    assert [r.axle for r in reports] == [1, 2, 3, 4]
+    assert all(r.level for r in reports)
+    peaks = [r.peak_load_kn for r in reports]
+    assert max(range(4), key=peaks.__getitem__) == 2
+    for r in reports:
+        assert r.speed_kmh == pytest.approx(100.0, rel=0.005)
+        assert r.mean_load_kn == pytest.approx(r.truth_mean_load_kn, rel=0.02)
+    for k in (0, 1, 3):                                  # the round wheels: near their load
+        assert reports[k].dynamic_ratio < 1.3

@@ -52,7 +52,8 @@ def passage_times(sim, params, chain):
     while not passage.done:
         t0 = time.perf_counter()
         before = passage.steps
-        record = passage.advance(plan.chunk_steps, record_every=plan.record_step)
+        record = passage.advance(plan.chunk_steps, record_every=plan.record_step,
+                                 friction_every=plan.sample_step)
         t1 = time.perf_counter()
         chunk = sampling.make_chunk(record, 1 + before, info, plan, columns, passage.done,
                                     t1 - t0, passage.steps - before, chain)

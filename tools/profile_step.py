@@ -127,7 +127,7 @@ def main():
         profile[0, 1] = newmark.SEC_OUTSIDE
         t0 = time.perf_counter()
         done, _ = advance(sim.model, sim.integrator, passage.state, sim.work, args.steps,
-                          passage.x_end, args.record_every, 0, out)
+                          passage.x_end, args.record_every, 0, 1, out)
         return (time.perf_counter() - t0) / max(done, 1) * 1e6, done
 
     run()                                   # compile

@@ -75,6 +75,7 @@ def passage_chunks(sim, plan: SamplingPlan, passages: Optional[int] = None,
             before = passage.steps
             want = int(min(plan.chunk_steps, budget - done_total))
             record = passage.advance(want, record_every=plan.record_step,
+                                     friction_every=plan.sample_step,
                                      record_phase=first_step - 1)
             done = passage.steps - before
             if done == 0:

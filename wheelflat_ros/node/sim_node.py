@@ -505,6 +505,7 @@ class TrackSimNode(Node):
         began = time.perf_counter()
         done_before = passage.steps
         record = passage.advance(plan.chunk_steps, record_every=plan.record_step,
+                                 friction_every=plan.sample_step,
                                  record_phase=first_step - 1)
         wall = time.perf_counter() - began
         done = passage.steps - done_before

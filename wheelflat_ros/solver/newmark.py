@@ -1013,9 +1013,16 @@ def write_record(row, model, win, t, x_lead, iterations, u, v, a):
 
 
 @numba.njit(cache=True, nogil=True, fastmath={'contract'}, inline='always')
-def record_friction(model, win, x_lead, u, v):
-    """Each wheel's friction force and torque (Eqs. 61-66) at the converged state."""
+def record_friction(model, win, x_lead, u, v, wanted):
+    """Each wheel's friction force and torque (Eqs. 61-66) at the converged state.
+
+    NaN when not ``wanted``: a step recorded for its other channels only.
+    """
     for w in range(model.n_wheels):
+        if not wanted:
+            win.friction[w, 0] = math.nan
+            win.friction[w, 1] = math.nan
+            continue
         s0, m = block_size(win.start, w)
         for i in range(s0, s0 + m):
             win.u_s[i] = u[win.dofs[i]]
@@ -1079,16 +1086,18 @@ STEP_KERNEL_OPTIONS = dict(cache=True, nogil=True, fastmath={'contract'}, _nrt=F
 
 
 @numba.njit(**STEP_KERNEL_OPTIONS)
-def advance(model, integ, state, work, n_steps, x_end, record_every, record_phase, out):
+def advance(model, integ, state, work, n_steps, x_end, record_every, record_phase,
+            friction_every, out):
     """Advance ``state`` by up to ``n_steps`` Newmark steps.
 
     Writes one record row for every step whose count since the start of the
     passage plus ``record_phase`` is a multiple of ``record_every`` (1: every
     step; the phase lets a caller keep a grid across passages); the outputs
-    that only the record needs (friction, pad forces) are computed on those
-    steps only.  Stops early when axle 1 reaches ``x_end`` or a step fails
-    (``state.status[0]`` then says why).  Returns (steps done, rows
-    written).  ``work`` is the scratch (``make_work``).  Subnormal numbers
+    that only the record needs (pad forces, rail sensors) are computed on those
+    steps only, the friction only where that count is a multiple of
+    ``friction_every`` too (NaN elsewhere).  Stops early when axle 1 reaches
+    ``x_end`` or a step fails (``state.status[0]`` then says why).  Returns
+    (steps done, rows written).  ``work`` is the scratch (``make_work``).  Subnormal numbers
     are flushed to zero while it runs (solver.fpenv).
 
     It is compiled without numba's runtime (``STEP_KERNEL_OPTIONS``), so
@@ -1155,10 +1164,11 @@ def advance(model, integ, state, work, n_steps, x_end, record_every, record_phas
         state.clock[0] = t
         state.clock[3] += 1.0
         done += 1
-        if (int(state.clock[3]) + record_phase) % record_every != 0:
+        count = int(state.clock[3]) + record_phase
+        if count % record_every != 0:
             continue
         section(profile, SEC_FRICTION)
-        record_friction(model, win, x_lead, u, v)
+        record_friction(model, win, x_lead, u, v, count % friction_every == 0)
         section(profile, SEC_RECORD)
         write_record(out[rows], model, win, t, x_lead, iterations, u, v, a)
         rows += 1

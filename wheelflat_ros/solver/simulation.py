@@ -96,20 +96,24 @@ class Passage:
         return self.position_m + self.sim.model.speed * self.sim.integrator.dt > \
             self.x_end + 1e-12
 
-    def advance(self, n_steps: int, record_every: int = 1, record_phase: int = 0) -> Record:
+    def advance(self, n_steps: int, record_every: int = 1, record_phase: int = 0,
+                friction_every: int = 1) -> Record:
         """Run up to ``n_steps`` steps (fewer at the end); raise SolverError on failure.
 
         The record holds the steps whose count since the passage start plus
         ``record_phase`` is a multiple of ``record_every``; its arrays are
-        fresh copies.
+        fresh copies.  The friction channels are NaN on the rows whose count
+        is not a multiple of ``friction_every`` as well (the friction costs a
+        fifth of a step: the node needs it at its samples only).
         """
         model = self.sim.model
-        if record_every < 1:
-            raise ValueError('record_every must be at least 1')
+        if record_every < 1 or friction_every < 1:
+            raise ValueError('record_every and friction_every must be at least 1')
         if self._chunk is None or self._chunk.shape[0] < n_steps:
             self._chunk = np.empty((n_steps, n_columns(**record_sizes(model))))
+        phase = record_phase % math.lcm(record_every, friction_every)
         _, rows = advance(model, self.sim.integrator, self.state, self.sim.work, n_steps,
-                          self.x_end, record_every, record_phase % record_every, self._chunk)
+                          self.x_end, record_every, phase, friction_every, self._chunk)
         status = int(self.state.status[0])
         if status != STATUS_OK:
             raise SolverError(self._failure(status))
