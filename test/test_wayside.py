@@ -390,3 +390,30 @@ def test_each_wagon_wheel_gets_its_report():
         assert r.mean_load_kn == pytest.approx(r.truth_mean_load_kn, rel=0.02)
     for k in (0, 1, 3):                                  # the round wheels: near their load
         assert reports[k].dynamic_ratio < 1.3
+
+
+def test_picked_samples_alias_what_the_chain_removes():
+    """A 1.5 kHz tone: picked at 2 kHz it shows as 500 Hz at full amplitude; the chain cuts it.
+
+    Impact content above the Nyquist frequency folds onto lower ones in
+    picked samples.  Through the chain it is down by |H(1.5 kHz)| of the
+    designed filter (-44 dB), within 1e-3 of the input's amplitude.
+    """
+    params = daq_params()
+    chain, record = load_cell_chain(params)
+    t = np.arange(1, int(0.5 * FS) + 1) / FS
+    x = 1e3 * np.sin(2 * np.pi * 1500.0 * t)
+    picks = np.arange(9, len(t), 10)
+    late = t[picks] > 0.2
+    alias = np.column_stack((np.sin(2 * np.pi * 500.0 * t[picks][late]),
+                             np.cos(2 * np.pi * 500.0 * t[picks][late])))
+
+    def amplitude(samples):
+        return np.hypot(*np.linalg.lstsq(alias, samples[late], rcond=None)[0])
+
+    assert amplitude(x[picks]) == pytest.approx(1e3, rel=1e-9)      # ideal: folded whole
+    measured = chain.measure(record(x), picks)['load_cell'][0][:, 0]
+    _, h = signal.sosfreqz(acquisition.antialias_filter(params, RATE, FS), worN=[1500.0],
+                           fs=FS)
+    assert amplitude(measured) == pytest.approx(1e3 * abs(h[0]), abs=1.0)
+    assert abs(h[0]) < 0.01
