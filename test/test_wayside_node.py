@@ -22,6 +22,7 @@ import pytest
 rclpy = pytest.importorskip('rclpy')
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus  # noqa: E402
+from rclpy.parameter import Parameter  # noqa: E402
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
 from sensor_msgs.msg import Imu, JointState  # noqa: E402
 from test_node import node_running, wait_for  # noqa: E402
@@ -40,6 +41,10 @@ def context():
     rclpy.init(context=context)
     yield context
     rclpy.try_shutdown(context=context)
+
+
+def _values(status):
+    return {kv.key: kv.value for kv in status.values}
 
 
 def test_the_site_publishes_its_report_and_its_measured_topics(context):
@@ -72,8 +77,18 @@ def test_the_site_publishes_its_report_and_its_measured_topics(context):
         probe.create_subscription(DiagnosticArray, f'{NS}/site/passage_report',
                                   reports.append, late)
         wait_for(lambda: reports, 60.0, 'the site report')
+        # the thresholds are live: the next passage's report is judged by the new ones
+        refused = probe.set(Parameter('report_warn_kn', value=5000.0))   # above the error's
+        assert not refused[0].successful and 'report_error_kn' in refused[0].reason
+        result = probe.set_atomically(Parameter('report_warn_kn', value=5000.0),
+                                      Parameter('report_error_kn', value=6000.0))
+        assert result.successful, result.reason
+        changed_at = int(_values(reports[-1].status[0])['passage'])
+        wait_for(lambda: int(_values(reports[-1].status[0])['passage']) > changed_at + 1,
+                 300.0, 'a report after the change')
+        assert reports[-1].status[0].level == DiagnosticStatus.OK
     (status,) = reports[0].status
-    values = {kv.key: kv.value for kv in status.values}
+    values = _values(status)
     assert status.name == 'wheel impact load detector: axle 1'
     for key in ('speed_kmh', 'mean_load_kN', 'peak_load_kN', 'dynamic_ratio', 'axle',
                 'truth_peak_load_kN', 'passage'):

@@ -508,7 +508,7 @@ def _sensor_kind(prefix: str, what: str, force: bool, full_scale: float, noise: 
            f"Offset tolerance of the {what}s: each channel's offset is drawn uniformly "
            'within +- this.', 'daq', live=False, min=0.0, max=1e6),
         _p(f'{prefix}_bandwidth_hz', 'float', bandwidth, 'Hz',
-           f"-3 dB band of the {what} itself (2nd-order low-pass); 0 is a flat response.",
+           f'-3 dB band of the {what} itself (2nd-order low-pass); 0 is a flat response.',
            'daq', live=False, min=0.0, max=1e6),
     )
 
@@ -523,7 +523,7 @@ SITE_PARAMETERS: Tuple[Parameter, ...] = (
        choices=('ideal', 'daq')),
     _p('sensor_seed', 'int', 7, '', "Seed of the acquisition chain's noise and of each "
        "channel's gain and offset errors.", 'daq', live=False, min=0, max=2**31 - 1),
-    _p('daq_adc_bits', 'int', 16, '', 'Resolution of the ADC over each chain\'s range.',
+    _p('daq_adc_bits', 'int', 16, '', "Resolution of the ADC over each chain's range.",
        'daq', live=False, min=8, max=32),
     _p('daq_antialias_order', 'int', 8, '', 'Order of the Butterworth anti-alias '
        'low-pass before decimation.', 'daq', live=False, min=1, max=16),
@@ -540,7 +540,7 @@ SITE_PARAMETERS: Tuple[Parameter, ...] = (
        "Peak wheel load at which site/passage_report's status turns WARN (Sweden's "
        '350 kN stop limit).', 'site', min=0.0, max=1e4, exclusive_min=True),
     _p('report_error_kn', 'float', 400.0, 'kN',
-       "Peak wheel load at which the status turns ERROR (the US 90 kips, 400 kN, "
+       'Peak wheel load at which the status turns ERROR (the US 90 kips, 400 kN, '
        'in-service limit; 80 kips, 356 kN, is the shop limit).', 'site',
        min=0.0, max=1e4, exclusive_min=True),
 )

@@ -66,7 +66,8 @@ ERROR_REPEAT_S = 10.0
 #: Exit status when the solver cannot be loaded at all (a broken install).
 EXIT_NO_SOLVER = 1
 #: Parameters whose change needs no new model (the publishing's own).
-NO_REBUILD = frozenset({'real_time_factor', 'marker_rate_hz', 'marker_exaggeration'})
+NO_REBUILD = frozenset({'real_time_factor', 'marker_rate_hz', 'marker_exaggeration',
+                        'report_warn_kn', 'report_error_kn'})
 #: What /diagnostics says while the first model is built.
 STARTING = ('starting: loading the solver and building the model (the first start on a '
             'machine also compiles the numba kernels)')
