@@ -100,13 +100,12 @@ def test_a_bridge_reads_about_half_the_load_either_side_of_a_passing_wheel():
 
 def daq_params(**over):
     """Return the defaults with the chain made exact unless ``over`` says otherwise."""
-    exact = {f'{prefix}_{name}': 0.0 for _, _, prefix, force in acquisition.KINDS
-             for name in ('gain_error', 'bandwidth_hz')}
-    for _, _, prefix, force in acquisition.KINDS:
-        unit = 'kn' if force else 'mps2'
-        exact[f'{prefix}_offset_{unit}'] = 0.0
-        exact[f'{prefix}_noise_{"n" if force else "mps2"}_rthz'] = 0.0
-        exact[f'{prefix}_range_{unit}'] = 1e3         # 32 bits: lsb 4.7e-4 N or m/s^2
+    exact = {}
+    for _, prefix, force in acquisition.KINDS:
+        names = schema.sensor_parameter_names(prefix, force)
+        exact.update({names['gain']: 0.0, names['bandwidth']: 0.0, names['offset']: 0.0,
+                      names['noise']: 0.0,
+                      names['range']: 1e3})        # 32 bits: lsb 4.7e-4 N or m/s^2
     exact.update(sensor_model='daq', daq_adc_bits=32)
     exact.update(over)
     return schema.resolve(exact)

@@ -488,26 +488,39 @@ PARAMETERS: Tuple[Parameter, ...] = (
 )
 
 
+def sensor_parameter_names(prefix: str, force: bool) -> Dict[str, str]:
+    """Return the names of one channel kind's acquisition parameters, by what they set.
+
+    Forces are in kN (the noise in N/sqrt(Hz)), accelerations in m/s^2.
+    """
+    unit = 'kn' if force else 'mps2'
+    return {'range': f'{prefix}_range_{unit}',
+            'noise': f"{prefix}_noise_{'n' if force else 'mps2'}_rthz",
+            'gain': f'{prefix}_gain_error', 'offset': f'{prefix}_offset_{unit}',
+            'bandwidth': f'{prefix}_bandwidth_hz'}
+
+
 def _sensor_kind(prefix: str, what: str, force: bool, full_scale: float, noise: float,
                  gain: float, offset: float, bandwidth: float) -> Tuple[Parameter, ...]:
     """Return the five acquisition parameters of one channel kind (sensor_model daq)."""
-    unit, name_unit = ('kN', 'kn') if force else ('m/s^2', 'mps2')
-    noise_unit, noise_name = ('N/sqrt(Hz)', 'n') if force else ('m/s^2/sqrt(Hz)', 'mps2')
+    unit = 'kN' if force else 'm/s^2'
+    noise_unit = 'N/sqrt(Hz)' if force else 'm/s^2/sqrt(Hz)'
+    names = sensor_parameter_names(prefix, force)
     return (
-        _p(f'{prefix}_range_{name_unit}', 'float', full_scale, unit,
+        _p(names['range'], 'float', full_scale, unit,
            f'Full scale +- of the {what} chain: the ADC range, where it clips.', 'daq',
            live=False, min=0.0, max=1e6, exclusive_min=True),
-        _p(f'{prefix}_noise_{noise_name}_rthz', 'float', noise, noise_unit,
+        _p(names['noise'], 'float', noise, noise_unit,
            f'One-sided density of the white noise added to each {what} channel.', 'daq',
            live=False, min=0.0, max=1e6),
-        _p(f'{prefix}_gain_error', 'float', gain, '',
+        _p(names['gain'], 'float', gain, '',
            f"Sensitivity tolerance of the {what}s: each channel's gain error is drawn "
            'from sensor_seed uniformly within +- this fraction.', 'daq', live=False,
            min=0.0, max=0.5),
-        _p(f'{prefix}_offset_{name_unit}', 'float', offset, unit,
+        _p(names['offset'], 'float', offset, unit,
            f"Offset tolerance of the {what}s: each channel's offset is drawn uniformly "
            'within +- this.', 'daq', live=False, min=0.0, max=1e6),
-        _p(f'{prefix}_bandwidth_hz', 'float', bandwidth, 'Hz',
+        _p(names['bandwidth'], 'float', bandwidth, 'Hz',
            f'-3 dB band of the {what} itself (2nd-order low-pass); 0 is a flat response.',
            'daq', live=False, min=0.0, max=1e6),
     )

@@ -49,12 +49,14 @@ import numba
 import numpy as np
 from scipy import signal
 
-#: The measured channel kinds: (kind, record channel, parameter prefix, force).
+from .. import schema
+
+#: The measured channel kinds: (kind, its parameters' prefix in the schema, a force).
 KINDS = (
-    ('load_cell', 'pad_force', 'load_cell', True),
-    ('shear_bridge', 'rail_shear_force', 'shear_bridge', True),
-    ('axlebox_accelerometer', 'vehicle_acceleration', 'axlebox_accel', False),
-    ('rail_accelerometer', 'rail_acceleration', 'rail_accel', False),
+    ('load_cell', 'load_cell', True),
+    ('shear_bridge', 'shear_bridge', True),
+    ('axlebox_accelerometer', 'axlebox_accel', False),
+    ('rail_accelerometer', 'rail_accel', False),
 )
 
 
@@ -68,17 +70,14 @@ class KindSettings(NamedTuple):
     bandwidth_hz: float        # the transducer's -3 dB, 0 for a flat response
 
 
-def kind_settings(params, prefix: str) -> KindSettings:
+def kind_settings(params, prefix: str, force: bool) -> KindSettings:
     """Return the settings of the kind whose parameters start with ``prefix`` (schema)."""
-    scale = 1e3 if prefix in ('load_cell', 'shear_bridge') else 1.0    # kN -> N
-    unit = 'kn' if scale == 1e3 else 'mps2'
-    noise_unit = 'n' if scale == 1e3 else 'mps2'
+    names = schema.sensor_parameter_names(prefix, force)
+    scale = 1e3 if force else 1.0                        # the forces' kN -> N
     return KindSettings(
-        range=params[f'{prefix}_range_{unit}'] * scale,
-        noise_density=params[f'{prefix}_noise_{noise_unit}_rthz'],
-        gain_tolerance=params[f'{prefix}_gain_error'],
-        offset_tolerance=params[f'{prefix}_offset_{unit}'] * scale,
-        bandwidth_hz=params[f'{prefix}_bandwidth_hz'])
+        range=params[names['range']] * scale, noise_density=params[names['noise']],
+        gain_tolerance=params[names['gain']], offset_tolerance=params[names['offset']] * scale,
+        bandwidth_hz=params[names['bandwidth']])
 
 
 def antialias_filter(params, rate_hz: float, fs_hz: float) -> np.ndarray:
@@ -183,9 +182,9 @@ class Acquisition:
         gain, offset, sigma, full_scale, force, bands = [], [], [], [], [], {}
         self._noise = []              # (kind's generator, its column count)
         first = 0
-        for index, (kind, _, prefix, is_force) in enumerate(KINDS):
+        for index, (kind, prefix, is_force) in enumerate(KINDS):
             n = counts[kind]
-            settings = kind_settings(params, prefix)
+            settings = kind_settings(params, prefix, is_force)
             self.columns[kind] = slice(first, first + n)
             draw = np.random.default_rng([params['sensor_seed'], index, 0])
             gain.append(1.0 + draw.uniform(-1.0, 1.0, n) * settings.gain_tolerance)
@@ -231,7 +230,7 @@ class Acquisition:
             measured = np.empty((pick.size, self.n_channels))
             peaks = np.empty((pick.size, self.force.size))
         else:
-            x = np.concatenate([exact[kind] for kind, *_ in KINDS], axis=1)
+            x = np.concatenate([exact[kind] for kind, _, _ in KINDS], axis=1)
             x = x * self.gain + self.offset
             for band in self._transducers:
                 x[:, band.columns] = band.run(x[:, band.columns])
@@ -242,7 +241,7 @@ class Acquisition:
                              self.full_scale[self.force], self.bits)
         out = {}
         held = {int(c): i for i, c in enumerate(self.force)}
-        for kind, _, _, is_force in KINDS:
+        for kind, _, is_force in KINDS:
             cols = self.columns[kind]
             peak = (peaks[:, [held[c] for c in range(cols.start, cols.stop)]]
                     if is_force else None)
