@@ -92,6 +92,11 @@ def test_run_summary(short_run):
     for text in ('static contact force', 'peak contact force', 'hardest-hit sleeper',
                  'real-time factor', f"{summary['peak_contact_force_kN']:.2f} kN"):
         assert text in proc.stdout
+    # 10 ms from 5.4 m never reach the bridges (13.9 m on): the site says so, in JSON too
+    (report,) = summary['site_report']
+    assert report['level'] == '' and report['axle'] == 1 and report['peak_load_kN'] is None
+    assert report['message'] == 'axle 1: not measured (no usable bridge segment)'
+    assert 'site report' in proc.stdout and report['message'] in proc.stdout
 
 
 def test_run_params_yaml_is_the_resolved_set(short_run):

@@ -318,3 +318,20 @@ def test_load_unknown_name(tmp_path):
     path = tmp_path / 'unknown.yaml'
     path.write_text('track_sim:\n  ros__parameters:\n    speed_kmh: 80\n    sped_kmh: 80\n')
     assert "unknown parameter 'sped_kmh'" in load_error(path)
+
+
+@pytest.mark.parametrize('overrides, words', [
+    ({'shear_bridge_cribs': [26, 41]},
+     "'shear_bridge_cribs': crib 41 does not exist, allowed 1..40"),
+    ({'shear_bridge_cribs': [0]}, "'shear_bridge_cribs': got 0, allowed a list of integers"),
+    ({'rail_accelerometer_positions_m': [16.3, 21.8]},
+     "'rail_accelerometer_positions_m': got 21.8, allowed [0, 21.74] m (the track)"),
+    ({'rail_accelerometer_positions_m': [-1.0]}, "'rail_accelerometer_positions_m': got"),
+    ({'sensor_model': 'analog'}, "'sensor_model': got 'analog', allowed one of ideal, daq"),
+    ({'load_cell_range_kn': 0.0}, "'load_cell_range_kn': got 0.0, allowed a finite number in (0"),
+    ({'daq_adc_bits': 4}, "'daq_adc_bits': got 4, allowed an integer in [8, 32]"),
+])
+def test_the_sites_parameters_are_checked(overrides, words):
+    with pytest.raises(schema.ParameterError) as info:
+        schema.resolve(overrides)
+    assert words in str(info.value) and '\n' not in str(info.value)

@@ -278,17 +278,8 @@ def format_summary(s: Dict[str, Any]) -> str:
         ('real-time factor', f'{rtf:.2f} (simulated s per wall-clock s)'),
     ]
     for entry in s.get('site_report', []):
-        rows.insert(-2, (f"site report, axle {entry['axle']}", _report_text(entry)))
+        rows.insert(-2, ('site report', entry['message']))
     return '\n'.join(f'{label:<24}{value}' for label, value in rows)
-
-
-def _report_text(entry: Dict[str, Any]) -> str:
-    """One wheel's site report in the printed summary."""
-    if not entry['level']:
-        return 'not measured (the passage did not cross the shear bridges)'
-    return (f"{entry['level']}: peak {entry['peak_load_kN']:.1f} kN (truth "
-            f"{entry['truth_peak_load_kN']:.1f}), nominal {entry['mean_load_kN']:.1f} kN, "
-            f"ratio {entry['dynamic_ratio']:.2f}, {entry['speed_kmh']:.1f} km/h")
 
 
 def run_command(args) -> int:

@@ -115,6 +115,13 @@ def wheel_summary(rec, model, wheel: int, static_n: float, params) -> Dict[str, 
     }
 
 
+def static_forces(result) -> np.ndarray:
+    """Return each wheel's static contact force of a run [N] (axle 1's for all if unknown)."""
+    if result.static_contact_forces is None:
+        return np.full(result.model.n_wheels, float(result.static_contact_force))
+    return np.asarray(result.static_contact_forces, dtype=np.float64)
+
+
 def summarize(result) -> Dict[str, Any]:
     """Return the summary of a run as a dict of plain JSON values.
 
@@ -125,9 +132,7 @@ def summarize(result) -> Dict[str, Any]:
     rec, model, p = result.record, result.model, result.params
     if rec.n_samples == 0:
         raise ValueError('the run recorded no time step')
-    statics = result.static_contact_forces
-    if statics is None:
-        statics = np.full(model.n_wheels, float(result.static_contact_force))
+    statics = static_forces(result)
     wheels = [wheel_summary(rec.axle(w + 1), model, w, statics[w], p)
               for w in range(model.n_wheels)]
     largest = max(range(model.n_wheels), key=lambda w: wheels[w]['peak_contact_force_kN'])
@@ -192,10 +197,7 @@ def run_summary(result) -> Dict[str, Any]:
     from ..node.sampling import sampling_plan
     from ..wayside.report import run_report, summary_entries
     summary = summarize(result)
-    statics = result.static_contact_forces
-    if statics is None:
-        statics = [result.static_contact_force]
     summary['site_report'] = summary_entries(run_report(
-        result.params, result.model, result.record, statics,
+        result.params, result.model, result.record, static_forces(result),
         sampling_plan(result.params).sample_step))
     return summary

@@ -167,7 +167,8 @@ def add_monitor(subparsers) -> None:
         'monitor', help='a live terminal view of the running node',
         description='Show the running node track_sim live in the terminal: its contact force '
                     'and a pad force as sparklines of the last seconds, its real-time factors, '
-                    'its line per passage and its parameters.  q or Ctrl-C quits.')
+                    "its line per passage, the site's last report and its parameters.  "
+                    'q or Ctrl-C quits.')
     p.add_argument('--namespace', metavar='NS', default='/',
                    help="the node's namespace (default /, as `make run` starts it)")
     p.add_argument('--wait', metavar='S',

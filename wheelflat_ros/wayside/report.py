@@ -196,8 +196,7 @@ def site_of(params, model) -> Site:
     """Return the detector's :class:`Site` of a resolved parameter set and its model."""
     cells = np.array([(j - 1) * params['sleeper_spacing_m']
                       for j in params['instrumented_sleepers']], dtype=np.float64)
-    order = np.argsort(model.bridge_x)
-    return Site(bridge_x=np.asarray(model.bridge_x)[order], cell_x=cells,
+    return Site(bridge_x=np.asarray(model.bridge_x), cell_x=cells,
                 wheel_radius=params['wheel_radius_m'])
 
 
@@ -211,7 +210,6 @@ class PassageReporter:
 
     def __init__(self, params, model, static_forces):
         self.site = site_of(params, model)
-        self._bridge_order = np.argsort(model.bridge_x)
         self.thresholds = (params['report_warn_kn'], params['report_error_kn'])
         self.static = np.atleast_1d(np.asarray(static_forces, dtype=np.float64))
         self.speed = model.speed
@@ -225,7 +223,7 @@ class PassageReporter:
         shear = np.asarray(chunk.rail_shear_force, dtype=np.float64).reshape(n, -1)
         self._samples.append((np.asarray(chunk.t, dtype=np.float64),
                               np.column_stack(wheels) if n else np.empty((0, len(wheels))),
-                              shear[:, self._bridge_order],
+                              shear,
                               np.asarray(chunk.pad_force, dtype=np.float64).reshape(n, -1)))
         axles = record.axles()
         self._truth.append(tuple(np.stack([getattr(a, name) for a in axles], axis=1)
@@ -253,21 +251,16 @@ def run_report(params, model, record, static_forces, sample_step: int) -> List[W
     ``sample_step``-th step from the passage's first), through a fresh
     acquisition chain under ``sensor_model: daq``.
     """
+    from ..node.sampling import measured_channels, picked_channels
     from .acquisition import acquisition_for
     columns = [j - 1 for j in params['instrumented_sleepers']]
     rate_hz = 1.0 / (sample_step * params['time_step_s'])
     chain = acquisition_for(params, model, rate_hz, columns)
     pick = np.nonzero((np.arange(record.n_samples) + 1) % sample_step == 0)[0]
-    axles = record.axles()
-    samples = SimpleNamespace(
-        n_samples=pick.size, t=record.t[pick], wheel_position=axles[0].wheel_position[pick],
-        axles=[{'wheel_position': a.wheel_position[pick]} for a in axles[1:]],
-        rail_shear_force=record.rail_shear_force[pick],
-        pad_force=record.pad_force[pick][:, columns])
+    channels = picked_channels(record, pick, columns)
     if chain is not None:
-        measured = chain.measure(record, pick)
-        samples.pad_force = measured['load_cell'][0]
-        samples.rail_shear_force = measured['shear_bridge'][0]
+        measured_channels(channels, chain.measure(record, pick))
+    samples = SimpleNamespace(n_samples=pick.size, **channels)
     reporter = PassageReporter(params, model, static_forces)
     reporter.add(record, samples)
     return reporter.reports()
@@ -275,6 +268,6 @@ def run_report(params, model, record, static_forces, sample_step: int) -> List[W
 
 def summary_entries(reports: Sequence[WheelReport]) -> List[dict]:
     """Return the reports as the offline summary's ``site_report``: one dict per wheel."""
-    return [dict([('level', r.level)] + [(k, None if isinstance(v, float) and
-                                          not math.isfinite(v) else v)
-                                         for k, v in r.key_values()]) for r in reports]
+    return [dict([('level', r.level), ('message', r.line())]
+                 + [(k, None if isinstance(v, float) and not math.isfinite(v) else v)
+                    for k, v in r.key_values()]) for r in reports]
