@@ -108,6 +108,67 @@ def test_distributed_contact_equals_hertz_for_a_round_wheel(radius, penetration)
     assert force[:iq1:2].sum() == pytest.approx(-total, rel=1e-9)
 
 
+@pytest.mark.parametrize('stride', [2, 4])
+def test_a_sound_wheel_of_stride_n_is_the_window_of_fewer_points(stride):
+    # sound_wheel_point_stride n keeps the points 0, n, 2n, ... of the window,
+    # each weighed by its neighbours n apart: where n divides NP - 1 that is
+    # the window of (NP - 1) / n + 1 points, point for point and step for step
+    # (the same directions, gaps and trapezoid weights, so the same bits up
+    # to the rounding of linspace: 1e-12 of the peak).
+    coarse = Simulation({'flat_length_mm': 0.0, 'contact_points': 1000 // stride + 1})
+    strided = Simulation({'flat_length_mm': 0.0, 'sound_wheel_point_stride': stride})
+    assert list(strided.model.point_stride) == [stride]
+    a = strided.start_passage().advance(400)
+    b = coarse.start_passage().advance(400)
+    for name in ('contact_force', 'pad_force', 'contact_length', 'vehicle_acceleration'):
+        x, y = getattr(a, name), getattr(b, name)
+        np.testing.assert_allclose(x, y, rtol=0, atol=1e-12 * np.abs(y).max(), err_msg=name)
+
+
+def test_only_sound_wheels_take_the_point_stride():
+    wagon = {'vehicle_model': 'wagon', 'axle_flat_lengths_mm': [0.0, 0.0, 100.0, 0.0],
+             'sound_wheel_point_stride': 4}
+    assert list(compile_model(params(**wagon)).point_stride) == [4, 4, 1, 4]
+    polygonal = dict(wagon, wheel_polygon_order=5, wheel_polygon_amplitude_mm=0.01)
+    assert list(compile_model(params(**polygonal)).point_stride) == [1, 1, 1, 1]
+    hertz = dict(wagon, contact_model='hertz')
+    assert list(compile_model(params(**hertz)).point_stride) == [1, 1, 1, 1]
+    # 0, the default, is every point for the quarter model and every 4th for
+    # the wagon; an explicit 1 keeps every point of the wagon's sound wheels
+    assert list(compile_model(params(flat_length_mm=0.0)).point_stride) == [1]
+    assert list(compile_model(params(**dict(wagon, sound_wheel_point_stride=0))).point_stride) \
+        == [4, 4, 1, 4]
+    assert list(compile_model(params(**dict(wagon, sound_wheel_point_stride=1))).point_stride) \
+        == [1, 1, 1, 1]
+
+
+@pytest.mark.parametrize('stride, bound', [(1, 2e-4), (4, 2.5e-3)])
+def test_the_strided_window_against_the_hertz_law(stride, bound):
+    # The trapezoid over points h apart errs on the Hertz force of a round
+    # wheel pressed into a rigid rail by about (h/a)^2 (a: the patch's
+    # half-length, 7.5-16 mm here), and with the sign of where the patch's
+    # ends fall between points.  The wagon's window (160 mm, 0.16 mm points)
+    # at stride 4 (0.64 mm) measured -2.2e-3..+1.7e-3 at 27-33 um (light
+    # loads), -9.7e-4..+5.7e-4 at the static 95 um; every point: 1.7e-4.
+    p = params(flat_length_mm=0.0, contact_margin_mm=80.0, sound_wheel_point_stride=stride)
+    model = compile_model(p)
+    x = 10.0
+    geo, n_cand = full_window(model, x, beta=1.0)
+    dofs, node_first, iq1, vr, vs = window_set(model, x)
+    m = dofs.size
+    e_ekv = equivalent_modulus(206e9, 0.3, 210e9, 0.3)
+    errors = []
+    for penetration in np.linspace(27e-6, 275e-6, 60):
+        u = np.zeros(m)
+        u[iq1] = -penetration
+        force, jac = np.zeros(m), np.zeros((m, m))
+        total, _, _ = nonlinear_forces(model, geo, n_cand, u, np.zeros(m), node_first, iq1,
+                                       iq1, x, vr, vs, (0.0, 0.0, 0.0), force, jac)
+        errors.append(total / hertz_force(e_ekv, p['wheel_radius_m'], penetration) - 1.0)
+    assert np.abs(errors).max() < bound
+    assert np.abs(errors).max() > 0.1 * bound          # the bound is the measured size
+
+
 def test_contact_jacobian_matches_finite_differences():
     p = params()
     model = compile_model(p)

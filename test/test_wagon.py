@@ -186,6 +186,33 @@ def test_a_flat_on_axle_3_strikes_in_axle_3(flat_on_axle_3):
     assert line and 'axle 3, the largest' in line[0]
 
 
+def test_the_sound_wheels_every_4th_point_against_every_point(flat_on_axle_3):
+    # The wagon's default sound_wheel_point_stride (0: every 4th point of its
+    # three sound wheels, docs/MODEL.md) against every point, through axle 3's
+    # two impacts.  The contact law errs by up to 1e-3 at stride 4; the forces,
+    # set by equilibrium, far less.  Measured: the sound wheels' contact forces
+    # by 4.9e-4 to 7.9e-4 of their peaks (70-113 N), axle 3's by 5.6e-5, the
+    # pads by 8.3e-5 and the bridges by 6.0e-4 of theirs, the sound wheels'
+    # axlebox accelerations by up to 5.5e-3 of their (small) peaks: below the
+    # time step's own 0.5 % (MODEL.md, "Time step and convergence study").
+    sim, _, strided = flat_on_axle_3
+    assert list(sim.model.point_stride) == [4, 4, 1, 4]
+    every = Simulation(dict(FLAT_ON_3, sound_wheel_point_stride=1))
+    assert list(every.model.point_stride) == [1, 1, 1, 1]
+    full = every.start_passage().advance(4000)
+
+    def deviation(a, b):
+        return np.abs(a - b).max() / np.abs(b).max()
+
+    for k, bound in ((1, 2e-3), (2, 2e-3), (3, 2e-4), (4, 2e-3)):
+        d = deviation(strided.axle(k).contact_force, full.axle(k).contact_force)
+        assert 1e-5 < d < bound, k
+        assert deviation(strided.axle(k).vehicle_acceleration,
+                         full.axle(k).vehicle_acceleration) < 2e-2, k
+    assert deviation(strided.pad_force, full.pad_force) < 3e-4
+    assert deviation(strided.rail_shear_force, full.rail_shear_force) < 2e-3
+
+
 def test_the_wheels_keep_their_axle_distances(flat_on_axle_3):
     sim, _, record = flat_on_axle_3
     x = np.stack([a.wheel_position for a in record.axles()], axis=1)

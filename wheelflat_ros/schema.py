@@ -296,6 +296,12 @@ PARAMETERS: Tuple[Parameter, ...] = (
     _p('contact_points', 'int', 1001, '',
        'Number NP of points of the contact window.', 'contact', live=False,
        min=3, max=20001),
+    _p('sound_wheel_point_stride', 'int', 0, '',
+       'A sound wheel (no flat, no out-of-roundness) uses every n-th point of the '
+       'contact window, each standing for n points; flatted and out-of-round wheels '
+       'use every point.  0: the vehicle model\'s choice, every point for the quarter '
+       'model, every 4th for the wagon (docs/MODEL.md, "The sound wheels\' window '
+       'points").', 'contact', live=False, min=0, max=16),
     _p('contact_margin_mm', 'float', 30.0, 'mm',
        'Half-width of the contact window beyond half the flat length.', 'contact',
        live=False, min=5.0, max=200.0),
@@ -602,6 +608,15 @@ def axle_offsets_m(values: Mapping[str, Any]) -> List[float]:
         return [0.0]
     a, b = values['bogie_wheelbase_m'], values['bogie_centre_distance_m']
     return [0.0, a, b, a + b]
+
+
+#: sound_wheel_point_stride's 0 by vehicle model: the stride it stands for.
+AUTOMATIC_POINT_STRIDE = {'quarter': 1, 'wagon': 4}
+
+
+def sound_wheel_point_stride(values: Mapping[str, Any]) -> int:
+    """Return the window-point stride of the sound wheels (0 resolved by the vehicle model)."""
+    return values['sound_wheel_point_stride'] or AUTOMATIC_POINT_STRIDE[values['vehicle_model']]
 
 
 def axle_flat_lengths_m(values: Mapping[str, Any]) -> List[float]:

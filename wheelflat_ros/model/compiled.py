@@ -29,7 +29,7 @@ from typing import NamedTuple
 import numpy as np
 import scipy.sparse as sp
 
-from ..schema import contact_window_half_width_m
+from ..schema import contact_window_half_width_m, sound_wheel_point_stride
 from .contact import equivalent_modulus, window_directions
 from .rail import bridge_elements, shape_polynomials
 from .rail_surface import rail_surface, RailSurface
@@ -108,6 +108,7 @@ class Model(NamedTuple):
     cos_psi: np.ndarray
     window_half: float           # half-width of the window, m
     spacing: float               # nominal x spacing of the window points, m
+    point_stride: np.ndarray     # (W,) int64: wheel w uses window points 0, n, 2n, ...
     kappa: float                 # Winkler bedding E_ekv / sqrt(2), N/m^2
     hertz_coef: float            # 4/3 E_ekv for the Hertz model, 0 otherwise
     exponent: float
@@ -185,7 +186,9 @@ def compile_model(p, rail_profile=None, vehicle=None) -> Model:
         flat_zone=np.array([wheels[i].zone for i in wheel_table]),
         ripple=np.array([wheels[i].ripple for i in wheel_table]),
         nominal_radius=radius, psi=psi, sin_psi=np.sin(psi), cos_psi=np.cos(psi),
-        window_half=half, spacing=spacing, kappa=e_ekv / math.sqrt(2.0),
+        window_half=half, spacing=spacing,
+        point_stride=point_strides(p, [wheels[i] for i in wheel_table], hertz),
+        kappa=e_ekv / math.sqrt(2.0),
         hertz_coef=4.0 / 3.0 * e_ekv if hertz else 0.0, exponent=exponent, e_ekv=e_ekv,
         damping_factor=0.75 * (1.0 - e * e) / p['max_penetration_rate_mps'],
         speed=speed, spin=speed / radius,
@@ -196,6 +199,18 @@ def compile_model(p, rail_profile=None, vehicle=None) -> Model:
         bridge_x=bridge_x,
         bridge_elements=bridge_elements(bridge_x, lay.element_length, lay.n_elements),
         accelerometer_x=np.array(p['rail_accelerometer_positions_m'], dtype=np.float64))
+
+
+def point_strides(p, wheels, hertz):
+    """Return the window-point stride of each wheel: sound_wheel_point_stride for a sound one.
+
+    A wheel is sound when its profile is the nominal circle everywhere (no
+    flat's zone, no ripple, no depth); the single point of the Hertz model
+    has no stride.
+    """
+    stride = 1 if hertz else sound_wheel_point_stride(p)
+    return np.array([stride if w.zone == 0.0 and w.ripple == 0.0 and w.depth == 0.0 else 1
+                     for w in wheels], dtype=np.int64)
 
 
 def crib_centres_m(p, cribs):

@@ -112,7 +112,9 @@ def window_geometry(model, wheel, geo, screen, x_centre, beta, spin, k_lo, k_hi)
     than the screen margin, no neighbour of a touching point is ever treated
     so.  The others of ``k_lo..k_hi`` are written, in order, to
     ``geo.candidates``; returns their number.  The contact kernels visit
-    those only.
+    those only.  A wheel of stride n > 1 (``model.point_stride``, a sound
+    wheel) has the points 0, n, 2n, ... only, its neighbours n apart: each
+    stands for the n points around it (``window_stride``).
     """
     psi, sin_psi, cos_psi = model.psi, model.sin_psi, model.cos_psi
     nominal_radius = model.nominal_radius
@@ -123,8 +125,11 @@ def window_geometry(model, wheel, geo, screen, x_centre, beta, spin, k_lo, k_hi)
     surface = model.surface
     uneven = surface.on == 1
     n = psi.shape[0]
-    g_lo = max(k_lo - 1, 0)
-    g_hi = min(k_hi + 1, n - 1)
+    stride = model.point_stride[wheel]
+    k_lo, k_hi = window_stride(k_lo, k_hi, stride)
+    last = (n - 1) // stride * stride       # the window's last point of the stride
+    g_lo = max(k_lo - stride, 0)
+    g_hi = min(k_hi + stride, last)
     cells = dips.shape[0] - 1
     cell = -1                               # the grid cell of the last Delta Z looked up
     cubic = (0.0, 0.0, 0.0, 0.0)
@@ -134,7 +139,7 @@ def window_geometry(model, wheel, geo, screen, x_centre, beta, spin, k_lo, k_hi)
                                        model.spacing, x_centre)
         tilt *= nominal_radius
     count = 0
-    for kk in range(g_lo, g_hi + 1):
+    for kk in range(g_lo, g_hi + 1, stride):
         k = np.uint64(kk)                   # unsigned: no wrap-around checks
         bound = gap_bound(psi, cos_psi, dips, cells, nominal_radius, k, beta)
         if uneven:
@@ -168,10 +173,16 @@ def window_geometry(model, wheel, geo, screen, x_centre, beta, spin, k_lo, k_hi)
     kappa = model.kappa
     for c in range(count):
         k = candidates[c]
-        lo = offset[k - 1] if k > 0 else offset[k]
-        hi = offset[k + 1] if k < n - 1 else offset[k]
+        lo = offset[k - stride] if k > 0 else offset[k]
+        hi = offset[k + stride] if k < last else offset[k]
         stiffness[k] = kappa * 0.5 * (hi - lo)
     return count
+
+
+@numba.njit(cache=True, nogil=True, inline='always')
+def window_stride(k_lo, k_hi, stride):
+    """Narrow the points ``k_lo..k_hi`` to those of the stride: the multiples of ``stride``."""
+    return (k_lo + stride - 1) // stride * stride, k_hi // stride * stride
 
 
 @numba.njit(cache=True, nogil=True, inline='always')
@@ -188,16 +199,18 @@ def gap_bound(psi, cos_psi, dips, cells, nominal_radius, k, beta):
 
 @numba.njit(cache=True, nogil=True, inline='always')
 def screened_points(psi, cos_psi, dips, nominal_radius, candidates, screen, beta, k_lo,
-                    k_hi):
+                    k_hi, stride):
     """Write the points of ``k_lo..k_hi`` that can touch at ``screen`` to ``candidates``.
 
     The same points as ``window_geometry`` keeps on a smooth rail, for a
-    wheel whose geometry is already in place (``dips``: its dip table, the
-    others the Model's); returns their number.
+    wheel whose geometry is already in place (``dips``: its dip table,
+    ``stride`` its point stride, the others the Model's); returns their
+    number.
     """
     cells = dips.shape[0] - 1
     count = 0
-    for kk in range(k_lo, k_hi + 1):
+    k_lo, k_hi = window_stride(k_lo, k_hi, stride)
+    for kk in range(k_lo, k_hi + 1, stride):
         k = np.uint64(kk)
         if gap_bound(psi, cos_psi, dips, cells, nominal_radius, k, beta) < screen:
             candidates[count] = kk

@@ -677,7 +677,7 @@ def screen_window(model, rows, round_rows, w, screen, xc, beta):
             round_rows[w] = 1
         return screened_points(model.psi, model.cos_psi, model.dips[model.wheel_table[w]],
                                model.nominal_radius, rows.candidates[w], screen, beta, k_lo,
-                               k_hi)
+                               k_hi, model.point_stride[w])
     round_rows[w] = 0
     return window_geometry(model, w, wheel_geometry(rows, w), screen, xc, beta, model.spin,
                            k_lo, k_hi)
@@ -989,7 +989,7 @@ def write_record(row, model, win, t, x_lead, iterations, u, v, a):
         out[COL_FRICTION_FORCE] = win.friction[w, 0]
         out[COL_FRICTION_TORQUE] = win.friction[w, 1]
         out[COL_MAX_PENETRATION] = win.contact[w, 1]
-        out[COL_CONTACT_LENGTH] = win.contact[w, 2] * model.spacing
+        out[COL_CONTACT_LENGTH] = win.contact[w, 2] * model.spacing * model.point_stride[w]
         out[COL_WHEEL_POSITION] = xc
         out[COL_FLAT_ANGLE] = beta - 2.0 * math.pi * math.floor(beta / (2.0 * math.pi))
         out[COL_RAIL_DISPLACEMENT] = rail_displacement_at(model.poly_n, u, xc,
