@@ -89,7 +89,7 @@
     contact_model: 'distributed'
     # Number NP of points of the contact window.
     contact_points: 1001
-    # A sound wheel (no flat, no out-of-roundness) uses every n-th point of the contact window, each standing for n points; flatted and out-of-round wheels use every point.  0: the vehicle model's choice, every point for the quarter model, every 4th for the wagon (docs/MODEL.md, "The sound wheels' window points").
+    # A sound wheel (no flat, no out-of-roundness) uses every n-th point of the contact window, each standing for n points; flatted and out-of-round wheels use every point.  0: the vehicle model's choice, every point for the quarter model, every 4th for the wagon (docs/MODEL.md, section "The sound wheels' window points").
     sound_wheel_point_stride: 0
     # Half-width of the contact window beyond half the flat length. [mm]
     contact_margin_mm: 30.0

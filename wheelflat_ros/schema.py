@@ -299,9 +299,9 @@ PARAMETERS: Tuple[Parameter, ...] = (
     _p('sound_wheel_point_stride', 'int', 0, '',
        'A sound wheel (no flat, no out-of-roundness) uses every n-th point of the '
        'contact window, each standing for n points; flatted and out-of-round wheels '
-       'use every point.  0: the vehicle model\'s choice, every point for the quarter '
-       'model, every 4th for the wagon (docs/MODEL.md, "The sound wheels\' window '
-       'points").', 'contact', live=False, min=0, max=16),
+       "use every point.  0: the vehicle model's choice, every point for the quarter "
+       "model, every 4th for the wagon (docs/MODEL.md, section \"The sound wheels' "
+       "window points\").", 'contact', live=False, min=0, max=16),
     _p('contact_margin_mm', 'float', 30.0, 'mm',
        'Half-width of the contact window beyond half the flat length.', 'contact',
        live=False, min=5.0, max=200.0),
