@@ -30,8 +30,7 @@ from rosbags.typesys import get_typestore, Stores
 from bag_scenario import (PASSAGES, PREFIX, record_argv, reference_runs, SAMPLE_NS,
                           SAMPLE_TOPIC_COUNT, SETTINGS, TYPES)
 from wheelflat_ros import bags, schema
-from wheelflat_ros.bags.cdr import BulkCdr
-from wheelflat_ros.bags.writer import _template, typestore
+from wheelflat_ros.bags.cdr import _template, BulkCdr, typestore
 from wheelflat_ros.cli import main, resolve_params
 from wheelflat_ros.node import sampling
 import yaml

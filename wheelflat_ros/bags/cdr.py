@@ -22,7 +22,10 @@ stamp and of each changing field in it (by serialising distinct sentinel
 values), and then writes a whole chunk of messages as one numpy array of
 records, the template's bytes with the stamps and values put in.  The bytes
 are exactly what rosbags' ``serialize_cdr`` gives for each message (the tests
-check it).
+check it).  :class:`SampleCdr` does this for every sample topic of a chunk:
+the bag writer writes its rows, and the node publishes them as they are
+(rclpy's serialised publish, four to six times cheaper than filling and
+converting a message).
 """
 
 import copy
@@ -30,7 +33,8 @@ from typing import Dict, Sequence
 
 import numpy as np
 
-from ..node.sampling import resolve_path
+from ..node.sampling import (Chunk, constant_fields, resolve_path, sample_topics, STAMP_FIELD,
+                             topic_fields, topic_types, TopicSet)
 
 #: A float64 whose bytes do not occur in a template by chance (a quiet NaN
 #: with a payload); field k gets payload k.
@@ -129,3 +133,71 @@ class BulkCdr:
         if not np.array_equal(self.pack(stamps, fields), raw):
             return None
         return stamps, fields
+
+
+def typestore():
+    """Return rosbags' typestore of ROS 2 Jazzy."""
+    from rosbags.typesys import get_typestore, Stores
+    return get_typestore(Stores.ROS2_JAZZY)
+
+
+def _template(store, msgtype: str, constants: Dict[str, object], widths: Dict[str, int]):
+    """Return a rosbags message of type ``msgtype`` with its constants, zeros elsewhere."""
+    t = store.types
+    time = t['builtin_interfaces/msg/Time'](sec=0, nanosec=0)
+    header = t['std_msgs/msg/Header'](stamp=time, frame_id=constants['header.frame_id'])
+    vec = t['geometry_msgs/msg/Vector3']
+    if msgtype == 'geometry_msgs/msg/WrenchStamped':
+        wrench = t['geometry_msgs/msg/Wrench'](force=vec(x=0.0, y=0.0, z=0.0),
+                                               torque=vec(x=0.0, y=0.0, z=0.0))
+        return t[msgtype](header=header, wrench=wrench)
+    if msgtype == 'sensor_msgs/msg/Imu':
+        return t[msgtype](
+            header=header,
+            orientation=t['geometry_msgs/msg/Quaternion'](x=0.0, y=0.0, z=0.0, w=1.0),
+            orientation_covariance=np.array(constants['orientation_covariance'], dtype=float),
+            angular_velocity=vec(x=0.0, y=0.0, z=0.0), angular_velocity_covariance=np.zeros(9),
+            linear_acceleration=vec(x=0.0, y=0.0, z=0.0),
+            linear_acceleration_covariance=np.zeros(9))
+    if msgtype == 'sensor_msgs/msg/JointState':
+        def seq(name):
+            return np.zeros(widths.get(name, 0))
+        return t[msgtype](header=header, name=list(constants['name']), position=seq('position'),
+                          velocity=seq('velocity'), effort=seq('effort'))
+    raise ValueError(f'no template for {msgtype}')
+
+
+def _widths(fields: Dict[str, np.ndarray]) -> Dict[str, int]:
+    return {path: (values.shape[1] if values.ndim == 2 else 0)
+            for path, values in fields.items()}
+
+
+class SampleCdr:
+    """The sample topics of a :class:`TopicSet` serialised a chunk at a time.
+
+    One :class:`BulkCdr` per topic, made from the first chunk's fields (their
+    widths fix the layout); ``store`` is rosbags' typestore of Jazzy (made
+    here if None).
+    """
+
+    def __init__(self, topics: TopicSet, store=None):
+        self.store = typestore() if store is None else store
+        self.topics = sample_topics(topics)
+        self._types = topic_types(topics)
+        self._constants = constant_fields(topics)
+        self._layouts: Dict[str, BulkCdr] = {}
+
+    def _layout(self, topic: str, fields: Dict[str, np.ndarray]) -> BulkCdr:
+        layout = self._layouts.get(topic)
+        if layout is None:
+            widths = _widths(fields)
+            template = _template(self.store, self._types[topic], self._constants[topic],
+                                 widths)
+            layout = self._layouts[topic] = BulkCdr(self.store, template, STAMP_FIELD, widths)
+        return layout
+
+    def pack(self, chunk: Chunk) -> Dict[str, np.ndarray]:
+        """Return each sample topic's messages of ``chunk``: (samples, size) uint8, in order."""
+        fields = topic_fields(chunk)
+        return {topic: self._layout(topic, fields[topic]).pack(chunk.stamps, fields[topic])
+                for topic in self.topics}

@@ -23,9 +23,8 @@ receive time of every message is its stamp (simulated time); at one instant
 Metadata is rosbag2 version 9 (Jazzy), storage MCAP (default) or sqlite3,
 the type descriptions and hashes of Jazzy's typestore.
 
-The messages are the same fields as the node's (:func:`topic_fields` and
-:func:`constant_fields`), serialised in bulk (:mod:`.cdr`).  This module
-imports no ROS package.
+The messages are the node's own bytes: :class:`.cdr.SampleCdr` serialises
+them in bulk for both.  This module imports no ROS package.
 """
 
 from typing import Dict
@@ -34,9 +33,8 @@ import numpy as np
 
 from .. import __version__
 from ..node.sampling import (
-    Chunk, constant_fields, qos_depth, sample_topics, SamplingPlan, STAMP_FIELD,
-    TOPIC_CLOCK, topic_fields, topic_types, TopicSet)
-from .cdr import BulkCdr
+    Chunk, qos_depth, sample_topics, SamplingPlan, TOPIC_CLOCK, topic_types, TopicSet)
+from .cdr import BulkCdr, SampleCdr, typestore
 
 #: Storage plugins by the name ``--storage`` takes.
 STORAGES = ('mcap', 'sqlite3')
@@ -50,12 +48,6 @@ def bag_topic(topic: str) -> str:
     return topic if topic.startswith('/') else '/' + topic
 
 
-def typestore():
-    """Return rosbags' typestore of ROS 2 Jazzy."""
-    from rosbags.typesys import get_typestore, Stores
-    return get_typestore(Stores.ROS2_JAZZY)
-
-
 def offered_qos(plan: SamplingPlan):
     """Return the node's publisher QoS (reliable, volatile, keep-last) as rosbags' Qos."""
     from rosbags.interfaces import (Qos, QosDurability, QosHistory, QosLiveliness,
@@ -65,37 +57,6 @@ def offered_qos(plan: SamplingPlan):
                reliability=QosReliability.RELIABLE, durability=QosDurability.VOLATILE,
                deadline=infinite, lifespan=infinite, liveliness=QosLiveliness.AUTOMATIC,
                liveliness_lease_duration=infinite, avoid_ros_namespace_conventions=False)
-
-
-def _template(store, msgtype: str, constants: Dict[str, object], widths: Dict[str, int]):
-    """Return a rosbags message of type ``msgtype`` with its constants, zeros elsewhere."""
-    t = store.types
-    time = t['builtin_interfaces/msg/Time'](sec=0, nanosec=0)
-    header = t['std_msgs/msg/Header'](stamp=time, frame_id=constants['header.frame_id'])
-    vec = t['geometry_msgs/msg/Vector3']
-    if msgtype == 'geometry_msgs/msg/WrenchStamped':
-        wrench = t['geometry_msgs/msg/Wrench'](force=vec(x=0.0, y=0.0, z=0.0),
-                                               torque=vec(x=0.0, y=0.0, z=0.0))
-        return t[msgtype](header=header, wrench=wrench)
-    if msgtype == 'sensor_msgs/msg/Imu':
-        return t[msgtype](
-            header=header,
-            orientation=t['geometry_msgs/msg/Quaternion'](x=0.0, y=0.0, z=0.0, w=1.0),
-            orientation_covariance=np.array(constants['orientation_covariance'], dtype=float),
-            angular_velocity=vec(x=0.0, y=0.0, z=0.0), angular_velocity_covariance=np.zeros(9),
-            linear_acceleration=vec(x=0.0, y=0.0, z=0.0),
-            linear_acceleration_covariance=np.zeros(9))
-    if msgtype == 'sensor_msgs/msg/JointState':
-        def seq(name):
-            return np.zeros(widths.get(name, 0))
-        return t[msgtype](header=header, name=list(constants['name']), position=seq('position'),
-                          velocity=seq('velocity'), effort=seq('effort'))
-    raise ValueError(f'no template for {msgtype}')
-
-
-def _widths(fields: Dict[str, np.ndarray]) -> Dict[str, int]:
-    return {path: (values.shape[1] if values.ndim == 2 else 0)
-            for path, values in fields.items()}
 
 
 class RawBagWriter:
@@ -210,8 +171,7 @@ class BagWriter:
         self._publish_clock = publish_clock
         self._sample_topics = sample_topics(topics)
         self._types = topic_types(topics)
-        self._constants = constant_fields(topics)
-        self._layouts: Dict[str, BulkCdr] = {}
+        self._cdr = SampleCdr(topics, self.store)
         self.bag.set_custom_data('wheelflat_ros.sample_rate_hz', f'{plan.rate_hz:.12g}')
         qos = [offered_qos(plan)]
         topics = ((TOPIC_CLOCK,) if publish_clock else ()) + self._sample_topics
@@ -221,27 +181,15 @@ class BagWriter:
             t = self.store.types
             clock = t['rosgraph_msgs/msg/Clock'](
                 clock=t['builtin_interfaces/msg/Time'](sec=0, nanosec=0))
-            self._layouts[TOPIC_CLOCK] = BulkCdr(self.store, clock, 'clock', {})
-
-    def _layout(self, topic: str, fields: Dict[str, np.ndarray]) -> BulkCdr:
-        layout = self._layouts.get(topic)
-        if layout is None:
-            widths = _widths(fields)
-            template = _template(self.store, self._types[topic], self._constants[topic],
-                                 widths)
-            layout = self._layouts[topic] = BulkCdr(self.store, template, STAMP_FIELD, widths)
-        return layout
+            self._clock = BulkCdr(self.store, clock, 'clock', {})
 
     def write_chunk(self, chunk: Chunk) -> int:
         """Write the /clock ticks and samples of ``chunk``; return the number of messages."""
         batches = []                       # (stamps, order at an instant, topic, raw rows)
         if self._publish_clock and chunk.clock:
-            batches.append((chunk.clock, TOPIC_CLOCK,
-                            self._layouts[TOPIC_CLOCK].pack(chunk.clock, {})))
+            batches.append((chunk.clock, TOPIC_CLOCK, self._clock.pack(chunk.clock, {})))
         if chunk.n_samples:
-            fields = topic_fields(chunk)
-            for topic in self._sample_topics:
-                raw = self._layout(topic, fields[topic]).pack(chunk.stamps, fields[topic])
+            for topic, raw in self._cdr.pack(chunk).items():
                 batches.append((chunk.stamps, topic, raw))
         if not batches:
             return 0

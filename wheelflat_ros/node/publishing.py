@@ -16,14 +16,15 @@
 
 The sampling rule, the topics and the one mapping from a sample to message
 fields live in :mod:`.sampling` (no ROS import there: the bag writer shares
-them); this module fills rclpy messages from that mapping and publishes
-them.  Its names are re-exported here for the node.
+them); this module publishes the messages, serialised in bulk by the bag
+writer's :class:`~wheelflat_ros.bags.cdr.SampleCdr`, and builds the
+diagnostics.  The names of :mod:`.sampling` are re-exported here for the
+node.
 
 Nothing here computes physics: the values are the record's, only picked,
 unit-preserving, into standard messages.
 """
 
-import array
 from typing import Any, Optional, Sequence, Tuple
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -32,6 +33,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
 
+from ..bags.cdr import SampleCdr
 from .sampling import (  # noqa: F401  (re-exported for the node and its tests)
     CHUNK_FIELDS, CHUNK_S, CLOCK_PERIOD_S, Chunk, constant_fields, FRAME_AXLEBOX,
     FRAME_CONTACT, FRAME_TRACK, make_chunk, passage_info, PassageInfo, picked_channels, qos_depth,
@@ -90,30 +92,27 @@ def set_stamp(time_msg, ns: int) -> None:
 
 
 class TopicPublishers:
-    """The publishers of the sample topics and /clock, with reused messages.
+    """The publishers of the sample topics and /clock.
 
-    The messages are filled from :func:`.sampling.constant_fields` once and
-    from :func:`.sampling.topic_fields` per sample, the mapping the bag
-    writer uses too; the topics are :func:`.sampling.sample_topics` of
-    ``topics`` (a :class:`.sampling.TopicSet`).
+    The sample messages are published serialised: :class:`.cdr.SampleCdr`
+    (the bag writer's) turns a whole chunk into the CDR bytes of every
+    message at once, from :func:`.sampling.constant_fields` and
+    :func:`.sampling.topic_fields`, and rclpy publishes the bytes as they
+    are; filling a message and converting it took four to six times as long
+    (docs/PERFORMANCE.md).  The topics are :func:`.sampling.sample_topics`
+    of ``topics`` (a :class:`.sampling.TopicSet`), with their own types.
     """
 
     def __init__(self, node, plan: SamplingPlan, topics: TopicSet, publish_clock: bool):
         qos = publisher_qos(plan)
         self.clock = node.create_publisher(Clock, TOPIC_CLOCK, qos) if publish_clock else None
         self._clock = Clock()
-        constants = constant_fields(topics)
+        self._cdr = SampleCdr(topics)
         types = topic_types(topics)
-        self._topics = []           # (topic, publisher, message) in sample_topics order
-        for topic in sample_topics(topics):
-            cls = TYPE_CLASSES[types[topic]]
-            msg = cls()
-            for path, value in constants[topic].items():
-                parent, name = resolve_path(msg, path)
-                setattr(parent, name, value)
-            self._topics.append((topic, node.create_publisher(cls, topic, qos), msg))
-        self._chunk = None          # the chunk whose fields are in self._setters
-        self._setters = []          # per topic: (publisher, message, [(parent, name, column)])
+        self._publishers = {topic: node.create_publisher(TYPE_CLASSES[types[topic]], topic, qos)
+                            for topic in self._cdr.topics}
+        self._chunk = None          # the chunk whose messages are in self._messages
+        self._messages = []         # per topic: (publisher, [bytes of each sample])
 
     def publish_clock(self, ns: int) -> None:
         """Publish one /clock tick (if /clock is on)."""
@@ -122,29 +121,17 @@ class TopicPublishers:
             self.clock.publish(self._clock)
 
     def _prepare(self, chunk: Chunk) -> None:
-        """Turn the fields of ``chunk`` into per-sample values rclpy takes quickly."""
-        fields = topic_fields(chunk)
-        self._setters = []
-        for topic, publisher, msg in self._topics:
-            setters = []
-            for path, values in fields[topic].items():
-                parent, name = resolve_path(msg, path)
-                column = (values.tolist() if values.ndim == 1 else
-                          [array.array('d', row.tobytes()) for row in values])
-                setters.append((parent, name, column))
-            self._setters.append((publisher, msg, setters))
+        """Serialise every sample message of ``chunk``."""
+        self._messages = [(self._publishers[topic], [row.tobytes() for row in raw])
+                          for topic, raw in self._cdr.pack(chunk).items()]
         self._chunk = chunk
 
     def publish_sample(self, chunk: Chunk, i: int) -> None:
         """Publish sample ``i`` of ``chunk`` on every sample topic."""
         if chunk is not self._chunk:
             self._prepare(chunk)
-        ns = chunk.stamps[i]
-        for publisher, msg, setters in self._setters:
-            set_stamp(msg.header.stamp, ns)
-            for parent, name, column in setters:
-                setattr(parent, name, column[i])
-            publisher.publish(msg)
+        for publisher, messages in self._messages:
+            publisher.publish(messages[i])
 
 
 def diagnostics(name: str, level: bytes, message: str, values: Sequence[Tuple[str, Any]],

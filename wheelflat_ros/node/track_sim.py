@@ -44,6 +44,14 @@ STOP_TIMEOUT_S = 0.3
 BUILD_GRACE_S = 3.0
 #: The signals that end the node.
 SIGNALS = (signal.SIGINT, signal.SIGTERM)
+#: The interpreter's GIL switch interval in the node's process [s].  The
+#: solver thread runs its chunks without the GIL and needs it back between
+#: them, while the publisher thread holds it for most of its time.  At
+#: Python's default 5 ms each hand-back can cost the solver up to 5 ms, more
+#: than a chunk's own 3 ms on a fast machine; 0.2 ms keeps the wait small
+#: against the chunk (docs/PERFORMANCE.md, "The GIL between the solver and
+#: the publisher").
+GIL_SWITCH_INTERVAL_S = 2e-4
 
 
 def __getattr__(name):
@@ -70,6 +78,7 @@ def main(args: Optional[Sequence[str]] = None) -> int:
 
     for sig in SIGNALS:
         signal.signal(sig, on_signal)
+    sys.setswitchinterval(GIL_SWITCH_INTERVAL_S)
     try:
         return _run(list(sys.argv if args is None else args), stop)
     except KeyboardInterrupt:            # a SIGINT before the handler (not expected)
