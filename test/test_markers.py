@@ -12,7 +12,7 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""track/markers' geometry against the model's state and the kernel's record (no ROS)."""
+"""track/markers' geometry against the model's state and the kernel's record; their bytes."""
 
 import math
 
@@ -79,3 +79,30 @@ def test_the_wheel_outline_has_its_flat_where_the_record_says():
     assert abs(radius[at_flat] - (radius_r0 - depth)) < 1e-5
     assert abs(radius[opposite] - radius_r0) < 1e-5
     assert np.array_equal(outline[0], outline[-1])            # closed
+
+
+def test_the_serialised_markers_are_the_marker_array():
+    # MarkerBytes refills one template's bytes; deserialised, they are the
+    # MarkerArray that marker_array builds, field for field, for the first
+    # geometry and for a later one (other values, other stamp, the same sizes)
+    # of the wagon (four wheels), and a new template follows a change of sizes.
+    from rclpy.serialization import deserialize_message, serialize_message
+    from visualization_msgs.msg import MarkerArray
+
+    def same(raw, shapes, stamp):
+        expected = serialize_message(markers.marker_array(shapes, stamp, 'track'))
+        return deserialize_message(raw, MarkerArray) == deserialize_message(expected,
+                                                                            MarkerArray)
+    sim = Simulation(schema.resolve({'vehicle_model': 'wagon'}))
+    passage = sim.start_passage()
+    passage.advance(50)
+    packer = markers.MarkerBytes('track')
+    first = markers.shapes(sim.model, markers.passage_snapshot(passage, 0), EXAGGERATION)
+    assert same(packer.pack(first, 1_234_567_890_123), first, 1_234_567_890_123)
+    passage.advance(300)
+    later = markers.shapes(sim.model, markers.passage_snapshot(passage, 7), 3 * EXAGGERATION)
+    raw = packer.pack(later, 9_876_543_210)
+    assert same(raw, later, 9_876_543_210)
+    assert not same(raw, first, 9_876_543_210)          # the values did change
+    _, _, quarter, _, _ = _after({}, 40)
+    assert same(packer.pack(quarter, 5), quarter, 5)     # one wheel: a new layout

@@ -35,7 +35,10 @@ the sizes are not.  The markers, one MarkerArray at a time:
 The solver thread takes a :class:`Snapshot` of the state after a chunk
 (every 1/``marker_rate_hz`` of wall time); the publisher sends it with that
 chunk, stamped with its last sample.  :func:`shapes` is the geometry, without
-ROS; :func:`marker_array` makes the messages.
+ROS; :func:`marker_array` makes the messages, and :class:`MarkerBytes`
+their serialised form, which the node publishes: some 3600 points built as
+rclpy Points cost 20 ms an array, their bytes refilled with numpy a few
+hundredths of that (docs/PERFORMANCE.md).
 """
 
 import math
@@ -160,3 +163,73 @@ def marker_array(geometry: Shapes, stamp_ns: int, frame: str):
         head.scale.y, head.scale.z = 0.04, 0.05
         out.append(head)
     return MarkerArray(markers=out)
+
+
+class MarkerBytes:
+    """The serialised MarkerArray of :func:`marker_array`, refilled in place with numpy.
+
+    Within a run the markers keep their number of points, so the CDR bytes
+    keep their layout: the first array is serialised by rclpy with a
+    distinct sentinel in each marker's stamp, first point and first colour;
+    their offsets in the bytes are where each marker's stamp, points (rows
+    of three float64) and colours (four float32) go.  A geometry of other
+    sizes starts a new template.  :meth:`pack` returns the message of
+    :func:`marker_array`, field for field (tested; rclpy leaves the CDR's
+    padding bytes as they come, so the bytes themselves may differ there).
+    """
+
+    def __init__(self, frame: str):
+        self._frame = frame
+        self._key = None
+        self._template = b''
+        self._places = []        # per marker: (stamp offset, points offset, colours offset)
+
+    @staticmethod
+    def _sizes(geometry: Shapes):
+        return (len(geometry.rail), len(geometry.sleepers),
+                tuple(len(o) for o in geometry.outlines), tuple(len(a) for a in geometry.arrows))
+
+    def _learn(self, geometry: Shapes) -> None:
+        from rclpy.serialization import serialize_message
+        probe = marker_array(geometry, 0, self._frame)
+        for j, m in enumerate(probe.markers):
+            m.header.stamp.sec, m.header.stamp.nanosec = 0x5EC5_0000 + j, 0x3ACE_0000 + j
+            m.points[0].x = float(np.uint64(0x7FF8_5EC5_0000_0000 + j).view(np.float64))
+            if m.colors:
+                m.colors[0].r = float(np.uint32(0x7FC5_EC00 + j).view(np.float32))
+        blob = serialize_message(probe)
+
+        def find(pattern: bytes, what: str) -> int:
+            at = blob.find(pattern)
+            if at < 0 or blob.find(pattern, at + 1) >= 0:
+                raise ValueError(f'cannot place {what} in the MarkerArray layout')
+            return at
+        places = []
+        for j, m in enumerate(probe.markers):
+            stamp = find(np.array([0x5EC5_0000 + j, 0x3ACE_0000 + j], np.uint32).tobytes(),
+                         f'marker {j} stamp')
+            points = find(np.uint64(0x7FF8_5EC5_0000_0000 + j).tobytes(), f'marker {j} points')
+            colours = (find(np.uint32(0x7FC5_EC00 + j).tobytes(), f'marker {j} colours')
+                       if m.colors else -1)
+            places.append((stamp, points, colours))
+        self._template = serialize_message(marker_array(geometry, 0, self._frame))
+        self._places = places
+        self._key = self._sizes(geometry)
+
+    def pack(self, geometry: Shapes, stamp_ns: int) -> bytes:
+        """Return the serialised MarkerArray of ``geometry`` stamped ``stamp_ns``."""
+        if self._sizes(geometry) != self._key:
+            self._learn(geometry)
+        raw = bytearray(self._template)
+        stamp = np.array(divmod(int(stamp_ns), 1_000_000_000), dtype=np.uint32)
+        rows = [geometry.rail, geometry.sleepers]
+        for outline, arrow in zip(geometry.outlines, geometry.arrows):
+            rows += [outline, arrow]
+        for (at_stamp, at_points, at_colours), points in zip(self._places, rows):
+            raw[at_stamp:at_stamp + 8] = stamp.tobytes()
+            raw[at_points:at_points + 24 * len(points)] = \
+                np.ascontiguousarray(points, dtype='<f8').tobytes()
+            if at_colours >= 0:
+                colours = np.ascontiguousarray(geometry.sleeper_colours, dtype='<f4')
+                raw[at_colours:at_colours + colours.nbytes] = colours.tobytes()
+        return bytes(raw)

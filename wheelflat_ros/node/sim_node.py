@@ -151,6 +151,7 @@ class TrackSimNode(Node):
         self._diagnostics = self.create_publisher(DiagnosticArray,
                                                   publishing.TOPIC_DIAGNOSTICS, 10)
         self._markers = self.create_publisher(MarkerArray, markers.TOPIC_MARKERS, 2)
+        self._marker_bytes = markers.MarkerBytes(publishing.FRAME_TRACK)
         self._marker_taken = -math.inf      # wall time of the last markers snapshot
         self._report = self.create_publisher(DiagnosticArray, publishing.TOPIC_REPORT,
                                              publishing.report_qos())
@@ -610,7 +611,7 @@ class TrackSimNode(Node):
                                                          last_ns))
         if chunk.markers is not None:
             stamp_ns, shapes = chunk.markers
-            self._markers.publish(markers.marker_array(shapes, stamp_ns, publishing.FRAME_TRACK))
+            self._markers.publish(self._marker_bytes.pack(shapes, stamp_ns))
         self._log_passage(chunk, began, time.monotonic())
 
     def _log_passage(self, chunk: publishing.Chunk, began: float, ended: float) -> None:
