@@ -111,9 +111,13 @@ def main():
     if args.steps is None:
         args.steps = 250 if args.phase == 'impact' else 2000
     overrides = {'time_step_s': 2e-5}
-    overrides.update(dict(schema.parse_assignment(a) for a in args.set))
-    speed = schema.resolve(overrides)['speed_kmh'] / 3.6
-    radius = schema.resolve(overrides)['wheel_radius_m']
+    try:
+        overrides.update(dict(schema.parse_assignment(a) for a in args.set))
+        resolved = schema.resolve(overrides)
+    except schema.ParameterError as exc:
+        parser.error(str(exc))
+    speed = resolved['speed_kmh'] / 3.6
+    radius = resolved['wheel_radius_m']
     overrides['flat_angle_deg'] = math.degrees(lead_ms * 1e-3 * speed / radius)
     sim = Simulation(schema.resolve(overrides))
     advance = instrumented_advance()
