@@ -177,9 +177,24 @@ def start_spinning(context, node, other):
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
     executor.add_node(other)
-    threading.Thread(target=executor.spin, daemon=True).start()
+    thread = threading.Thread(target=executor.spin, daemon=True)
+    thread.start()
     node.start()
-    return executor
+    return executor, thread
+
+
+def stop_spinning(spinning, node, other):
+    """Stop ``node``, then the executor and its thread, and only then destroy both nodes.
+
+    A spin thread still in its wait set when a node is destroyed fails on the
+    destroyed handles (rclpy's InvalidHandle), so the thread is joined first.
+    """
+    executor, thread = spinning
+    node.stop()
+    executor.shutdown(timeout_sec=10.0)
+    thread.join(timeout=10.0)
+    node.destroy_node()
+    other.destroy_node()
 
 
 def remaps(ns):
@@ -193,17 +208,14 @@ def node_running(context, ns, overrides=OVERRIDES, wait=True):
                         parameter_overrides=[Parameter(k, value=v)
                                              for k, v in overrides.items()])
     probe = Probe(context, ns)
-    executor = start_spinning(context, node, probe)
+    spinning = start_spinning(context, node, probe)
     try:
         if wait:
             wait_for(lambda: len(probe.take('wheel/state')) > 0, START_TIMEOUT_S,
                      'the first sample')
         yield node, probe
     finally:
-        node.stop()
-        executor.shutdown(timeout_sec=1.0)
-        node.destroy_node()
-        probe.destroy_node()
+        stop_spinning(spinning, node, probe)
 
 
 @pytest.fixture(scope='module')
@@ -700,7 +712,7 @@ def test_solver_errors_are_logged_and_the_node_goes_on(context):
     watcher.create_subscription(
         Log, '/rosout', lambda m: logs.append(m) if m.name == f'{ns[1:]}.track_sim' else None,
         QoSProfile(depth=1000))
-    executor = start_spinning(context, node, watcher)
+    spinning = start_spinning(context, node, watcher)
     try:
         def failed_twice():
             for msg in reports:
@@ -715,10 +727,7 @@ def test_solver_errors_are_logged_and_the_node_goes_on(context):
         assert errors and all('\n' not in text for text in errors)
         assert all(thread.is_alive() for thread in node._threads)
     finally:
-        node.stop()
-        executor.shutdown(timeout_sec=1.0)
-        node.destroy_node()
-        watcher.destroy_node()
+        stop_spinning(spinning, node, watcher)
 
 
 def test_a_string_for_a_float_changes_nothing(running):

@@ -156,7 +156,7 @@ def test_wagon_node_publishes_every_axle():
                  'real_time_factor': 0.0, 'axle_flat_angles_deg': [10.0, 100.0, 200.0, 300.0]}
     context = rclpy.Context()
     rclpy.init(context=context)
-    node = probe = executor = None
+    node = probe = executor = spinner = None
     try:
         node = TrackSimNode(namespace=ns, cli_args=remaps(ns), context=context,
                             parameter_overrides=[Parameter(k, value=v)
@@ -169,7 +169,8 @@ def test_wagon_node_publishes_every_axle():
         executor = SingleThreadedExecutor(context=context)
         executor.add_node(node)
         executor.add_node(probe)
-        threading.Thread(target=executor.spin, daemon=True).start()
+        spinner = threading.Thread(target=executor.spin, daemon=True)
+        spinner.start()
         node.start()
         expected = {f'{ns}/{t}': ty for t, ty in sampling.topic_types(4).items()
                     if not t.startswith('/')}
@@ -200,7 +201,8 @@ def test_wagon_node_publishes_every_axle():
         if node is not None:
             node.stop()
         if executor is not None:
-            executor.shutdown(timeout_sec=1.0)
+            executor.shutdown(timeout_sec=10.0)
+            spinner.join(timeout=10.0)      # before the nodes' handles go
         for n in (node, probe):
             if n is not None:
                 n.destroy_node()

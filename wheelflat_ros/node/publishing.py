@@ -42,9 +42,6 @@ from .sampling import (  # noqa: F401  (re-exported for the node and its tests)
     TOPIC_REPORT, TOPIC_STATE, TOPIC_TYPES, topic_fields, topic_set, topic_types, TopicSet,
     WHEEL_STATE_NAMES)
 
-#: rclpy message class of each sample topic of one wheel.
-MESSAGE_CLASSES = {TOPIC_CONTACT: WrenchStamped, TOPIC_IMU: Imu,
-                   TOPIC_SLEEPERS: JointState, TOPIC_STATE: JointState}
 #: rclpy message class of each message type of the sample topics.
 TYPE_CLASSES = {'geometry_msgs/msg/WrenchStamped': WrenchStamped, 'sensor_msgs/msg/Imu': Imu,
                 'sensor_msgs/msg/JointState': JointState}
