@@ -83,15 +83,11 @@ def test_beam_element_matches_closed_form():
     np.testing.assert_allclose(m, m_cons, rtol=1e-12, atol=1e-15)
 
 
-@pytest.mark.parametrize('radius', [0.3, 0.495, 1.2])
-@pytest.mark.parametrize('penetration', [30e-6, 95e-6, 250e-6])
-def test_distributed_contact_equals_hertz_for_a_round_wheel(radius, penetration):
-    # Winkler bedding kappa = E/sqrt(2) integrated over the overlap of a circle
-    # with a straight rail gives (4/3) E sqrt(R) d^1.5 exactly; the quadrature
-    # (trapezoid over 0.16 mm spacing) errs by (h/a)^2 ~ 1e-4, far below 0.5 %.
-    p = params(wheel_radius_m=radius, flat_length_mm=0.0)
-    model = compile_model(p)
-    x = 10.0
+def pressed_into_rigid_rail(model, penetration, x=10.0):
+    """Press the wheel at ``x`` into a rigid rail by ``penetration``, at rest.
+
+    Returns (total force, largest penetration, local forces, m_bg1's index).
+    """
     geo, n_cand = full_window(model, x, beta=1.0)
     dofs, node_first, iq1, vr, vs = window_set(model, x)
     m = dofs.size
@@ -100,6 +96,17 @@ def test_distributed_contact_equals_hertz_for_a_round_wheel(radius, penetration)
     force, jac = np.zeros(m), np.zeros((m, m))
     total, max_pen, _ = nonlinear_forces(model, geo, n_cand, u, np.zeros(m), node_first, iq1,
                                          iq1, x, vr, vs, (0.0, 0.0, 0.0), force, jac)
+    return total, max_pen, force, iq1
+
+
+@pytest.mark.parametrize('radius', [0.3, 0.495, 1.2])
+@pytest.mark.parametrize('penetration', [30e-6, 95e-6, 250e-6])
+def test_distributed_contact_equals_hertz_for_a_round_wheel(radius, penetration):
+    # Winkler bedding kappa = E/sqrt(2) integrated over the overlap of a circle
+    # with a straight rail gives (4/3) E sqrt(R) d^1.5 exactly; the quadrature
+    # (trapezoid over 0.16 mm spacing) errs by (h/a)^2 ~ 1e-4, far below 0.5 %.
+    model = compile_model(params(wheel_radius_m=radius, flat_length_mm=0.0))
+    total, max_pen, force, iq1 = pressed_into_rigid_rail(model, penetration)
     e_ekv = equivalent_modulus(206e9, 0.3, 210e9, 0.3)
     assert total == pytest.approx(hertz_force(e_ekv, radius, penetration), rel=5e-3)
     assert max_pen == pytest.approx(penetration, rel=1e-9)
@@ -152,19 +159,10 @@ def test_the_strided_window_against_the_hertz_law(stride, bound):
     # loads), -9.7e-4..+5.7e-4 at the static 95 um; every point: 1.7e-4.
     p = params(flat_length_mm=0.0, contact_margin_mm=80.0, sound_wheel_point_stride=stride)
     model = compile_model(p)
-    x = 10.0
-    geo, n_cand = full_window(model, x, beta=1.0)
-    dofs, node_first, iq1, vr, vs = window_set(model, x)
-    m = dofs.size
     e_ekv = equivalent_modulus(206e9, 0.3, 210e9, 0.3)
-    errors = []
-    for penetration in np.linspace(27e-6, 275e-6, 60):
-        u = np.zeros(m)
-        u[iq1] = -penetration
-        force, jac = np.zeros(m), np.zeros((m, m))
-        total, _, _ = nonlinear_forces(model, geo, n_cand, u, np.zeros(m), node_first, iq1,
-                                       iq1, x, vr, vs, (0.0, 0.0, 0.0), force, jac)
-        errors.append(total / hertz_force(e_ekv, p['wheel_radius_m'], penetration) - 1.0)
+    errors = [pressed_into_rigid_rail(model, penetration)[0]
+              / hertz_force(e_ekv, p['wheel_radius_m'], penetration) - 1.0
+              for penetration in np.linspace(27e-6, 275e-6, 60)]
     assert np.abs(errors).max() < bound
     assert np.abs(errors).max() > 0.1 * bound          # the bound is the measured size
 

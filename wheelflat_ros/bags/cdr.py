@@ -43,7 +43,8 @@ _SENTINEL_SEC = 0x5EC5_A11E
 _SENTINEL_NANOSEC = 0x3ACE_D0C5
 
 
-def _find_unique(blob: bytes, pattern: bytes, what: str) -> int:
+def find_unique(blob: bytes, pattern: bytes, what: str) -> int:
+    """Return where ``pattern`` (a sentinel's bytes) stands in ``blob``: once, or an error."""
     at = blob.find(pattern)
     if at < 0 or blob.find(pattern, at + 1) >= 0:
         raise ValueError(f'cannot place {what} in the message layout')
@@ -77,13 +78,13 @@ class BulkCdr:
         names, formats, offsets = [], [], []
         names += ['sec', 'nanosec']
         formats += ['<i4', '<u4']
-        offsets.append(_find_unique(blob, np.int32(_SENTINEL_SEC).tobytes(), f'{stamp}.sec'))
-        offsets.append(_find_unique(blob, np.uint32(_SENTINEL_NANOSEC).tobytes(),
-                                    f'{stamp}.nanosec'))
+        offsets.append(find_unique(blob, np.int32(_SENTINEL_SEC).tobytes(), f'{stamp}.sec'))
+        offsets.append(find_unique(blob, np.uint32(_SENTINEL_NANOSEC).tobytes(),
+                                   f'{stamp}.nanosec'))
         serial = 0
         for path, width in widths.items():
             first = np.uint64(_SENTINEL_BITS + serial).tobytes()
-            at = _find_unique(blob, first, path)
+            at = find_unique(blob, first, path)
             if width:
                 run = (np.arange(serial, serial + width, dtype=np.uint64)
                        + np.uint64(_SENTINEL_BITS)).tobytes()

@@ -46,6 +46,8 @@ from typing import List, NamedTuple
 
 import numpy as np
 
+from ..bags.cdr import find_unique
+
 #: Topic of the markers (in the node's namespace).
 TOPIC_MARKERS = 'track/markers'
 #: Pad force drawn in full red [N].
@@ -170,7 +172,8 @@ class MarkerBytes:
 
     Within a run the markers keep their number of points, so the CDR bytes
     keep their layout: the first array is serialised by rclpy with a
-    distinct sentinel in each marker's stamp, first point and first colour;
+    distinct sentinel in each marker's stamp, first point and first colour
+    (found as :class:`~wheelflat_ros.bags.cdr.BulkCdr` finds its fields);
     their offsets in the bytes are where each marker's stamp, points (rows
     of three float64) and colours (four float32) go.  A geometry of other
     sizes starts a new template.  :meth:`pack` returns the message of
@@ -189,31 +192,32 @@ class MarkerBytes:
         return (len(geometry.rail), len(geometry.sleepers),
                 tuple(len(o) for o in geometry.outlines), tuple(len(a) for a in geometry.arrows))
 
+    @staticmethod
+    def _sentinels(j: int):
+        """Return marker j's sentinel stamp (sec, nanosec), first x (float64) and red (float32)."""
+        return ((0x5EC5_0000 + j, 0x3ACE_0000 + j), np.uint64(0x7FF8_5EC5_0000_0000 + j),
+                np.uint32(0x7FC5_EC00 + j))
+
     def _learn(self, geometry: Shapes) -> None:
         from rclpy.serialization import serialize_message
         probe = marker_array(geometry, 0, self._frame)
         for j, m in enumerate(probe.markers):
-            m.header.stamp.sec, m.header.stamp.nanosec = 0x5EC5_0000 + j, 0x3ACE_0000 + j
-            m.points[0].x = float(np.uint64(0x7FF8_5EC5_0000_0000 + j).view(np.float64))
+            stamp, x, red = self._sentinels(j)
+            m.header.stamp.sec, m.header.stamp.nanosec = stamp
+            m.points[0].x = float(x.view(np.float64))
             if m.colors:
-                m.colors[0].r = float(np.uint32(0x7FC5_EC00 + j).view(np.float32))
-        blob = serialize_message(probe)
-
-        def find(pattern: bytes, what: str) -> int:
-            at = blob.find(pattern)
-            if at < 0 or blob.find(pattern, at + 1) >= 0:
-                raise ValueError(f'cannot place {what} in the MarkerArray layout')
-            return at
-        places = []
+                m.colors[0].r = float(red.view(np.float32))
+        # every sentinel is overwritten by pack: the probe's bytes are the template
+        self._template = serialize_message(probe)
+        self._places = []
         for j, m in enumerate(probe.markers):
-            stamp = find(np.array([0x5EC5_0000 + j, 0x3ACE_0000 + j], np.uint32).tobytes(),
-                         f'marker {j} stamp')
-            points = find(np.uint64(0x7FF8_5EC5_0000_0000 + j).tobytes(), f'marker {j} points')
-            colours = (find(np.uint32(0x7FC5_EC00 + j).tobytes(), f'marker {j} colours')
-                       if m.colors else -1)
-            places.append((stamp, points, colours))
-        self._template = serialize_message(marker_array(geometry, 0, self._frame))
-        self._places = places
+            stamp, x, red = self._sentinels(j)
+            self._places.append((
+                find_unique(self._template, np.array(stamp, np.uint32).tobytes(),
+                            f'marker {j} stamp'),
+                find_unique(self._template, x.tobytes(), f'marker {j} points'),
+                find_unique(self._template, red.tobytes(), f'marker {j} colours')
+                if m.colors else -1))
         self._key = self._sizes(geometry)
 
     def pack(self, geometry: Shapes, stamp_ns: int) -> bytes:
