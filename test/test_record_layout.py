@@ -56,6 +56,30 @@ def test_layout_is_contiguous_and_covers_the_row(sizes):
         record.Record.from_rows(np.zeros((2, record.n_columns(**sizes) + 1)), **sizes)
 
 
+def test_every_wheel_and_take_read_the_axles_columns():
+    """``every_wheel`` stacks what ``axle(k)`` reads; ``take`` keeps rows, not columns."""
+    sizes = dict(n_sleepers=5, n_wheels=3, n_bridges=2, n_accelerometers=1)
+    rows = np.random.default_rng(7).normal(size=(6, record.n_columns(**sizes)))
+    rec = record.Record.from_rows(rows, **sizes)
+    for ch in record.CHANNELS:
+        if ch.width not in ('W', 'V'):
+            with pytest.raises(ValueError, match=f'{ch.name!r} is not a wheel channel'):
+                rec.every_wheel(ch.name)
+            continue
+        every = rec.every_wheel(ch.name)
+        assert every.shape == (6, 3) + ((record.N_VEHICLE,) if ch.width == 'V' else ())
+        for k in range(1, 4):
+            np.testing.assert_array_equal(every[:, k - 1], getattr(rec.axle(k), ch.name))
+    pick = np.array([4, 1])
+    taken = rec.axle(2).take(pick)
+    assert taken.axle_number == 2 and taken.sizes == rec.sizes
+    for name in record.Record._fields:
+        np.testing.assert_array_equal(getattr(taken, name), getattr(rec.axle(2), name)[pick])
+    fields = record.Record(*[getattr(rec, name) for name in record.Record._fields])
+    np.testing.assert_array_equal(fields.every_wheel('contact_force')[:, 0], rec.contact_force)
+    np.testing.assert_array_equal(fields.take(pick).t, rec.t[pick])
+
+
 def _expected(sim, passage):
     """Every channel of the step just done, from the state (numpy, no kernel).
 

@@ -121,9 +121,9 @@ def load_cell_chain(params, n_channels=1):
         values = np.asarray(values, dtype=float).reshape(len(values), -1)
         n = values.shape[0]
         empty = np.zeros((n, 0))
-        axle = SimpleNamespace(axlebox_acceleration=np.zeros(n))
+        axleboxes = np.zeros((n, 1, 4))        # every_wheel('vehicle_acceleration')
         return SimpleNamespace(pad_force=values, rail_shear_force=empty,
-                               rail_acceleration=empty, axles=lambda: [axle])
+                               rail_acceleration=empty, every_wheel=lambda name: axleboxes)
 
     return chain, record
 

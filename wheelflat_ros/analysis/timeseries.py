@@ -39,11 +39,10 @@ def write_timeseries(record: Record, path: str) -> None:
     axis after the time axis when there are several wheels, axle 1 first:
     (n, wheels) and (n, wheels, 4); with one wheel, (n,) and (n, 4).
     """
-    axles = record.axles()
     arrays = {}
     for ch in CHANNELS:
-        if ch.width in ('W', 'V') and len(axles) > 1:
-            arrays[ch.name] = np.stack([getattr(a, ch.name) for a in axles], axis=1)
+        if ch.width in ('W', 'V') and record.n_wheels > 1:
+            arrays[ch.name] = np.ascontiguousarray(record.every_wheel(ch.name))
         else:
             arrays[ch.name] = np.ascontiguousarray(getattr(record, ch.name))
     n_sleepers = record.pad_force.shape[1]

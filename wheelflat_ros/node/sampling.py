@@ -274,29 +274,27 @@ def picked_channels(record, pick, sleepers: Sequence[int]) -> dict:
     Scalar channels (width 1 and 'W') become lists (fast to index while
     publishing), the per-sleeper ones keep the ``sleepers`` columns only.
     The wheel channels are axle 1's; ``axles`` holds those of axles 2..
-    (:meth:`Record.axle <wheelflat_ros.solver.record.Record.axle>`), one
-    dict per axle.
+    (:meth:`Record.every_wheel <wheelflat_ros.solver.record.Record.every_wheel>`),
+    one dict per axle.
     """
+    record = record.take(pick)          # one copy of the rows; views on it below
     out = {}
     for name, width in RECORD_CHANNELS:
-        column = getattr(record, name)[pick]
-        if width in (1, 'W'):
+        if width in ('W', 'V'):
+            continue
+        column = getattr(record, name)
+        if width == 1:
             out[name] = column.tolist()
-        elif width == 'S':
-            out[name] = np.ascontiguousarray(column[:, sleepers])
         else:
-            out[name] = np.ascontiguousarray(column)
-    out['axles'] = tuple(_wheel_channels(record.axle(k), pick)
-                         for k in range(2, record.n_wheels + 1))
-    return out
-
-
-def _wheel_channels(record, pick) -> Dict[str, object]:
-    """Return the wheel channels of ``record`` at the rows ``pick``, as :func:`picked_channels`."""
-    out = {}
+            out[name] = np.ascontiguousarray(column[:, sleepers] if width == 'S' else column)
+    axles = [{} for _ in range(record.n_wheels)]
     for name in WHEEL_CHANNELS:
-        column = getattr(record, name)[pick]
-        out[name] = column.tolist() if column.ndim == 1 else np.ascontiguousarray(column)
+        every = record.every_wheel(name)                # (m, wheels) or (m, wheels, 4)
+        for w, axle in enumerate(axles):
+            column = every[:, w]
+            axle[name] = column.tolist() if column.ndim == 1 else np.ascontiguousarray(column)
+    out.update(axles[0])
+    out['axles'] = tuple(axles[1:])
     return out
 
 

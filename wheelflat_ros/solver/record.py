@@ -31,7 +31,8 @@ are positive upwards.
 """
 
 from collections import namedtuple
-from typing import Dict, NamedTuple
+import functools
+from typing import Dict, NamedTuple, Tuple
 
 import numpy as np
 
@@ -179,6 +180,22 @@ def record_sizes(model) -> Dict[str, int]:
                 n_accelerometers=model.accelerometer_x.shape[0])
 
 
+@functools.lru_cache(maxsize=256)
+def _field_columns(n_sleepers: int, n_wheels: int, wheel: int, n_bridges: int,
+                   n_accelerometers: int) -> Tuple[object, ...]:
+    """Index of each channel in a row (:func:`channel_layout`): a column, or a slice of them.
+
+    Kept per layout: the node wraps every chunk's rows, once per axle.
+    """
+    layout = channel_layout(n_sleepers, n_wheels, wheel, n_bridges, n_accelerometers)
+    return tuple(layout[ch.name].start if ch.width in (1, 'W') else layout[ch.name]
+                 for ch in CHANNELS)
+
+
+#: Width of each channel (solver.record's 1, 'W', 'V', 'S', 'B', 'A'), by name.
+_WIDTHS = {ch.name: ch.width for ch in CHANNELS}
+
+
 class Record(namedtuple('Record', [ch.name for ch in CHANNELS])):
     """Named views on record rows, one field per channel, one row per recorded step.
 
@@ -202,9 +219,8 @@ class Record(namedtuple('Record', [ch.name for ch in CHANNELS])):
                              f'{n_accelerometers} rail accelerometers, not shape {rows.shape}')
         if not 0 <= wheel < n_wheels:
             raise ValueError(f'wheel {wheel} does not exist, allowed 0..{n_wheels - 1}')
-        layout = channel_layout(n_sleepers, n_wheels, wheel, n_bridges, n_accelerometers)
-        record = cls(*[rows[:, layout[ch.name]][:, 0] if ch.width in (1, 'W')
-                       else rows[:, layout[ch.name]] for ch in CHANNELS])
+        columns = _field_columns(n_sleepers, n_wheels, wheel, n_bridges, n_accelerometers)
+        record = cls(*[rows[:, c] for c in columns])
         record.__dict__.update(rows=rows, n_sleepers=n_sleepers, n_wheels=n_wheels,
                                wheel=wheel, n_bridges=n_bridges,
                                n_accelerometers=n_accelerometers)
@@ -245,6 +261,34 @@ class Record(namedtuple('Record', [ch.name for ch in CHANNELS])):
     def axles(self):
         """Return the record of every axle, axle 1 first."""
         return [self.axle(k) for k in range(1, self.n_wheels + 1)]
+
+    def take(self, index) -> 'Record':
+        """Return the record of the rows ``index`` (an index array or a slice) of this one."""
+        if 'rows' not in self.__dict__:
+            return Record(*[field[index] for field in self])
+        return Record.from_rows(self.rows[index], wheel=self.wheel, **self.sizes)
+
+    def every_wheel(self, name: str) -> np.ndarray:
+        """Return the wheel channel ``name`` of every wheel, axle 1 first, on a wheel axis.
+
+        (n, wheels) for a channel of width 'W', (n, wheels, 4) for one of
+        width 'V': a view on the rows, where :meth:`axles` would wrap the
+        rows once per axle.  A record built from its fields has one wheel.
+        Raises ValueError for a channel that is not a wheel's.
+        """
+        width = _WIDTHS.get(name)
+        if width not in ('W', 'V'):
+            wheel_names = [ch.name for ch in CHANNELS if ch.width in ('W', 'V')]
+            raise ValueError(f'{name!r} is not a wheel channel, allowed: '
+                             f"{', '.join(wheel_names)}")
+        if 'rows' not in self.__dict__:
+            return getattr(self, name)[:, np.newaxis]
+        n_wheels = self.n_wheels
+        rows = self.rows
+        blocks = rows[:, STEP_COLUMNS:STEP_COLUMNS + n_wheels * WHEEL_COLUMNS].reshape(
+            rows.shape[0], n_wheels, WHEEL_COLUMNS)
+        first = _OFFSETS[name]
+        return blocks[:, :, first:first + N_VEHICLE] if width == 'V' else blocks[:, :, first]
 
     @property
     def axlebox_acceleration(self) -> np.ndarray:

@@ -213,8 +213,7 @@ class Acquisition:
         return {
             'load_cell': record.pad_force[:, self.sleepers],
             'shear_bridge': record.rail_shear_force,
-            'axlebox_accelerometer': np.stack(
-                [axle.axlebox_acceleration for axle in record.axles()], axis=1),
+            'axlebox_accelerometer': record.every_wheel('vehicle_acceleration')[:, :, 1],
             'rail_accelerometer': record.rail_acceleration,
         }
 

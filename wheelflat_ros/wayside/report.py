@@ -225,8 +225,7 @@ class PassageReporter:
                               np.column_stack(wheels) if n else np.empty((0, len(wheels))),
                               shear,
                               np.asarray(chunk.pad_force, dtype=np.float64).reshape(n, -1)))
-        axles = record.axles()
-        self._truth.append(tuple(np.stack([getattr(a, name) for a in axles], axis=1)
+        self._truth.append(tuple(record.every_wheel(name).copy()
                                  for name in ('wheel_position', 'contact_force',
                                               'flat_angle')))
 
