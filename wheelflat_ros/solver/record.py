@@ -185,7 +185,7 @@ def _field_columns(n_sleepers: int, n_wheels: int, wheel: int, n_bridges: int,
                    n_accelerometers: int) -> Tuple[object, ...]:
     """Index of each channel in a row (:func:`channel_layout`): a column, or a slice of them.
 
-    Kept per layout: the node wraps every chunk's rows, once per axle.
+    Kept per layout: the node wraps the rows of every chunk it makes.
     """
     layout = channel_layout(n_sleepers, n_wheels, wheel, n_bridges, n_accelerometers)
     return tuple(layout[ch.name].start if ch.width in (1, 'W') else layout[ch.name]
