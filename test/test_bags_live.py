@@ -111,20 +111,109 @@ def test_cdr_time_is_rosbags_serialisation():
         assert cdr_time_ns(big) == ns
 
 
+# -- waiting for the matches ------------------------------------------------------
+
+class _Endpoint:
+    def __init__(self, node_name):
+        self.node_name, self.node_namespace = node_name, '/'
+
+
+class _Graph:
+    """The recorder's node as _wait_for_matches sees it: a graph and subscriptions."""
+
+    def __init__(self, publishers):
+        self.publishers = publishers              # {topic: [node names]}
+
+    def get_name(self):
+        return 'wheelflat_record_live'
+
+    def get_namespace(self):
+        return '/'
+
+    def get_publishers_info_by_topic(self, topic):
+        return [_Endpoint(name) for name in self.publishers.get(topic, [])]
+
+
+class _Subscription:
+    def __init__(self, count):
+        self.count = count
+
+    def get_publisher_count(self):
+        return self.count
+
+
+def _recorder(graph, matched):
+    from types import SimpleNamespace
+    topics = {name: SimpleNamespace(name=name, sub=_Subscription(count))
+              for name, count in matched.items()}
+    return SimpleNamespace(node=graph, topics=topics)
+
+
+def test_matches_are_not_awaited_for_a_publisher_gone(capsys):
+    """A topic whose publishers left the graph (or are the recorder's own) ends the wait."""
+    from wheelflat_ros.bags.live import _wait_for_matches
+    graph = _Graph({'/a': ['track_sim'], '/gone': [], '/own': ['wheelflat_record_live']})
+    began = time.monotonic()
+    _wait_for_matches(_recorder(graph, {'/a': 1, '/gone': 0, '/own': 0}), 30.0, lambda: False)
+    assert time.monotonic() - began < 5.0              # not the 30 s of the wait
+    assert capsys.readouterr().err == ''
+
+
+def test_an_unmatched_publisher_is_awaited_then_warned(capsys):
+    from wheelflat_ros.bags.live import _wait_for_matches
+    graph = _Graph({'/a': ['track_sim'], '/b': ['other']})
+    began = time.monotonic()
+    _wait_for_matches(_recorder(graph, {'/a': 1, '/b': 0}), 0.3, lambda: False)
+    assert time.monotonic() - began >= 0.3
+    err = capsys.readouterr().err
+    assert err.count('\n') == 1 and '/b' in err and '/a' not in err and '--wait' in err, err
+
+
 # -- processes ----------------------------------------------------------------------
 
-def _env():
+#: The environment of a process that the test SIGKILLs: UDP only.  Fast DDS
+#: (2.14 here) can leave the shared-memory ports of a killed participant in a
+#: state where a later participant is matched but receives nothing
+#: (eProsima/Fast-DDS#5053, #2811); a fresh-clone CI run once had the --all
+#: recorder, started two tests after the kill, running for 300 s with an
+#: empty file.  The recorders started after a kill on this test process's
+#: domain must not inherit that.  rmw_fastrtps picks its own transports,
+#: shared memory included, under ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST,
+#: so the range goes back to its default there (None: not set).
+NO_SHARED_MEMORY = {'FASTDDS_BUILTIN_TRANSPORTS': 'UDPv4', 'ROS_AUTOMATIC_DISCOVERY_RANGE': None}
+
+
+def _env(extra=None):
     env = dict(os.environ)
     env['PYTHONPATH'] = os.pathsep.join(p for p in (ROOT, env.get('PYTHONPATH')) if p)
     env['PYTHONUNBUFFERED'] = '1'
+    for name, value in (extra or {}).items():
+        if value is None:
+            env.pop(name, None)
+        else:
+            env[name] = value
     return env
+
+
+def shared_memory_files(pid):
+    """The /dev/shm files (Fast DDS's ports and segments) that process ``pid`` holds open."""
+    fds = f'/proc/{pid}/fd'
+    out = []
+    for fd in os.listdir(fds):
+        try:
+            target = os.readlink(os.path.join(fds, fd))
+        except OSError:                  # closed meanwhile
+            continue
+        if target.startswith('/dev/shm/'):
+            out.append(target)
+    return out
 
 
 class Process:
     """A subprocess whose stdout and stderr are collected by threads."""
 
-    def __init__(self, argv):
-        self.proc = subprocess.Popen(argv, cwd=ROOT, env=_env(), stdout=subprocess.PIPE,
+    def __init__(self, argv, env=None):
+        self.proc = subprocess.Popen(argv, cwd=ROOT, env=_env(env), stdout=subprocess.PIPE,
                                      stderr=subprocess.PIPE, text=True)
         self.out, self.err = [], []
         self._threads = [threading.Thread(target=self._read, args=(s, into), daemon=True)
@@ -165,13 +254,18 @@ class Process:
             self.proc.wait()
 
 
-def record_live(out, *extra):
+def record_live(out, *extra, env=None):
     return Process([sys.executable, '-m', 'wheelflat_ros.cli', 'record-live', '--out', str(out),
-                    '--quiet', '--wait', str(START_TIMEOUT_S), *extra])
+                    '--quiet', '--wait', str(START_TIMEOUT_S), *extra], env=env)
 
 
 def wait_for_file(proc, path, size, timeout=START_TIMEOUT_S):
-    """Wait until ``path`` holds more than ``size`` bytes (a flush) while ``proc`` runs."""
+    """Wait until ``path`` holds more than ``size`` bytes (a flush) while ``proc`` runs.
+
+    If it does not, the recorder still running is ended with SIGINT, so that
+    the failure shows its report (which topics it subscribed, how many
+    messages each got) beside its exit status and stderr.
+    """
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
         if os.path.exists(path) and os.path.getsize(path) > size:
@@ -179,7 +273,19 @@ def wait_for_file(proc, path, size, timeout=START_TIMEOUT_S):
         if proc.proc.poll() is not None:
             break
         time.sleep(0.05)
-    pytest.fail(f'{path} did not grow past {size} bytes; the recorder said:\n{proc.stderr}')
+    running = proc.proc.poll() is None
+    if running:
+        proc.proc.send_signal(signal.SIGINT)
+        try:
+            proc.proc.wait(30.0)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+    for thread in proc._threads:
+        thread.join(5.0)
+    held = os.path.getsize(path) if os.path.exists(path) else 'no file'
+    pytest.fail(f'{path} did not grow past {size} bytes in {timeout:g} s ({held}); the recorder '
+                f'{"was running" if running else "had ended"}, exit status '
+                f'{proc.proc.returncode}; it printed:\n{proc.stdout}\nand said:\n{proc.stderr}')
 
 
 def stream_messages(path):
@@ -374,10 +480,11 @@ def test_sigkill_keeps_what_was_flushed(node, tmp_path):
     out = tmp_path / 'killed'
     out.mkdir()
     (out / 'old.txt').write_text('replaced')
-    proc = record_live(out, 'wheel/contact_force', '/clock', '--force')
+    proc = record_live(out, 'wheel/contact_force', '/clock', '--force', env=NO_SHARED_MEMORY)
     path = out / 'killed.mcap'
     try:
         size = wait_for_file(proc, path, 50_000)
+        assert shared_memory_files(proc.proc.pid) == [], 'the killed recorder would hold SHM'
         wait_for_file(proc, path, size, timeout=30.0)         # one more flush
         before = stream_messages(path)
         killed_ns = time.time_ns()

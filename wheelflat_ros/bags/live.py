@@ -635,13 +635,17 @@ def _wait_for_matches(recorder, wait_s: float, stop) -> None:
 
     DDS matches a new subscription with the publishers one by one, which
     takes a while on a busy machine; ``--duration`` (and, with
-    ``--use-sim-time``, the first /clock tick) counts from then.  A
-    subscription still unmatched (an incompatible QoS) gets a warning.
+    ``--use-sim-time``, the first /clock tick) counts from then.  A topic
+    whose publishers have left the graph meanwhile is not waited for (it
+    stays subscribed, for a publisher that comes back).  A subscription
+    still unmatched (an incompatible QoS) gets a warning.
     """
+    node = recorder.node
+    own = (node.get_name(), node.get_namespace())
     deadline = time.monotonic() + wait_s
     while not stop():
         unmatched = [t.name for t in recorder.topics.values()
-                     if t.sub.get_publisher_count() == 0]
+                     if t.sub.get_publisher_count() == 0 and _publishers(node, t.name, own)]
         if not unmatched:
             return
         if time.monotonic() >= deadline:
