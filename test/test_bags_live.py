@@ -196,7 +196,7 @@ def _env(extra=None):
 
 
 def shared_memory_files(pid):
-    """The /dev/shm files (Fast DDS's ports and segments) that process ``pid`` holds open."""
+    """Return the /dev/shm files (Fast DDS's ports and segments) that process ``pid`` holds."""
     fds = f'/proc/{pid}/fd'
     out = []
     for fd in os.listdir(fds):
