@@ -314,6 +314,7 @@ def assert_clean(proc, status):
     assert status == 0, proc.stderr
     assert 'Traceback' not in proc.stdout + proc.stderr, proc.stderr
     assert 'error' not in proc.stderr.lower(), proc.stderr
+    assert 'nothing received' not in proc.stderr, proc.stderr
 
 
 def report_lines(text):
@@ -356,6 +357,30 @@ def test_take_raw_is_what_the_executor_takes():
         node.destroy_node()
     finally:
         rclpy.try_shutdown(context=context)
+
+
+def test_a_silent_recording_says_so(tmp_path, capsys):
+    """A matched publisher that publishes nothing: one warning after --wait, a clean bag."""
+    import rclpy
+    from rclpy.node import Node
+    from std_msgs.msg import String
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    try:
+        node = Node('silent_test', context=context, start_parameter_services=False)
+        node.create_publisher(String, '/silent_test', 10)
+        out = tmp_path / 'silent'
+        assert main(['record-live', '--out', str(out), '--quiet', '--wait', '3',
+                     '--duration', '4', '/silent_test']) == 0
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=context)
+    captured = capsys.readouterr()
+    err = captured.err.strip().splitlines()
+    assert len(err) == 1 and 'warning: nothing received in the first 3 s (--wait)' in err[0], err
+    assert 'although 1 publisher(s) matched' in err[0], err
+    assert report_lines(captured.out)['/silent_test'].split()[1:] == ['0', 'messages']
+    assert sorted(os.listdir(out)) == ['metadata.yaml', 'silent.mcap']
 
 
 def raw_by_stamp(bag):

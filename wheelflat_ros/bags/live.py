@@ -689,6 +689,7 @@ def _run(args, node, executor, writer, recorder, found, classes, duration, stop,
     quiet = args.quiet or not getattr(sys.stderr, 'isatty', lambda: False)()
     began = time.monotonic()
     flushed = progressed = discovered = began
+    silent = True                        # no message yet, and no warning of it
     try:
         try:
             while not stop():
@@ -701,6 +702,10 @@ def _run(args, node, executor, writer, recorder, found, classes, duration, stop,
                 if now - flushed >= FLUSH_S:
                     writer.flush()
                     flushed = now
+                if silent and now - began >= wait_s:
+                    silent = False
+                    if recorder.taken == 0:
+                        _warn_silence(recorder, wait_s)
                 if args.all and now - discovered >= DISCOVERY_S:
                     _add_new_topics(node, recorder, writer)
                     discovered = now
@@ -727,6 +732,20 @@ def _run(args, node, executor, writer, recorder, found, classes, duration, stop,
     print(format_report(recorder, dict(writer.counts), wall, os.path.join(args.out, ''),
                         args.storage))
     return 0
+
+
+def _warn_silence(recorder, wait_s: float) -> None:
+    """Say that ``wait_s`` s of recording brought no message at all.
+
+    The publishers may publish nothing (a node that has not started its
+    passages); or the middleware matched the subscriptions and delivers
+    nothing, which Fast DDS's shared memory can do after a process on the
+    domain was killed (docs/OUTPUTS.md).
+    """
+    matched = sum(t.sub.get_publisher_count() for t in recorder.topics.values())
+    _warn(f'nothing received in the first {wait_s:g} s (--wait) although '
+          f'{matched} publisher(s) matched: they publish nothing, or the middleware '
+          'delivers nothing (Fast DDS shared memory after a killed process?); still recording')
 
 
 def _add_new_topics(node, recorder, writer) -> None:
