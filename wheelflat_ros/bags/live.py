@@ -423,6 +423,11 @@ def _wait_for_topics(node, wanted, wait_s, stop, own) -> Dict[str, tuple]:
         time.sleep(0.05)
 
 
+def _own(node) -> tuple:
+    """Return the (name, namespace) of ``node``: the recorder's own endpoints to leave out."""
+    return node.get_name(), node.get_namespace()
+
+
 def _publishers(node, topic: str, own) -> list:
     """Return the publishers of ``topic`` (rclpy TopicEndpointInfo), not the recorder's."""
     return [p for p in node.get_publishers_info_by_topic(topic)
@@ -546,7 +551,7 @@ def _record(args, place, named, duration, wait_s, depth, stop) -> int:
                                       False)])
         except Exception as exc:       # rcl's RCLError: a bad ROS_DOMAIN_ID, no middleware
             raise CommandError(f'cannot start ROS: {exc}') from None
-        own = (node.get_name(), node.get_namespace())
+        own = _own(node)
         if args.all:
             found = _wait_for_all(node, wait_s, stop, own)
         else:
@@ -641,7 +646,7 @@ def _wait_for_matches(recorder, wait_s: float, stop) -> None:
     still unmatched (an incompatible QoS) gets a warning.
     """
     node = recorder.node
-    own = (node.get_name(), node.get_namespace())
+    own = _own(node)
     deadline = time.monotonic() + wait_s
     while not stop():
         unmatched = [t.name for t in recorder.topics.values()
@@ -689,7 +694,7 @@ def _run(args, node, executor, writer, recorder, found, classes, duration, stop,
     quiet = args.quiet or not getattr(sys.stderr, 'isatty', lambda: False)()
     began = time.monotonic()
     flushed = progressed = discovered = began
-    silent = True                        # no message yet, and no warning of it
+    silence_checked = False              # has the first --wait of recording brought anything?
     try:
         try:
             while not stop():
@@ -702,8 +707,8 @@ def _run(args, node, executor, writer, recorder, found, classes, duration, stop,
                 if now - flushed >= FLUSH_S:
                     writer.flush()
                     flushed = now
-                if silent and now - began >= wait_s:
-                    silent = False
+                if not silence_checked and now - began >= wait_s:
+                    silence_checked = True
                     if recorder.taken == 0:
                         _warn_silence(recorder, wait_s)
                 if args.all and now - discovered >= DISCOVERY_S:
@@ -750,7 +755,7 @@ def _warn_silence(recorder, wait_s: float) -> None:
 
 def _add_new_topics(node, recorder, writer) -> None:
     """``--all``: subscribe to the topics that got a publisher since the last look."""
-    own = (node.get_name(), node.get_namespace())
+    own = _own(node)
     skip = set(recorder.topics) | recorder.skipped
     for topic, (msgtype, publishers) in sorted(_graph_topics(node, own, skip).items()):
         cls, reason = _recordable(recorder.store, topic, msgtype)
