@@ -41,6 +41,7 @@ from typing import Any, Dict, List, Optional, Sequence
 import numpy as np
 
 from ..schema import flat_length_m
+from ..solver.record import CAR_BODY
 from .spectra import PEAK_MIN_HZ, spectrum_peak
 
 #: An impact is a maximum above this many times the static contact force.
@@ -100,7 +101,7 @@ def wheel_summary(rec, model, wheel: int, static_n: float, params) -> Dict[str, 
         float(flat_length_m(params)) * 1e3 if wheel == 0 else 0.0)
     impacts = impact_indices(t, force, rec.flat_angle, 2.0 * math.pi / model.spin,
                              IMPACT_FACTOR * static_n) if length_mm > 0.0 else []
-    axlebox = rec.vehicle_acceleration[:, 1]
+    axlebox = rec.axlebox_acceleration
     return {
         'axle': wheel + 1,
         'flat_length_mm': length_mm,
@@ -141,8 +142,8 @@ def summarize(result) -> Dict[str, Any]:
     dt = float(result.dt_s)
     pads = rec.pad_force
     pad_row, pad_col = np.unravel_index(int(np.argmax(pads)), pads.shape)
-    axlebox = top.vehicle_acceleration[:, 1]
-    body = top.vehicle_acceleration[:, 3]
+    axlebox = top.axlebox_acceleration
+    body = top.vehicle_acceleration[:, CAR_BODY]
     f_hz, f_amp = spectrum_peak(force, dt, PEAK_MIN_HZ)
     a_hz, a_amp = spectrum_peak(axlebox, dt, PEAK_MIN_HZ)
     head = wheels[largest]

@@ -59,7 +59,7 @@ import numpy as np
 
 from . import passage_log
 from .. import schema
-from ..solver.record import CHANNELS
+from ..solver.record import AXLEBOX, CHANNELS
 
 #: Simulated time advanced by one solver chunk (a few ms keeps pacing smooth).
 CHUNK_S = 0.005
@@ -568,8 +568,8 @@ def _wheel_fields(chunk: Chunk, wheel, axle: int) -> Dict[str, Dict[str, np.ndar
         TOPIC_IMU: {
             # REP 145: an accelerometer at rest reads +g upwards; the record's
             # acceleration is relative to the static equilibrium.
-            # vehicle_acceleration[:, 1] is m_bg2, the axlebox (of this wheel's chain).
-            'linear_acceleration.z': vehicle[:, 1] + info.gravity_mps2,
+            # m_bg2, the axlebox (of this wheel's chain).
+            'linear_acceleration.z': vehicle[:, AXLEBOX] + info.gravity_mps2,
             'angular_velocity.y': np.full(n, info.spin_rad_s)},
         TOPIC_STATE: {'position': np.asarray(state, dtype=np.float64)},
     }

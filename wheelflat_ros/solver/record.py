@@ -37,6 +37,8 @@ from typing import Dict, NamedTuple, Tuple
 import numpy as np
 
 N_VEHICLE = 4
+#: Index of m_bg2 (the axlebox) and of m_bg4 (the car body) in a vehicle channel (m_bg1..m_bg4).
+AXLEBOX, CAR_BODY = 1, 3
 
 
 class Channel(NamedTuple):
@@ -293,7 +295,7 @@ class Record(namedtuple('Record', [ch.name for ch in CHANNELS])):
     @property
     def axlebox_acceleration(self) -> np.ndarray:
         """Vertical acceleration of m_bg2, the axlebox [m/s^2]."""
-        return self.vehicle_acceleration[:, 1]
+        return self.vehicle_acceleration[:, AXLEBOX]
 
     @staticmethod
     def concatenate(records) -> 'Record':

@@ -50,6 +50,7 @@ import numpy as np
 from scipy import signal
 
 from .. import schema
+from ..solver.record import AXLEBOX
 
 #: The measured channel kinds: (kind, its parameters' prefix in the schema, a force).
 KINDS = (
@@ -213,7 +214,7 @@ class Acquisition:
         return {
             'load_cell': record.pad_force[:, self.sleepers],
             'shear_bridge': record.rail_shear_force,
-            'axlebox_accelerometer': record.every_wheel('vehicle_acceleration')[:, :, 1],
+            'axlebox_accelerometer': record.every_wheel('vehicle_acceleration')[:, :, AXLEBOX],
             'rail_accelerometer': record.rail_acceleration,
         }
 
