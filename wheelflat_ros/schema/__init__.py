@@ -26,7 +26,8 @@ The package's parts: ``parameter`` (one parameter and the checks of a
 value), ``table`` (:data:`PARAMETERS`, the long one), ``values`` (values
 derived from a parameter set), ``checks`` (a whole set: names, the rules
 between parameters, what a passage may cost, resolving overrides) and
-``files`` (parameter files and the generated YAML and Markdown).  What they
+``files`` (parameter files and the generated YAML and Markdown) and
+``consist`` (a train file: the vehicles of a train, front to back).  What they
 export is this package's interface.
 """
 
@@ -38,6 +39,7 @@ from .values import (AUTOMATIC_POINT_STRIDE, axle_count, axle_flat_angles_deg, a
                      rail_description, sound_wheel_point_stride)
 from .checks import (changed, check_consistency, LOCAL_DEFECTS, lookup, MAX_PASSAGE_STEPS,
                      parse_assignment, resolve, select, unknown_parameter)
+from .consist import Consist, read_consist, Vehicle, VehicleType
 from .files import (load_params_file, params_yaml, PROJECT_YAML_HEAD, read_yaml_file,
                     to_markdown_table, to_yaml, USER_YAML_HEAD)
 
@@ -50,6 +52,7 @@ __all__ = [
     'BY_NAME',
     'changed',
     'check_consistency',
+    'Consist',
     'contact_window_half_width_m',
     'defaults',
     'flat_length_m',
@@ -67,6 +70,7 @@ __all__ = [
     'passage_steps',
     'PROJECT_YAML_HEAD',
     'rail_description',
+    'read_consist',
     'read_yaml_file',
     'resolve',
     'select',
@@ -78,5 +82,7 @@ __all__ = [
     'to_yaml',
     'unknown_parameter',
     'USER_YAML_HEAD',
+    'Vehicle',
     'VEHICLE_DEFAULTS',
+    'VehicleType',
 ]
