@@ -126,6 +126,12 @@ class Model(NamedTuple):
     bridge_x: np.ndarray         # (B,) x of each shear bridge (a crib centre), m
     bridge_elements: np.ndarray  # (B, 2) the rail elements whose mean shear it reads
     accelerometer_x: np.ndarray  # (A,) x of each rail-foot accelerometer, m
+    # the static support beyond the flexible section (model.section; trains only)
+    support_on: int              # 1: wheels ramp between the rail and the support
+    support_ramp: np.ndarray     # (4,) x where the entry ramp starts, ends; the exit's, m
+    support_height: np.ndarray   # (W,) height c_j of the support under each wheel, m
+    support_load: np.ndarray     # (W,) static load P_j of each wheel, N
+    support_influence: np.ndarray   # (W, W) G(x_k - x_j) of the wheels that see each other
 
 
 def compile_model(p, rail_profile=None, vehicle=None) -> Model:
@@ -199,7 +205,11 @@ def compile_model(p, rail_profile=None, vehicle=None) -> Model:
         bending_stiffness=rail_bending_stiffness(p),
         bridge_x=bridge_x,
         bridge_elements=bridge_elements(bridge_x, lay.element_length, lay.n_elements),
-        accelerometer_x=np.array(p['rail_accelerometer_positions_m'], dtype=np.float64))
+        accelerometer_x=np.array(p['rail_accelerometer_positions_m'], dtype=np.float64),
+        support_on=0, support_ramp=np.zeros(4),
+        support_height=np.zeros(int(vehicle.contact_mass.size)),
+        support_load=np.zeros(int(vehicle.contact_mass.size)),
+        support_influence=np.zeros((int(vehicle.contact_mass.size),) * 2))
 
 
 def point_strides(p, wheels, hertz):

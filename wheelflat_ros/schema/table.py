@@ -130,6 +130,17 @@ PARAMETERS: Tuple[Parameter, ...] = (
        "Distance of the car body's centre of gravity ahead of (+) or behind (-) the "
        'middle between the bogie centres: an off-centre load.', 'wagon', live=False,
        min=-50.0, max=50.0),
+    # -- train (a consist over the section) -------------------------------------
+    _p('section_inset_m', 'float', 2.7175, 'm',
+       "Distance from each end of the rail to where a train's wheels start to pass "
+       'between the static support and the rail (5 sleeper spacings: the rail end is '
+       'soft within about 2.5/beta of it, docs/MODEL.md).', 'train', live=False,
+       min=0.0, max=1e3),
+    _p('section_ramp_m', 'float', 2.174, 'm',
+       "Length over which a train's wheel passes from the static support to the rail "
+       'and back (4 sleeper spacings: the transfer takes 78 ms at 100 km/h, long '
+       "against the track's slowest mode, docs/MODEL.md).", 'train', live=False,
+       min=0.0, max=1e3, exclusive_min=True),
     # -- wheel ----------------------------------------------------------------
     _p('wheel_radius_m', 'float', 0.495, 'm', 'Nominal wheel radius R_W0.', 'wheel',
        min=0.1, max=1.5),

@@ -42,6 +42,8 @@ from ..model.compiled import Csr, Model, to_scipy
 
 BETA = 0.25
 GAMMA = 0.5
+#: A band offset that puts every lookup outside the band (a pair that does not couple)
+FAR_PAIR = 1 << 40
 
 
 class Ell(NamedTuple):
@@ -115,15 +117,21 @@ def axle_pairs(model: Model):
     return pair_of, np.array(shifts, dtype=np.int64)
 
 
-def make_integrator(model: Model, dt: float, tolerance: float,
-                    max_iterations: int) -> Integrator:
-    """Factor A once and tabulate the entries of A^-1 that S can need."""
+def make_integrator(model: Model, dt: float, tolerance: float, max_iterations: int,
+                    pairs=None) -> Integrator:
+    """Factor A once and tabulate the entries of A^-1 that S can need.
+
+    ``pairs`` = (pair of each two wheels, signed shift of each band) replaces
+    ``axle_pairs``: a train's wheels change places (solver.train), so its
+    bands are one per distance that can occur, and its pairs are set as the
+    wheels change.
+    """
     sub = substructure(newmark_matrix(model, dt), track_partition(model))
     n = model.n_dofs
     n_rail = 2 * model.n_nodes
     half = min(window_rail_unknowns(model), n_rail - 1)    # S's rail pairs lie within it
     band = np.zeros((n_rail, 2 * half + 1))
-    pair_of, shifts = axle_pairs(model)
+    pair_of, shifts = axle_pairs(model) if pairs is None else pairs
     cross = np.zeros((shifts.size, n_rail, 2 * half + 1))
     _inverse_band(sub, n, half, model.elements_per_bay, band, cross, shifts)
     voided = np.unique(np.concatenate([model.void_rail, model.void_sleeper]))
@@ -161,7 +169,7 @@ def _inverse_band(sub, n, half, epb, band, cross, shifts):
     out = np.zeros(n)
     widest = 0
     for p in range(shifts.shape[0]):
-        widest = max(widest, shifts[p])
+        widest = max(widest, abs(shifts[p]))
     reach = (half + widest) // (2 * epb) + 2    # sleepers on either side that cover the bands
     for g in range(n_rail):
         node = g // 2
@@ -215,16 +223,19 @@ def inverse_block(rail, offset, inv_void, void_index, inv_vehicle, first_vehicle
                 else:
                     g[i, j] = 0.0
             else:
-                g[i, j] = rail[gi, gj - gi + offset]
+                k = gj - gi + offset        # outside the band: negligible (or a far pair)
+                g[i, j] = rail[gi, k] if 0 <= k < rail.shape[1] else 0.0
 
 
 @numba.njit(cache=True, nogil=True, inline='always')
 def set_inverse(integ, first_vehicle, win, n_wheels, g):
     """Fill g[:M, :M] with A^-1[S, S] for the nonlinear set S in ``win``, block by block.
 
-    Between wheel w and wheel v behind it the entries come from the band
-    about their axles' distance; A^-1 is symmetric, so the block below the
-    diagonal is the one above it, mirrored.
+    Between wheel w and wheel v the entries come from the band about their
+    axles' distance (``pair_of``; a pair of -1 is too far apart to couple
+    through the rail: only its vehicle and voided-pad entries are kept); A^-1
+    is symmetric, so the block below the diagonal is the one above it,
+    mirrored.
     """
     start, dofs = win.start, win.dofs
     half = (integ.inv_band.shape[1] - 1) // 2
@@ -234,7 +245,8 @@ def set_inverse(integ, first_vehicle, win, n_wheels, g):
                       start[w + 1], g)
         for v in range(w + 1, n_wheels):
             pair = integ.pair_of[w, v]
-            inverse_block(integ.inv_cross[pair], integ.cross_shift[pair] + half,
+            offset = integ.cross_shift[pair] + half if pair >= 0 else -FAR_PAIR
+            inverse_block(integ.inv_cross[max(pair, 0)], offset,
                           integ.inv_void, integ.void_index, integ.inv_vehicle, first_vehicle,
                           dofs, start[w], start[w + 1], start[v], start[v + 1], g)
             for i in range(start[w], start[w + 1]):

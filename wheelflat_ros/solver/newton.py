@@ -39,6 +39,7 @@ import math
 import numba
 
 from .sections import SEC_FORCES, SEC_GEOMETRY, SEC_NEWTON, section
+from .support import blend_block, blended_reach, support_state, unblend_block
 from .windows import block_size, wheel_geometry
 from ..model.contact import law_forces
 from ..model.window import (candidate_range, rail_reach, screened_points, window_geometry,
@@ -137,27 +138,50 @@ def newton_matrix(g, s0, jac, newton, m):
 
 @numba.njit(cache=True, nogil=True, fastmath={'contract'}, inline='always')
 def block_forces(law, rows, blocks, n_cand, u_s, v_s, force, jac, contact, w, x_centre,
-                 rates, with_jacobian):
+                 rates, with_jacobian, blend):
     """F_nl and (if asked) its Jacobian on block w, from its wheel's contact and voided pads.
 
     ``law`` is the model's ContactLaw, ``x_centre`` where wheel w is; the
     arrays are a Windows' (``rows`` its geometry, ``blocks`` = (start,
     node_first, n_rail, n_void, void_r, void_s)), passed one by one because
     an inlined helper given the whole Windows counts a reference per array
-    in it (docs/PERFORMANCE.md).  Keeps the wheel's contact force, largest
-    penetration and points in contact in ``contact[w]``.
+    in it (docs/PERFORMANCE.md).  ``blend`` = (s, ds/dt, c_w, scratch u',
+    scratch v'): a wheel with s < 1 is on the blended surface of
+    solver.support.  Keeps the wheel's contact force, largest penetration
+    and points in contact in ``contact[w]``.
     """
     start, node_first, n_rail, n_void, void_r, void_s = blocks
     s0, m = block_size(start, w)
     nr = n_rail[w]
     nv = n_void[w]
+    on, s, s_rate, o, o_rate, ub, vb = blend
+    if on:
+        blend_block(u_s[s0:s0 + m], v_s[s0:s0 + m], nr, s, s_rate, o, o_rate, ub[:m], vb[:m])
+        u_w, v_w = ub[:m], vb[:m]
+    else:
+        u_w, v_w = u_s[s0:s0 + m], v_s[s0:s0 + m]
     total, max_pen, touching = law_forces(
-        law, wheel_geometry(rows, w), n_cand[w], u_s[s0:s0 + m], v_s[s0:s0 + m],
-        node_first[w], nr, nr, x_centre, void_r[w, :nv], void_s[w, :nv], rates,
-        force[s0:s0 + m], jac[w, :m, :m], with_jacobian)
+        law, wheel_geometry(rows, w), n_cand[w], u_w, v_w, node_first[w], nr, nr, x_centre,
+        void_r[w, :nv], void_s[w, :nv], rates, force[s0:s0 + m], jac[w, :m, :m],
+        with_jacobian)
+    if on:
+        unblend_block(force[s0:s0 + m], jac[w, :m, :m], nr, s, with_jacobian)
     contact[w, 0] = total
     contact[w, 1] = max_pen
     contact[w, 2] = touching
+
+
+@numba.njit(cache=True, nogil=True, fastmath={'contract'}, inline='always')
+def block_reach(u_s, s0, nr, element_length, on, s, o):
+    """Return how far block s0's rail reaches into its wheel's circle (window.rail_reach).
+
+    With ``on`` the wheel is on the blended surface of weight s and offset o
+    (solver.support).
+    """
+    reach = rail_reach(u_s[s0:s0 + nr + 1], nr, nr, element_length)
+    if on:
+        return blended_reach(reach, u_s[s0 + nr], s, o)
+    return reach
 
 
 @numba.njit(cache=True, nogil=True, fastmath={'contract'}, inline='always')
@@ -184,16 +208,16 @@ def residual(g, u_s, lin_s, force, resid, m):
 
 
 @numba.njit(cache=True, nogil=True, fastmath={'contract'}, inline='always')
-def widen_screens(u_s, start, n_rail, screen, stale, element_length):
+def widen_screens(u_s, start, n_rail, screen, stale, element_length, on, support, offset):
     """Widen the screen of every window the converged rail reaches beyond; tell if any.
 
-    The arrays are a Windows' (passed one by one: see ``block_forces``).
+    The arrays are a Windows' (passed one by one: see ``block_forces``);
+    ``on``, ``support`` and ``offset``: solver.support's flag, s and o.
     """
     wider = False
     for w in range(screen.shape[0]):
-        s0 = start[w]
-        nr = n_rail[w]
-        reach = rail_reach(u_s[s0:s0 + nr + 1], nr, nr, element_length)
+        reach = block_reach(u_s, start[w], n_rail[w], element_length, on, support[w],
+                            offset[w])
         if reach > screen[w]:          # a point outside the screen might touch
             screen[w] = reach + 2.0 * SCREEN_MARGIN
             stale[w] = 1
@@ -264,11 +288,14 @@ def solve_window(model, law, newton_setup, win, m, x_lead, profile):
     a4, tolerance, max_iterations = newton_setup
     rates = (a4, model.damping_factor, model.pad_c)
     n_w = model.n_wheels
+    on, support, offset = model.support_on == 1, win.support, win.support_offset
+    if on:
+        support_state(model.support_ramp, model.speed, model.axle_offsets, x_lead,
+                      model.support_height, model.support_load, model.support_influence,
+                      support, win.support_rate, offset, win.support_offset_rate)
     for w in range(n_w):
-        s0 = win.start[w]
-        nr = win.n_rail[w]
-        win.screen[w] = rail_reach(u_s[s0:s0 + nr + 1], nr, nr, model.element_length) \
-            + SCREEN_MARGIN
+        win.screen[w] = block_reach(u_s, win.start[w], win.n_rail[w], model.element_length,
+                                    on, support[w], offset[w]) + SCREEN_MARGIN
         win.stale[w] = 1
     converged = False
     iterations = 0
@@ -288,7 +315,9 @@ def solve_window(model, law, newton_setup, win, m, x_lead, profile):
             section(profile, SEC_FORCES)
             for w in range(n_w):
                 block_forces(law, rows, blocks, n_cand, u_s, v_s, force, jac, contact, w,
-                             x_lead - model.axle_offsets[w], rates, with_jacobian)
+                             x_lead - model.axle_offsets[w], rates, with_jacobian,
+                             (on, support[w], win.support_rate[w], offset[w],
+                              win.support_offset_rate[w], win.u_blend, win.v_blend))
             section(profile, SEC_NEWTON)
             res_norm = residual(g, u_s, win.lin_s, force, resid, m)
             if not (res_norm == res_norm):  # NaN
@@ -318,7 +347,7 @@ def solve_window(model, law, newton_setup, win, m, x_lead, profile):
         if not converged:
             break
         if not widen_screens(u_s, blocks[0], blocks[2], win.screen, win.stale,
-                             model.element_length):
+                             model.element_length, on, support, offset):
             break
         converged = False
     for w in range(n_w):

@@ -30,6 +30,7 @@ from .record import (COL_CONTACT_FORCE, COL_CONTACT_LENGTH, COL_FLAT_ANGLE,
                      COL_VEHICLE_ACCELERATION, COL_VEHICLE_DISPLACEMENT, COL_VEHICLE_VELOCITY,
                      COL_WHEEL_POSITION, N_PER_SLEEPER, N_VEHICLE, SLEEPER_DISPLACEMENT,
                      SLEEPER_PAD_FORCE, SLEEPER_VELOCITY, STEP_COLUMNS, WHEEL_COLUMNS)
+from .support import blend_block
 from .windows import block_size, wheel_geometry
 from ..model.contact import friction_outputs, pad_force, pad_law
 from ..model.rail import element_shear, rail_displacement_at
@@ -90,9 +91,10 @@ def write_record(row, model, win, t, x_lead, iterations, u, v, a):
         out[COL_CONTACT_LENGTH] = win.contact[w, 2] * model.spacing * model.point_stride[w]
         out[COL_WHEEL_POSITION] = xc
         out[COL_FLAT_ANGLE] = beta - 2.0 * math.pi * math.floor(beta / (2.0 * math.pi))
-        out[COL_RAIL_DISPLACEMENT] = rail_displacement_at(model.poly_n, u, xc,
-                                                          model.element_length,
-                                                          model.n_elements)
+        rail = rail_displacement_at(model.poly_n, u, xc, model.element_length,
+                                    model.n_elements)
+        out[COL_RAIL_DISPLACEMENT] = rail if not model.support_on else \
+            win.support[w] * rail + win.support_offset[w]   # solver.support's surface
         out[COL_RAIL_IRREGULARITY] = unevenness_at(model.surface, xc)[0] \
             if model.surface.on else 0.0
         for k in range(N_VEHICLE):
@@ -126,8 +128,14 @@ def record_friction(model, win, x_lead, u, v, wanted):
             win.u_s[i] = u[win.dofs[i]]
             win.v_s[i] = v[win.dofs[i]]
         nr = win.n_rail[w]
+        u_w, v_w = win.u_s[s0:s0 + m], win.v_s[s0:s0 + m]
+        if model.support_on:            # on the blended surface (solver.support)
+            blend_block(u_w, v_w, nr, win.support[w], win.support_rate[w],
+                        win.support_offset[w], win.support_offset_rate[w], win.u_blend[:m],
+                        win.v_blend[:m])
+            u_w, v_w = win.u_blend[:m], win.v_blend[:m]
         fx, my = friction_outputs(model, wheel_geometry(win.geometry, w), win.n_cand[w],
-                                  win.u_s[s0:s0 + m], win.v_s[s0:s0 + m], win.node_first[w],
-                                  nr, nr, x_lead - model.axle_offsets[w])
+                                  u_w, v_w, win.node_first[w], nr, nr,
+                                  x_lead - model.axle_offsets[w])
         win.friction[w, 0] = fx
         win.friction[w, 1] = my

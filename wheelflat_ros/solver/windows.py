@@ -71,6 +71,12 @@ class Windows(NamedTuple):
     friction: np.ndarray     # (W, 2) friction force and torque (recorded steps)
     beta: np.ndarray         # (W,) each wheel's flat angle at this step
     round_rows: np.ndarray   # (W,) int64: 1 where a round wheel's rows hold every point
+    support: np.ndarray      # (W,) each wheel's support weight s on the rail (solver.support)
+    support_rate: np.ndarray  # (W,) ds/dt
+    support_offset: np.ndarray  # (W,) the support's offset o of each wheel's surface
+    support_offset_rate: np.ndarray  # (W,) do/dt
+    u_blend: np.ndarray      # a block's unknowns as the contact sees them (u' = T u)
+    v_blend: np.ndarray      # and their rates
 
 
 @numba.njit(cache=True, nogil=True, inline='always')
@@ -118,7 +124,8 @@ def make_work_window(model: Model) -> Windows:
                      *[np.zeros((n_w, block, block)) for _ in range(2)], *vectors(8, cap),
                      np.zeros(n_w), np.ones(n_w, dtype=np.int64), np.zeros(n_w, dtype=np.int64),
                      np.zeros((n_w, 3)), np.zeros((n_w, 2)), np.zeros(n_w),
-                     np.zeros(n_w, dtype=np.int64))
+                     np.zeros(n_w, dtype=np.int64), np.ones(n_w), *vectors(3, n_w),
+                     *vectors(2, block))
     return window
 
 
