@@ -43,20 +43,15 @@ was at hand, and the model has no six-axle vehicle.
 """
 
 from dataclasses import dataclass
-import difflib
-import math
-import os
-import re
-import stat
 from typing import Any, Dict, List, Mapping, Optional, Tuple
 
 import yaml
 
-from .parameter import ParameterError
 from .table import BY_NAME, defaults
+from .yaml_nodes import Entries, MAX_FILE_BYTES, scalar, Source
 
 #: The largest train file read [bytes], and the most vehicles after ``count``.
-MAX_TRAIN_FILE_BYTES = 1 << 20
+MAX_TRAIN_FILE_BYTES = MAX_FILE_BYTES
 MAX_VEHICLES = 400
 
 #: The wagon's tare, whole vehicle [kg] (data sheets of 12-1303, 12-2104, 12-296-01).
@@ -73,7 +68,8 @@ VEHICLE_KEYS = ('type', 'count', 'load', 'car_body_mass_kg', 'axle_flat_lengths_
 TYPE_KEYS = ('length_over_couplers_m', 'bogie_centre_distance_m', 'bogie_wheelbase_m',
              'tare_mass_kg')
 _WHERE = "parameter 'train_file'"
-_NAME = re.compile(r'[A-Za-z_][A-Za-z0-9_]{0,39}\Z')
+#: What a train file holds, as the errors of a file not YAML, or empty, say.
+EXPECTED = ('a vehicles: list', "a 'vehicles:' list, front to back")
 
 
 @dataclass(frozen=True)
@@ -157,135 +153,61 @@ def read_consist(path: str, params: Optional[Mapping[str, Any]] = None) -> Consi
     allowed for anything it cannot use.
     """
     values = defaults('wagon') if params is None else params
-    root = _compose(path)
-    top = _mapping(root, path, 'the file', TOP_KEYS)
+    src = Source(_WHERE, path)
+    return consist_from_node(src.compose(*EXPECTED), src, values)
+
+
+def consist_from_node(root: yaml.Node, src: Source, values: Mapping[str, Any]) -> Consist:
+    """Return the consist of a train file's top node (a mapping of vehicles, vehicle_types)."""
+    return consist_from_entries(src.mapping(root, 'the file', TOP_KEYS), root, src, values)
+
+
+def consist_from_entries(top: Entries, node: yaml.Node, src: Source,
+                         values: Mapping[str, Any]) -> Consist:
+    """Return the consist of a mapping's vehicles and vehicle_types entries.
+
+    ``top`` holds the entries already checked by :meth:`Source.mapping`
+    (other keys of the mapping are ignored); ``node`` is the mapping, whose
+    line a missing ``vehicles:`` names.  The consist's path is ``src.path``.
+    """
     if 'vehicles' not in top:
-        raise _bad(path, root, "no 'vehicles:' list (the vehicles front to back)")
-    types = _types(top.get('vehicle_types'), path, values)
+        raise src.bad(node, "no 'vehicles:' list (the vehicles front to back)")
+    types = _types(top.get('vehicle_types'), src, values)
     entries = top['vehicles'][1]
     if not isinstance(entries, yaml.SequenceNode) or not entries.value:
-        raise _bad(path, entries, "'vehicles' must be a non-empty list of vehicles, "
-                   'front to back')
+        raise src.bad(entries, "'vehicles' must be a non-empty list of vehicles, "
+                      'front to back')
     running = (values['contact_mass_kg'] + values['wheelset_mass_kg']
                + values['bogie_mass_kg'])
     vehicles: List[Vehicle] = []
     front = 0.0
-    for node in entries.value:
-        fields = _vehicle(node, path, types, values, running)
+    for entry in entries.value:
+        fields = _vehicle(entry, src, types, values, running)
         vtype = types[fields['type']]
         for _ in range(fields.pop('count')):
             if len(vehicles) == MAX_VEHICLES:
-                raise _bad(path, node, f'more than {MAX_VEHICLES} vehicles in the train')
+                raise src.bad(entry, f'more than {MAX_VEHICLES} vehicles in the train')
             axles = tuple(front + x for x in vtype.axle_offsets_m)
             vehicles.append(Vehicle(index=len(vehicles), front_m=front,
                                     axle_positions_m=axles, **fields))
             front += vtype.length_over_couplers_m
     used = sorted({v.type for v in vehicles})
-    return Consist(path, tuple(vehicles), tuple(types[name] for name in used))
+    return Consist(src.path, tuple(vehicles), tuple(types[name] for name in used))
 
 
-# -- the file and its nodes ---------------------------------------------------
-
-def _bad(path: str, node: Any, problem: str) -> ParameterError:
-    """Return the error for ``node`` (a YAML node, or a line number)."""
-    line = node if isinstance(node, int) else node.start_mark.line + 1
-    return ParameterError(f'{_WHERE}: file {path!r} line {line}: {problem}')
-
-
-def _compose(path: str) -> yaml.Node:
-    """Return the file's YAML node tree, or raise naming the file (and the line)."""
-    try:
-        info = os.stat(path)
-        if not stat.S_ISREG(info.st_mode):
-            raise ParameterError(f'{_WHERE}: file {path!r}: not a regular file')
-        with open(path, 'rb') as stream:
-            data = stream.read(MAX_TRAIN_FILE_BYTES + 1)
-    except OSError as exc:
-        reason = exc.strerror or type(exc).__name__
-        raise ParameterError(f'{_WHERE}: file {path!r}: {reason}') from None
-    if len(data) > MAX_TRAIN_FILE_BYTES:
-        raise ParameterError(f'{_WHERE}: file {path!r}: larger than '
-                             f'{MAX_TRAIN_FILE_BYTES // 2 ** 20} MB, refused')
-    try:
-        text = data.decode('utf-8')
-    except UnicodeDecodeError as exc:
-        raise _bad(path, data.count(b'\n', 0, exc.start) + 1, 'not UTF-8 text') from None
-    try:
-        root = yaml.compose(text, Loader=yaml.SafeLoader)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, 'problem_mark', None)
-        where = f' line {mark.line + 1}' if mark is not None else ''
-        raise ParameterError(f'{_WHERE}: file {path!r}{where}: not valid YAML (one YAML '
-                             'document with a vehicles: list is expected)') from None
-    if root is None:
-        raise ParameterError(f"{_WHERE}: file {path!r}: empty (nothing or only comments); "
-                             "expected a 'vehicles:' list, front to back")
-    return root
-
-
-def _unknown(key: Any, allowed: Tuple[str, ...]) -> str:
-    """Return "unknown key 'x' (did you mean y?)", naming the key only if it is a plain name."""
-    if not isinstance(key, str) or not _NAME.match(key):
-        return f"a key that is not one of {', '.join(allowed)}"
-    near = difflib.get_close_matches(key, allowed, n=1)
-    hint = f' (did you mean {near[0]}?)' if near else f"; allowed {', '.join(allowed)}"
-    return f'unknown key {key!r}{hint}'
-
-
-def _mapping(node: yaml.Node, path: str, what: str,
-             allowed: Tuple[str, ...]) -> Dict[str, Tuple[yaml.Node, yaml.Node]]:
-    """Return a mapping node's entries by key (key node, value node), keys checked."""
-    if not isinstance(node, yaml.MappingNode):
-        raise _bad(path, node, f"{what} must be a mapping of {', '.join(allowed)}")
-    out: Dict[str, Tuple[yaml.Node, yaml.Node]] = {}
-    for key_node, value_node in node.value:
-        key = key_node.value if isinstance(key_node, yaml.ScalarNode) else None
-        if key not in allowed:
-            raise _bad(path, key_node, f'{what}: {_unknown(key, allowed)}')
-        if key in out:
-            raise _bad(path, key_node, f'{what}: key {key!r} given twice')
-        out[key] = (key_node, value_node)
-    return out
-
-
-def _scalar(node: yaml.Node) -> Any:
-    """Return a scalar node's value as YAML's safe loader types it (None if not a scalar)."""
-    if not isinstance(node, yaml.ScalarNode):
-        return None
-    return yaml.SafeLoader('').construct_object(node)
-
-
-def _number(node: yaml.Node, path: str, key: str, lo: float, hi: float,
-            exclusive_lo: bool = False, integer: bool = False) -> float:
-    """Return a number in [lo, hi] ((lo, hi] if exclusive_lo); the message never quotes it."""
-    bracket = '(' if exclusive_lo else '['
-    kind = 'an integer' if integer else 'a finite number'
-    allowed = f'{key}: allowed {kind} in {bracket}{lo:g}, {hi:g}]'
-    value = _scalar(node)
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise _bad(path, node, f'{allowed}, not a number here')
-    if integer and not (isinstance(value, int) or float(value).is_integer()):
-        raise _bad(path, node, f'{allowed}, not an integer here')
-    if not math.isfinite(value):
-        raise _bad(path, node, f'{allowed}, not finite here (NaN or infinity)')
-    if value < lo or value > hi or (exclusive_lo and value == lo):
-        raise _bad(path, node, f'{allowed}, out of range here')
-    return int(value) if integer else float(value)
-
-
-def _per_wheel(node: yaml.Node, path: str, key: str, item) -> Tuple[Any, ...]:
+def _per_wheel(node: yaml.Node, src: Source, key: str, item) -> Tuple[Any, ...]:
     """Return a list of one entry per axle, each checked by ``item(node)``."""
     if not isinstance(node, yaml.SequenceNode) or len(node.value) != AXLES_PER_VEHICLE:
         got = (f'{len(node.value)} entries' if isinstance(node, yaml.SequenceNode)
                else 'not a list')
-        raise _bad(path, node, f'{key}: allowed a list of {AXLES_PER_VEHICLE} entries, '
-                   f'axle 1 (leading) first; {got} here')
+        raise src.bad(node, f'{key}: allowed a list of {AXLES_PER_VEHICLE} entries, '
+                      f'axle 1 (leading) first; {got} here')
     return tuple(item(n) for n in node.value)
 
 
 # -- types and vehicles -------------------------------------------------------
 
-def _types(node: Optional[Tuple[yaml.Node, yaml.Node]], path: str,
+def _types(node: Optional[Tuple[yaml.Node, yaml.Node]], src: Source,
            values: Mapping[str, Any]) -> Dict[str, VehicleType]:
     """Return the vehicle types: the defaults, with what the file's vehicle_types changes."""
     data = {'wagon': {'length_over_couplers_m': WAGON_LENGTH_M,
@@ -293,102 +215,101 @@ def _types(node: Optional[Tuple[yaml.Node, yaml.Node]], path: str,
                       'bogie_wheelbase_m': values['bogie_wheelbase_m'],
                       'tare_mass_kg': WAGON_TARE_MASS_KG}}
     if node is not None:
-        for name, (key_node, body) in _mapping(node[1], path, 'vehicle_types',
-                                               TYPES).items():
-            for key, (_, value) in _mapping(body, path, f'vehicle type {name}',
-                                            TYPE_KEYS).items():
-                data[name][key] = _number(value, path, key, 0.0, 1e6, exclusive_lo=True)
-            _check_type(data[name], path, key_node, name)
+        for name, (key_node, body) in src.mapping(node[1], 'vehicle_types', TYPES).items():
+            for key, (_, value) in src.mapping(body, f'vehicle type {name}',
+                                               TYPE_KEYS).items():
+                data[name][key] = src.number(value, key, 0.0, 1e6, exclusive_lo=True)
+            _check_type(data[name], src, key_node, name)
     for name in data:
-        _check_type(data[name], path, 1, name)
+        _check_type(data[name], src, 1, name)
     return {name: VehicleType(name, **fields) for name, fields in data.items()}
 
 
-def _check_type(fields: Mapping[str, float], path: str, where: Any, name: str) -> None:
+def _check_type(fields: Mapping[str, float], src: Source, where: Any, name: str) -> None:
     """Raise unless the bogies and their axles fit inside the vehicle's length."""
     if fields['length_over_couplers_m'] < (fields['bogie_centre_distance_m']
                                            + fields['bogie_wheelbase_m']):
-        raise _bad(path, where, f'vehicle type {name}: length_over_couplers_m must be at '
-                   'least bogie_centre_distance_m + bogie_wheelbase_m (the axles inside '
-                   'the couplers)')
+        raise src.bad(where, f'vehicle type {name}: length_over_couplers_m must be at '
+                      'least bogie_centre_distance_m + bogie_wheelbase_m (the axles inside '
+                      'the couplers)')
     if fields['bogie_centre_distance_m'] < fields['bogie_wheelbase_m']:
-        raise _bad(path, where, f'vehicle type {name}: bogie_centre_distance_m must be at '
-                   'least bogie_wheelbase_m (the bogies apart)')
+        raise src.bad(where, f'vehicle type {name}: bogie_centre_distance_m must be at '
+                      'least bogie_wheelbase_m (the bogies apart)')
 
 
-def _vehicle(node: yaml.Node, path: str, types: Mapping[str, VehicleType],
+def _vehicle(node: yaml.Node, src: Source, types: Mapping[str, VehicleType],
              values: Mapping[str, Any], running: float) -> Dict[str, Any]:
     """Return the fields of one vehicles: entry (with its ``count``), checked."""
-    entry = _mapping(node, path, 'a vehicle', VEHICLE_KEYS)
+    entry = src.mapping(node, 'a vehicle', VEHICLE_KEYS)
     if 'type' not in entry:
-        raise _bad(path, node, f"a vehicle needs a type: ({', '.join(TYPES)})")
-    kind = _scalar(entry['type'][1])
+        raise src.bad(node, f"a vehicle needs a type: ({', '.join(TYPES)})")
+    kind = scalar(entry['type'][1])
     if kind not in TYPES:
         extra = ('; a locomotive is not modelled yet' if kind == 'locomotive' else '')
-        raise _bad(path, entry['type'][1], f"type: allowed {', '.join(TYPES)}{extra}")
+        raise src.bad(entry['type'][1], f"type: allowed {', '.join(TYPES)}{extra}")
     if 'axle_flat_lengths_mm' not in entry:
-        raise _bad(path, node, 'a vehicle needs axle_flat_lengths_mm (one flat length '
-                   'per axle, 0 for a round wheel)')
+        raise src.bad(node, 'a vehicle needs axle_flat_lengths_mm (one flat length '
+                      'per axle, 0 for a round wheel)')
     count = 1
     if 'count' in entry:
-        count = _number(entry['count'][1], path, 'count', 1, MAX_VEHICLES, integer=True)
-    mass, load = _car_body(entry, path, types[kind], values, running)
+        count = src.number(entry['count'][1], 'count', 1, MAX_VEHICLES, integer=True)
+    mass, load = _car_body(entry, src, types[kind], values, running)
     lengths_p, angles_p = BY_NAME['axle_flat_lengths_mm'], BY_NAME['axle_flat_angles_deg']
-    lengths = _per_wheel(entry['axle_flat_lengths_mm'][1], path, 'axle_flat_lengths_mm',
-                         lambda n: _number(n, path, 'axle_flat_lengths_mm',
-                                           lengths_p.min, lengths_p.max))
+    lengths = _per_wheel(entry['axle_flat_lengths_mm'][1], src, 'axle_flat_lengths_mm',
+                         lambda n: src.number(n, 'axle_flat_lengths_mm',
+                                              lengths_p.min, lengths_p.max))
     angles = shapes = None
     if 'axle_flat_angles_deg' in entry:
-        angles = _per_wheel(entry['axle_flat_angles_deg'][1], path, 'axle_flat_angles_deg',
-                            lambda n: _number(n, path, 'axle_flat_angles_deg',
-                                              angles_p.min, angles_p.max))
+        angles = _per_wheel(entry['axle_flat_angles_deg'][1], src, 'axle_flat_angles_deg',
+                            lambda n: src.number(n, 'axle_flat_angles_deg',
+                                                 angles_p.min, angles_p.max))
     if 'flat_shape' in entry:
-        shapes = _shapes(entry['flat_shape'][1], path)
+        shapes = _shapes(entry['flat_shape'][1], src)
     return dict(type=kind, line=node.start_mark.line + 1, count=count, load=load,
                 car_body_mass_kg=mass, mass_kg=8.0 * (running + mass),
                 axle_flat_lengths_mm=lengths, axle_flat_angles_deg=angles,
                 flat_shapes=shapes)
 
 
-def _car_body(entry, path: str, vtype: VehicleType, values: Mapping[str, Any],
+def _car_body(entry, src: Source, vtype: VehicleType, values: Mapping[str, Any],
               running: float) -> Tuple[float, str]:
     """Return the car body's eighth [kg] and the load's name: loaded, empty or mass."""
     if 'load' in entry and 'car_body_mass_kg' in entry:
-        raise _bad(path, entry['car_body_mass_kg'][0], 'give load or car_body_mass_kg, '
-                   'not both')
+        raise src.bad(entry['car_body_mass_kg'][0], 'give load or car_body_mass_kg, '
+                      'not both')
     if 'car_body_mass_kg' in entry:
         p = BY_NAME['car_body_mass_kg']
-        return _number(entry['car_body_mass_kg'][1], path, 'car_body_mass_kg', p.min,
-                       p.max, exclusive_lo=True), 'mass'
+        return src.number(entry['car_body_mass_kg'][1], 'car_body_mass_kg', p.min,
+                          p.max, exclusive_lo=True), 'mass'
     load = 'loaded'
     if 'load' in entry:
-        load = _scalar(entry['load'][1])
+        load = scalar(entry['load'][1])
         if load not in LOADS:
-            raise _bad(path, entry['load'][1], f"load: allowed {', '.join(LOADS)} (or "
-                       'car_body_mass_kg instead)')
+            raise src.bad(entry['load'][1], f"load: allowed {', '.join(LOADS)} (or "
+                          'car_body_mass_kg instead)')
     if load == 'loaded':
         return float(values['car_body_mass_kg']), load
     mass = vtype.tare_mass_kg / 8.0 - running
     if mass <= 0.0:
-        raise _bad(path, entry['load'][1], f'load: empty: the tare of {vtype.name} '
-                   f'({vtype.tare_mass_kg:g} kg) is not more than its running gear '
-                   '(8 (contact_mass_kg + wheelset_mass_kg + bogie_mass_kg))')
+        raise src.bad(entry['load'][1], f'load: empty: the tare of {vtype.name} '
+                      f'({vtype.tare_mass_kg:g} kg) is not more than its running gear '
+                      '(8 (contact_mass_kg + wheelset_mass_kg + bogie_mass_kg))')
     return mass, load
 
 
-def _shapes(node: yaml.Node, path: str) -> Tuple[str, ...]:
+def _shapes(node: yaml.Node, src: Source) -> Tuple[str, ...]:
     """Return the flat shape of each wheel: one name for all, or a list of four."""
     choices = BY_NAME['flat_shape'].choices
     allowed = (f"flat_shape: allowed one of {', '.join(choices)}, or a list of "
                f'{AXLES_PER_VEHICLE} of them (axle 1 first)')
 
     def one(n):
-        value = _scalar(n)
+        value = scalar(n)
         if value not in choices:
-            raise _bad(path, n, allowed)
+            raise src.bad(n, allowed)
         return value
     if isinstance(node, yaml.ScalarNode):
         return (one(node),) * AXLES_PER_VEHICLE
     if not isinstance(node, yaml.SequenceNode):
-        raise _bad(path, node, allowed)
-    return _per_wheel(node, path, 'flat_shape', one)
+        raise src.bad(node, allowed)
+    return _per_wheel(node, src, 'flat_shape', one)
