@@ -135,7 +135,7 @@ def test_every_shipped_example_loads(path):
 def test_the_shipped_examples():
     names = {os.path.basename(p): schema.read_consist(p) for p in TRAINS}
     assert set(names) == {'mixed_freight.yaml', 'unit_train_loaded.yaml',
-                          'unit_train_empty.yaml'}
+                          'unit_train_empty.yaml', 'short_loaded.yaml', 'short_mixed.yaml'}
     mixed = names['mixed_freight.yaml']
     assert len(mixed.vehicles) == 5 and 'empty' in {v.load for v in mixed.vehicles}
     assert {v.load for v in mixed.vehicles} == {'loaded', 'empty'}

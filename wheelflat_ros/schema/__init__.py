@@ -26,9 +26,11 @@ The package's parts: ``parameter`` (one parameter and the checks of a
 value), ``table`` (:data:`PARAMETERS`, the long one), ``values`` (values
 derived from a parameter set), ``checks`` (a whole set: names, the rules
 between parameters, what a passage may cost, resolving overrides) and
-``files`` (parameter files and the generated YAML and Markdown) and
-``consist`` (a train file: the vehicles of a train, front to back).  What they
-export is this package's interface.
+``files`` (parameter files and the generated YAML and Markdown),
+``consist`` (a train file: the vehicles of a train, front to back),
+``timetable`` (a timetable: the trains of a day, in order, cycled) and
+``yaml_nodes`` (the two file readers' YAML nodes, each error naming its
+line).  What they export is this package's interface.
 """
 
 from .parameter import NODE_NAME, Parameter, ParameterError
@@ -40,6 +42,7 @@ from .values import (AUTOMATIC_POINT_STRIDE, axle_count, axle_flat_angles_deg, a
 from .checks import (changed, check_consistency, LOCAL_DEFECTS, lookup, MAX_PASSAGE_STEPS,
                      parse_assignment, resolve, select, unknown_parameter)
 from .consist import Consist, read_consist, Vehicle, VehicleType
+from .timetable import read_timetable, ScheduledTrain, Timetable, TimetableEntry
 from .files import (load_params_file, params_yaml, PROJECT_YAML_HEAD, read_yaml_file,
                     to_markdown_table, to_yaml, USER_YAML_HEAD)
 
@@ -71,13 +74,17 @@ __all__ = [
     'PROJECT_YAML_HEAD',
     'rail_description',
     'read_consist',
+    'read_timetable',
     'read_yaml_file',
     'resolve',
+    'ScheduledTrain',
     'select',
     'sensor_parameter_names',
     'SITE_PARAMETERS',
     'sound_wheel_point_stride',
     'TABLE_HINT',
+    'Timetable',
+    'TimetableEntry',
     'to_markdown_table',
     'to_yaml',
     'unknown_parameter',
