@@ -59,7 +59,7 @@ def test_the_physics_core_imports_nothing_from_ros():
     ros = ('rclpy', 'rcl_interfaces', 'std_msgs', 'sensor_msgs', 'geometry_msgs',
            'rosgraph_msgs', 'diagnostic_msgs', 'builtin_interfaces')
     found = []
-    for folder in ('model', 'solver', 'analysis', 'sweep'):
+    for folder in ('model', 'solver', 'analysis', 'sweep', 'compute'):
         for path in (PACKAGE / folder).rglob('*.py'):
             for node in ast.walk(ast.parse(path.read_text(encoding='utf-8'))):
                 names = ([a.name for a in node.names] if isinstance(node, ast.Import)

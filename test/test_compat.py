@@ -206,6 +206,57 @@ def test_end_with_parent_ends_at_once_when_the_parent_is_gone_already():
     assert done.returncode == -signal.SIGKILL and done.stdout == '', done
 
 
+#: A process that starts a forkserver child, which ties itself to its parent
+#: (the server) and releases the server's lifeline; prints the child's pid,
+#: the server's, what the child's release returned and what its own returned.
+FORKSERVER_CLIENT = r'''
+import multiprocessing, os, time
+from wheelflat_ros import compat
+
+
+def child(conn):
+    compat.end_with_parent(os.getppid())
+    conn.send((os.getpid(), os.getppid(), compat.release_forkserver_lifeline()))
+    time.sleep(60)
+
+
+if __name__ == '__main__':
+    context = multiprocessing.get_context('forkserver')
+    ours, theirs = context.Pipe()
+    context.Process(target=child, args=(theirs,), daemon=True).start()
+    pid, server, released = ours.recv()
+    print(pid, server, released, compat.release_forkserver_lifeline(), flush=True)
+    time.sleep(60)
+'''
+
+
+@pytest.mark.skipif(not sys.platform.startswith('linux') or not os.path.exists('/proc/self'),
+                    reason='PR_SET_PDEATHSIG is Linux')
+def test_a_released_forkserver_child_ends_with_the_starting_process(tmp_path):
+    """The server ends with the process that started it, and the child with the server."""
+    from harness import child_env, wait_for
+    script = tmp_path / 'forkserver_client.py'      # a file: the child imports it by path
+    script.write_text(FORKSERVER_CLIENT, encoding='utf-8')
+    parent = subprocess.Popen([sys.executable, str(script)], env=child_env(),
+                              stdout=subprocess.PIPE, text=True)
+    pids = []
+    try:
+        child, server, released, in_parent = parent.stdout.readline().split()
+        pids = [int(child), int(server)]
+        assert released == 'True' and in_parent == 'False'
+        assert all(_alive(pid) for pid in pids)
+        parent.kill()
+        parent.wait(10.0)
+        wait_for(lambda: not any(_alive(pid) for pid in pids), 10.0,
+                 'the forkserver and its child to end with the starting process')
+    finally:
+        parent.kill()
+        parent.wait()
+        for pid in pids:
+            if _alive(pid):
+                os.kill(pid, signal.SIGKILL)
+
+
 # -- rclpy ---------------------------------------------------------------------
 
 def _rclpy_context():

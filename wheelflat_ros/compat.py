@@ -32,6 +32,8 @@ The entries:
   returns to the on-set callbacks as they are.
 - ``flush_storage``: rosbags' writer storage internals.
 - ``end_with_parent``: Linux's ``prctl(PR_SET_PDEATHSIG)`` by ctypes.
+- ``release_forkserver_lifeline``: multiprocessing's forkserver's private
+  ``_forkserver_alive_fd``.
 """
 
 import ctypes
@@ -229,6 +231,36 @@ def end_with_parent(parent_pid: int, sig: int = signal.SIGKILL) -> bool:
         return False
     if os.getppid() != parent_pid:        # the parent ended before the call
         os.kill(os.getpid(), sig)
+    return True
+
+
+# -- multiprocessing: a forkserver child that does not keep the server alive ---
+
+def release_forkserver_lifeline() -> bool:
+    """Close this forkserver child's copy of the server's lifeline; True if it held one.
+
+    multiprocessing's forkserver (CPython 3.12.1) ends when the write end
+    of its "alive" pipe is closed everywhere, and each process it forks
+    inherits a copy (the private ``_forkserver._forkserver_alive_fd`` of
+    ``multiprocessing.forkserver``, kept for starting processes of its own):
+    a busy child then keeps the server alive after the process that started
+    the server has ended, and ``end_with_parent`` in the child (its parent
+    is the server) never fires.  Closing the copy ties the server's life to
+    the starting process alone.  Does nothing (False) in a process that
+    started a server itself or holds no copy.
+    test_compat.py::test_a_released_forkserver_child_ends_with_the_starting_process
+    fails if CPython changes it.
+    """
+    from multiprocessing import forkserver
+    server = getattr(forkserver, '_forkserver', None)
+    fd = getattr(server, '_forkserver_alive_fd', None)
+    if not isinstance(fd, int) or getattr(server, '_forkserver_pid', None) is not None:
+        return False
+    server._forkserver_alive_fd = None
+    try:
+        os.close(fd)
+    except OSError:                       # closed already
+        return False
     return True
 
 

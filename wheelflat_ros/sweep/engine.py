@@ -18,7 +18,8 @@
 processes of one thread each on this machine, or connects to a running
 scheduler (``dask scheduler``, dask-jobqueue, dask-kubernetes) at an
 address, with a short timeout so that an unreachable scheduler is one error
-and not a hang.  The workers must import this package (installed, or on
+and not a hang (:func:`wheelflat_ros.compute.scheduler.connect`, which the
+node's pool uses too).  The workers must import this package (installed, or on
 their PYTHONPATH) and see the sweep directory at the same path (a shared
 file system on a cluster): each writes its cases there.
 :class:`SerialEngine` (``--workers 0``) runs them one after another in
@@ -33,15 +34,12 @@ import logging
 from typing import Callable, Dict, Iterable, Iterator, Tuple
 
 from .cases import one_line, run_case
+from ..compute.scheduler import connect, CONNECT_TIMEOUT_S, EngineError
 
-#: Seconds to wait for a scheduler given by address.
-CONNECT_TIMEOUT_S = 5.0
+__all__ = ['CONNECT_TIMEOUT_S', 'DaskEngine', 'EngineError', 'SerialEngine', 'kernels_cached',
+           'warm_kernels']
 
 Task = Tuple[str, str, dict, int, bool]     # root, case id, params, passages, bags
-
-
-class EngineError(RuntimeError):
-    """The engine cannot start (a scheduler that cannot be reached)."""
 
 
 def kernels_cached() -> bool:
@@ -114,15 +112,15 @@ class DaskEngine:
         return f'a Dask LocalCluster of {self.workers} worker processes'
 
     def __enter__(self):
+        if self.address:
+            self.client = connect(self.address, self.timeout_s)     # EngineError, one line
+            return self
         from distributed import Client, LocalCluster
         try:
-            if self.address:
-                self.client = Client(self.address, timeout=self.timeout_s)
-            else:
-                self.cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1,
-                                            processes=True, dashboard_address=None,
-                                            silence_logs=logging.ERROR)
-                self.client = Client(self.cluster, timeout=self.timeout_s)
+            self.cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1,
+                                        processes=True, dashboard_address=None,
+                                        silence_logs=logging.ERROR)
+            self.client = Client(self.cluster, timeout=self.timeout_s)
         except BaseException as exc:
             self.close()
             if isinstance(exc, Exception):
