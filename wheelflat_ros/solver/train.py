@@ -182,6 +182,10 @@ class TrainSimulation:
         self.longest_flat_mm = float(longest_flat_mm)
         flat = dict(p, axle_flat_lengths_mm=[self.longest_flat_mm] + [0.0] * (n_w - 1))
         model = compile_model(flat, rail_profile, stacked([loaded] * self.n_slots))
+        if model.surface.on:
+            raise ValueError('a train runs on a smooth rail only: the rail unevenness '
+                             '(rail_psd, rail_roughness, rail_profile_csv, defects) is '
+                             'defined on the section, not on the static support')
         size = loaded.mass.shape[0]
         self.slots = tuple(Slot(model.first_vehicle + k * size, size,
                                 tuple(range(AXLES * k, AXLES * (k + 1))))
@@ -199,7 +203,7 @@ class TrainSimulation:
         self._passages = 0
 
     def _track_at_rest(self, nt):
-        """The track's static state under its own weight (no wheel on it)."""
+        """Return the track's static state under its own weight (no wheel on it)."""
         u = np.zeros(self.model.n_dofs)
         u[:nt] = spla.spsolve(to_scipy(self.model.stiffness)[:nt, :nt].tocsc(),
                               self.model.load[:nt])
