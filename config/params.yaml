@@ -71,6 +71,11 @@
     bogie_pitch_inertia_kgm2: 760.0
     # Distance of the car body's centre of gravity ahead of (+) or behind (-) the middle between the bogie centres: an off-centre load. [m]
     car_body_load_offset_m: 0.0
+    # -- train
+    # Distance from each end of the rail to where a train's wheels start to pass between the static support and the rail (5 sleeper spacings: the rail end is soft within about 2.5/beta of it, docs/MODEL.md). [m]
+    section_inset_m: 2.7175
+    # Length over which a train's wheel passes from the static support to the rail and back (4 sleeper spacings: the transfer takes 78 ms at 100 km/h, long against the track's slowest mode, docs/MODEL.md). [m]
+    section_ramp_m: 2.174
     # -- wheel
     # Nominal wheel radius R_W0. [m]
     wheel_radius_m: 0.495
