@@ -196,6 +196,14 @@ def test_a_long_train_holds_a_few_slots_and_every_wheel_passes(tmp_path):
     for row in slots[::500]:
         held = row[row >= 0]
         assert held.size == np.unique(held).size
+    # each row's map says where the wheels are: a held wheel is where the train puts it
+    front = consist.axle_positions_m[0]
+    for w in range(12):
+        mine = slots[:, w] >= 0
+        x = train.axle(w + 1).wheel_position[mine]
+        behind = np.array(consist.axle_positions_m)[slots[mine, w]] - front
+        expected = sim.ramp[0] + p['speed_kmh'] / 3.6 * train.t[mine]
+        np.testing.assert_allclose(x + behind, expected, rtol=0, atol=1e-9)
     wheel_of_axle_1 = slots[:, 0]
     assert (np.diff(wheel_of_axle_1[wheel_of_axle_1 >= 0]) >= 0).all()
     # a loaded bogie's static pad force is 34.9 kN (the one-wagon test); at 120 km/h

@@ -537,7 +537,7 @@ class TrainPassage:
             status = int(self.state.status[0])
             if status != STATUS_OK:
                 raise SolverError(self._failure(status))
-            maps.append(np.broadcast_to(self.slot_wheel, (rows, m.n_wheels)))
+            maps.append(np.broadcast_to(self.slot_wheel.copy(), (rows, m.n_wheels)))
             rows_total += rows
             left -= self.steps - before
             if self.steps == before and self._next_event >= len(self.events):
