@@ -161,7 +161,7 @@ def check_replaceable(out: str, given: str) -> None:
                          'holds it; give a bag directory')
     if not _holds_a_bag(real):
         raise UsageError(f'{where}: --force replaces a bag only, and this directory holds no '
-                         f"metadata.yaml, .mcap or .db3 file; give a bag directory or a new one")
+                         f'metadata.yaml, .mcap or .db3 file; give a bag directory or a new one')
 
 
 class StopSignals:
