@@ -58,24 +58,13 @@ class RunResult(NamedTuple):
     static_contact_forces: Optional[np.ndarray] = None   # N, each wheel's (None: axle 1 only)
 
 
-class Passage:
-    """The mutable state of one passage of the wheel over the track."""
+class PassageClock:
+    """Where a passage stands: its time, steps and position, and its failures' messages.
 
-    def __init__(self, sim: 'Simulation', index: int, flat_angles_rad):
-        self.sim = sim
-        self.index = index
-        self.flat_angles_rad = np.broadcast_to(np.asarray(flat_angles_rad, dtype=float),
-                                               (sim.model.n_wheels,)).copy()
-        self.flat_angle_rad = float(self.flat_angles_rad[0])
-        p = sim.params
-        x0 = p['start_position_m']
-        u0, forces = sim.static.solve(x0, self.flat_angles_rad)
-        self.static_contact_forces = forces
-        self.static_contact_force = float(forces[0])
-        self.state: State = new_state(sim.model, u0, x0, self.flat_angles_rad)
-        self.x_end = p['end_position_m']
-        self.static_u = u0
-        self._chunk = None
+    For a class with ``state`` (step.State), ``model``, ``sim``, ``index``
+    and ``x_end``: a passage of the wheel (:class:`Passage`) or of a train
+    (solver.train).
+    """
 
     @property
     def time_s(self) -> float:
@@ -89,14 +78,47 @@ class Passage:
 
     @property
     def position_m(self) -> float:
-        """Return the position of axle 1's wheel centre along the track."""
-        return float(self.state.clock[1] + self.sim.model.speed * self.state.clock[0])
+        """Return the position of axle 1's wheel centre (a train's first) along the track."""
+        return float(self.state.clock[1] + self.model.speed * self.state.clock[0])
 
     @property
     def done(self) -> bool:
-        """Tell whether the next step would take the wheel past the end position."""
-        return self.position_m + self.sim.model.speed * self.sim.integrator.dt > \
+        """Tell whether the next step would take axle 1 past the end position."""
+        return self.position_m + self.model.speed * self.sim.integrator.dt > \
             self.x_end + 1e-12
+
+    def _failure(self, status: int) -> str:
+        t, res, its = self.state.status[1:4]
+        p = self.sim.params
+        if status == STATUS_NEWTON_FAILED:
+            return (f'Newton-Raphson did not converge at t = {t:.6f} s of passage '
+                    f'{self.index}: residual {res:.3g} m after {int(its)} iterations '
+                    f"(newton_tolerance_m = {p['newton_tolerance_m']:g}, "
+                    f"newton_max_iterations = {p['newton_max_iterations']}); "
+                    f'try a smaller time_step_s')
+        return (f'the state became non-finite at t = {t:.6f} s of passage {self.index}; '
+                f"try a smaller time_step_s (now {p['time_step_s']:g} s)")
+
+
+class Passage(PassageClock):
+    """The mutable state of one passage of the wheel over the track."""
+
+    def __init__(self, sim: 'Simulation', index: int, flat_angles_rad):
+        self.sim = sim
+        self.model = sim.model
+        self.index = index
+        self.flat_angles_rad = np.broadcast_to(np.asarray(flat_angles_rad, dtype=float),
+                                               (sim.model.n_wheels,)).copy()
+        self.flat_angle_rad = float(self.flat_angles_rad[0])
+        p = sim.params
+        x0 = p['start_position_m']
+        u0, forces = sim.static.solve(x0, self.flat_angles_rad)
+        self.static_contact_forces = forces
+        self.static_contact_force = float(forces[0])
+        self.state: State = new_state(sim.model, u0, x0, self.flat_angles_rad)
+        self.x_end = p['end_position_m']
+        self.static_u = u0
+        self._chunk = None
 
     def advance(self, n_steps: int, record_every: int = 1, record_phase: int = 0,
                 friction_every: int = 1) -> Record:
@@ -121,18 +143,6 @@ class Passage:
         if status != STATUS_OK:
             raise SolverError(self._failure(status))
         return Record.from_rows(self._chunk[:rows].copy(), **record_sizes(model))
-
-    def _failure(self, status: int) -> str:
-        t, res, its = self.state.status[1:4]
-        p = self.sim.params
-        if status == STATUS_NEWTON_FAILED:
-            return (f'Newton-Raphson did not converge at t = {t:.6f} s of passage '
-                    f'{self.index}: residual {res:.3g} m after {int(its)} iterations '
-                    f"(newton_tolerance_m = {p['newton_tolerance_m']:g}, "
-                    f"newton_max_iterations = {p['newton_max_iterations']}); "
-                    f'try a smaller time_step_s')
-        return (f'the state became non-finite at t = {t:.6f} s of passage {self.index}; '
-                f"try a smaller time_step_s (now {p['time_step_s']:g} s)")
 
 
 class Simulation:

@@ -42,8 +42,8 @@ import scipy.sparse.linalg as spla
 from .fpenv import kept_fp_control
 from .integrator import BETA, GAMMA, make_integrator
 from .record import n_columns, Record, record_sizes
-from .simulation import SolverError
-from .step import advance, make_work, new_state, STATUS_NEWTON_FAILED, STATUS_OK
+from .simulation import PassageClock, SolverError
+from .step import advance, make_work, new_state, STATUS_OK
 from ..compat import check_versions
 from ..model import irregularity
 from ..model.compiled import compile_model, point_strides, to_scipy
@@ -252,7 +252,7 @@ def newmark_matrix_of(vehicle: Vehicle, dt: float) -> np.ndarray:
             + vehicle.mass / (BETA * dt * dt))
 
 
-class TrainPassage:
+class TrainPassage(PassageClock):
     """One train's passage over the section: the slots' state and the events.
 
     A flatted wheel rolls as a round one until it has wholly entered the
@@ -481,27 +481,6 @@ class TrainPassage:
                 self._flat_on(i, x_front)
             self._next_event += 1
 
-    @property
-    def time_s(self) -> float:
-        """Return the simulated time since the start of the passage."""
-        return float(self.state.clock[0])
-
-    @property
-    def steps(self) -> int:
-        """Return the time steps done."""
-        return int(self.state.clock[3])
-
-    @property
-    def position_m(self) -> float:
-        """Return the position of the train's first axle along the track."""
-        return float(self.state.clock[1] + self.model.speed * self.state.clock[0])
-
-    @property
-    def done(self) -> bool:
-        """Tell whether the next step would take the last axle past the exit ramp."""
-        return self.position_m + self.model.speed * self.sim.integrator.dt > \
-            self.x_end + 1e-12
-
     def passage_steps(self) -> int:
         """Return the number of time steps of the whole passage."""
         span = self.x_end - self.x_start
@@ -546,17 +525,6 @@ class TrainPassage:
         slot_map = (np.concatenate(maps) if maps else
                     np.zeros((0, m.n_wheels), dtype=np.int64)).copy()
         return record, slot_map
-
-    def _failure(self, status: int) -> str:
-        t, res, its = self.state.status[1:4]
-        p = self.sim.params
-        if status == STATUS_NEWTON_FAILED:
-            return (f'Newton-Raphson did not converge at t = {t:.6f} s of train passage '
-                    f'{self.index}: residual {res:.3g} m after {int(its)} iterations '
-                    f"(newton_tolerance_m = {p['newton_tolerance_m']:g}); "
-                    f'try a smaller time_step_s')
-        return (f'the state became non-finite at t = {t:.6f} s of train passage '
-                f"{self.index}; try a smaller time_step_s (now {p['time_step_s']:g} s)")
 
     def run(self, chunk_steps: int = 4000, record_every: int = 1):
         """Run the whole passage; return (Record, slot map) of every recorded step."""
