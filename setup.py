@@ -32,6 +32,9 @@ setup(
         ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE]),
         ('share/' + PACKAGE, ['package.xml']),
         ('share/' + PACKAGE + '/config', sorted(glob('config/*.yaml') + glob('config/*.csv'))),
+        # the example trains and timetables (a timetable names its trains as ../trains/...)
+        ('share/' + PACKAGE + '/config/trains', sorted(glob('config/trains/*.yaml'))),
+        ('share/' + PACKAGE + '/config/timetables', sorted(glob('config/timetables/*.yaml'))),
         # The launch files may not exist yet: an empty glob is fine.
         ('share/' + PACKAGE + '/launch', sorted(glob('launch/*.launch.py'))),
     ],

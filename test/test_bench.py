@@ -62,6 +62,18 @@ def column_ends(line):
     return [m.end() for m in re.finditer(r'\S+', line)]
 
 
+def test_a_train_case_times_a_train_in_its_slots():
+    """A train case runs the train solver: the section's unknowns and three wagon slots."""
+    consist = bench.bench_consist(20, resolve({'vehicle_model': 'wagon'}))
+    assert len(consist.vehicles) == 20 and consist.axle_count == 80
+    row = bench.run_case(bench.Case('t', {'vehicle_model': 'wagon'}, 200, 1, wagons=2))
+    # 631 rail nodes (2 unknowns each), 64 sleepers of 4 masses, 3 slots of 14
+    assert row['vehicle_model'] == 'train' and row['n_dofs'] == 2 * 631 + 4 * 64 + 3 * 14
+    assert row['steps'] == 200 and row['us_per_step'] > 0.0
+    names = [c.name for c in bench.standard_cases()]
+    assert names[-2:] == ['train_3', 'train_20']
+
+
 def test_the_table_keeps_its_columns_at_long_case_names(capsys, monkeypatch):
     """The case column is as wide as the longest case name: every column lines up."""
     def fake_row(case):
@@ -111,6 +123,6 @@ def test_bench_unknown_case_is_one_line(capsys):
 def test_precompile_loads_every_kernel_and_says_so(capsys):
     # make's set-up runs it once; here the cache is warm, so it only loads
     # the kernels, and must still take its steps and report on one line.
-    precompile.main()
+    precompile.main([])
     out = capsys.readouterr().out
     assert out.startswith('wheelflat_ros: solver kernels ready in ') and out.count('\n') == 1

@@ -116,6 +116,9 @@ def test_colcon_build(tmp_path):
     share = prefix / 'share' / PACKAGE
     assert (share / 'package.xml').is_file()
     assert (share / 'config' / 'params.yaml').read_text() == read('config', 'params.yaml')
+    for folder in ('trains', 'timetables'):      # the examples, with their relative paths
+        shipped = sorted(os.listdir(os.path.join(ROOT, 'config', folder)))
+        assert shipped and sorted(os.listdir(share / 'config' / folder)) == shipped
     assert (prefix / 'share' / 'ament_index' / 'resource_index' / 'packages'
             / PACKAGE).is_file()
     for launch_file in glob.glob(os.path.join(ROOT, 'launch', '*.launch.py')):

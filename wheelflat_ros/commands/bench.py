@@ -20,6 +20,8 @@ of steps.  The full-model case starts 2 ms before the flat meets the rail,
 so the timed steps include the drop, the loss of contact and the impact.
 Cases record every step, as ``wheelflat-sim run`` does, except the one
 named for the node's rate, which records the node's default 2 kHz samples.
+The train cases (solver.train) time whole passages of a 3- and a 20-wagon
+train.
 """
 
 import json
@@ -33,13 +35,14 @@ from .common import UsageError
 
 
 class Case(NamedTuple):
-    """One benchmark case."""
+    """One benchmark case (``wagons`` > 0: a train of that many sound loaded wagons)."""
 
     name: str
     overrides: Dict
     steps: int
     repeats: int
     record_every: int = 1
+    wagons: int = 0
 
 
 def standard_cases(quick: bool = False) -> List[Case]:
@@ -83,11 +86,49 @@ def standard_cases(quick: bool = False) -> List[Case]:
     cases += [Case('wagon', wagon, 4000, repeats),
               Case(f'wagon_{rate / 1000:g}kHz_samples', wagon, 4000, repeats,
                    round(1.0 / (rate * lookup('time_step_s').default)))]
+    # whole trains (solver.train) at 100 km/h, each its whole passage from the
+    # first axle at the entry ramp to the last past the exit: per simulated
+    # second, the cost of a long train against a short one's
+    span = 20_000 if quick else 0
+    cases += [Case(f'train_{n}', {'vehicle_model': 'wagon'}, span, 1, wagons=n) for n in (3, 20)]
     return cases
+
+
+def bench_consist(wagons: int, params: Dict):
+    """Return a consist of ``wagons`` sound loaded wagons (schema.consist), built in memory."""
+    import yaml
+    from ..schema.consist import consist_from_node
+    from ..schema.yaml_nodes import Source
+    text = f'vehicles:\n  - {{type: wagon, count: {wagons}, axle_flat_lengths_mm: [0, 0, 0, 0]}}\n'
+    return consist_from_node(yaml.compose(text, Loader=yaml.SafeLoader),
+                             Source("the bench's train", '<bench>'), params)
+
+
+def run_train_case(case: Case) -> Dict:
+    """Time one train case (``Case.wagons``); steps 0: the whole passage."""
+    from ..solver.train import TrainSimulation
+    p = resolve(case.overrides)
+    consist = bench_consist(case.wagons, p)
+    sim = TrainSimulation(p, consist.types[0])
+    sim.start_passage(consist, p['speed_kmh']).advance(5)     # load the kernels
+    per_step, wall, done = [], 0.0, 0
+    for _ in range(case.repeats):
+        passage = sim.start_passage(consist, p['speed_kmh'])
+        total = case.steps or passage.passage_steps()
+        t0 = time.perf_counter()
+        while passage.steps < total and not passage.done:
+            passage.advance(min(20_000, total - passage.steps), record_every=case.record_every)
+        elapsed = time.perf_counter() - t0
+        wall += elapsed
+        done = passage.steps
+        per_step.append(elapsed / max(done, 1) * 1e6)
+    return _row(case, per_step, wall, done, sim.integrator.dt, sim.model, 'train')
 
 
 def run_case(case: Case) -> Dict:
     """Time one case; return the row of ``wheelflat-sim bench --json``."""
+    if case.wagons:
+        return run_train_case(case)
     from ..solver.simulation import Simulation     # numba only when benchmarking
     sim = Simulation(resolve(case.overrides))
     dt = sim.integrator.dt
@@ -106,12 +147,18 @@ def run_case(case: Case) -> Dict:
         elapsed = time.perf_counter() - t0
         wall += elapsed
         per_step.append(elapsed / max(done, 1) * 1e6)
+    return _row(case, per_step, wall, case.steps, dt, sim.model, sim.params['vehicle_model'])
+
+
+def _row(case: Case, per_step: List[float], wall: float, steps: int, dt: float, model,
+         vehicle_model: str) -> Dict:
+    """Return the result row of a case from its repeats' µs per step."""
     median = statistics.median(per_step)
-    return {'case': case.name, 'vehicle_model': sim.params['vehicle_model'],
+    return {'case': case.name, 'vehicle_model': vehicle_model,
             'us_per_step': median, 'us_per_step_min': min(per_step),
             'us_per_step_max': max(per_step), 'rtf': dt / (median * 1e-6),
-            'n_dofs': sim.model.n_dofs, 'contact_points': int(sim.model.psi.shape[0]),
-            'dt_s': dt, 'wall_s': wall, 'steps': case.steps, 'repeats': case.repeats}
+            'n_dofs': model.n_dofs, 'contact_points': int(model.psi.shape[0]),
+            'dt_s': dt, 'wall_s': wall, 'steps': steps, 'repeats': case.repeats}
 
 
 def warm_up(seconds: float = 2.0) -> None:
@@ -215,8 +262,9 @@ def add_bench(subparsers) -> None:
     p = subparsers.add_parser(
         'bench', help='time the solver on the standard cases (one thread)',
         description='Time the solver: the full model at dt 2e-5 s through a flat impact, '
-                    "the paper's dt 1e-6 s over 0.56 s, and the scaling series in track "
-                    'length and contact points.  Medians over repeats.')
+                    "the paper's dt 1e-6 s over 0.56 s, the scaling series in track "
+                    'length and contact points, and whole trains of 3 and 20 wagons.  '
+                    'Medians over repeats.')
     p.add_argument('--json', action='store_true',
                    help='one JSON object a line: case, us_per_step, rtf, n_dofs, '
                         'contact_points, dt_s, wall_s')
