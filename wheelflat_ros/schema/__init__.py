@@ -38,7 +38,8 @@ from .table import (BY_NAME, defaults, GROUPS, PARAMETERS, sensor_parameter_name
                     TABLE_HINT, VEHICLE_DEFAULTS)
 from .values import (AUTOMATIC_POINT_STRIDE, axle_count, axle_flat_angles_deg, axle_flat_lengths_m,
                      axle_offsets_m, contact_window_half_width_m, flat_length_m, passage_steps,
-                     rail_description, sound_wheel_point_stride)
+                     rail_description, section_ramps_m, sound_wheel_point_stride,
+                     wagon_slots)
 from .checks import (changed, check_consistency, LOCAL_DEFECTS, lookup, MAX_PASSAGE_STEPS,
                      parse_assignment, resolve, select, unknown_parameter)
 from .consist import Consist, read_consist, Vehicle, VehicleType
@@ -73,6 +74,7 @@ __all__ = [
     'passage_steps',
     'PROJECT_YAML_HEAD',
     'rail_description',
+    'section_ramps_m',
     'read_consist',
     'read_timetable',
     'read_yaml_file',
@@ -92,4 +94,5 @@ __all__ = [
     'Vehicle',
     'VEHICLE_DEFAULTS',
     'VehicleType',
+    'wagon_slots',
 ]
