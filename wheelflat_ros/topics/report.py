@@ -24,6 +24,12 @@ could not measure), name ``wheel impact load detector: axle k``, the
 report's line as message, and as values ``passage`` then the report's
 numbers (:meth:`~wheelflat_ros.wayside.report.WheelReport.key_values`),
 each written by :func:`value_text`.
+
+A train's report (:mod:`wheelflat_ros.wayside.train_report`) is one
+status for the train first, name ``wheel impact load detector: train n``,
+the worst wheel's level and the summary's line, then one per wheel, front
+to back, name ``wheel impact load detector: car c axle a`` (the axle in
+its car); every status's values start with ``train``.
 """
 
 import math
@@ -66,3 +72,13 @@ def report_statuses(reports, passage: int) -> List[Status]:
     """Return the statuses of the site's report of passage ``passage``: one per wheel."""
     return [status(LEVELS[r.level], f'wheel impact load detector: axle {r.axle}', r.line(),
                    [('passage', passage)] + r.key_values()) for r in reports]
+
+
+def train_report_statuses(report) -> List[Status]:
+    """Return the statuses of a train's report: the train's first, then one per wheel."""
+    train = [('train', report.train)]
+    first = status(LEVELS[report.level], f'wheel impact load detector: train {report.train}',
+                   report.line(), train + report.key_values())
+    return [first] + [
+        status(LEVELS[r.level], f'wheel impact load detector: car {r.car} axle {r.axle_in_car}',
+               r.line(), train + r.key_values()) for r in report.wheels]
