@@ -20,8 +20,10 @@
 channels at those samples (:mod:`wheelflat_ros.wayside.channels`, measured
 through the acquisition chain with ``sensor_model: daq``) and the stamps
 in integer nanoseconds of simulated time; a :class:`Chunk` holds them with
-the :class:`PassageInfo` its passage's messages share.  Nothing here
-computes physics.  No ROS import here.
+the :class:`PassageInfo` its passage's messages share;
+:func:`quiet_chunks` gives the site's samples between two trains (the track
+at rest through the same acquisition chain).  Nothing here computes
+physics.  No ROS import here.
 """
 
 import math
@@ -31,6 +33,7 @@ import numpy as np
 
 from . import passage_log
 from .. import schema
+from ..solver.record import n_columns, Record
 from ..wayside.channels import measured_channels, picked_channels, RECORD_CHANNELS
 from ..wayside.sampling import SamplingPlan
 
@@ -152,3 +155,32 @@ def make_chunk(record, passage_first_step: int, info: PassageInfo, plan: Samplin
         newton_sum=float(iterations.sum()) if n else 0.0,
         newton_max=int(iterations.max()) if n else 0, markers=None, report=None,
         **channels)
+
+
+def quiet_chunks(plan: SamplingPlan, info: PassageInfo, sizes: dict, first_step: int,
+                 n_steps: int, sleepers: Sequence[int], acquisition=None):
+    """Yield the chunks of the site between two trains: the track at rest for ``n_steps``.
+
+    The solver is not run: every channel of the quiet track is zero (no
+    wheel near the site, the rail at rest), so what the site records is its
+    acquisition chain's (``sensor_model: daq``: each channel's offset and
+    noise through its filters and ADC, the same chain as the trains' so its
+    filters and noise run on; ``ideal``: zeros).  ``first_step`` is the
+    continuous number of the span's first solver step, ``info.start_ns`` its
+    start; the steps are those of the record grid, in chunks of
+    ``plan.chunk_steps``, so the samples and /clock ticks continue the
+    grid.  The wheel channels are zeros too: a publisher leaves the wheels'
+    topics out between trains.  ``sizes``: the record's
+    (:func:`~wheelflat_ros.solver.record.record_sizes` of the model).
+    """
+    done = 0
+    while done < n_steps:
+        count = min(plan.chunk_steps, n_steps - done)
+        steps = np.arange(done + 1, done + count + 1)          # since the span's start
+        steps = steps[(first_step - 1 + steps) % plan.record_step == 0]
+        rows = np.zeros((steps.size, n_columns(**sizes)))
+        record = Record.from_rows(rows, **sizes)
+        record.t[:] = steps * plan.dt
+        done += count
+        yield make_chunk(record, first_step, info, plan, sleepers, done >= n_steps, 0.0,
+                         count, acquisition)
