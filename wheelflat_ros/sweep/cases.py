@@ -41,15 +41,15 @@ from typing import Any, Dict, Mapping
 import numpy as np
 
 from . import store
+from ..compute import errors
 
 
 def one_line(exc: BaseException) -> str:
-    """Return an exception as one line of text."""
+    """Return an exception as one line of text (a failed run's says so, others their type)."""
     from ..solver.simulation import SolverError
-    text = ' '.join(str(exc).split())
     if isinstance(exc, SolverError):
-        return f'the run failed: {text}'
-    return f'{type(exc).__name__}: {text}' if text else type(exc).__name__
+        return 'the run failed: ' + ' '.join(str(exc).split())
+    return errors.one_line(exc)
 
 
 def _dump(path: str, data: Any) -> None:
