@@ -34,7 +34,7 @@
     # Flat angle of each wheel at the start of a passage (as flat_angle_deg), axle 1 first; empty: every wheel starts at flat_angle_deg (or its own random angle). [deg]
     axle_flat_angles_deg: []
     # -- vehicle
-    # 'quarter': the paper's chain of four masses over one wheel (Appendix 2); 'wagon': the four-axle wagon over one rail (car body and two bogies in bounce and pitch, four wheel sets with their contact masses), built from the same per-wheel masses and springs.
+    # 'quarter': the paper's chain of four masses over one wheel (Appendix 2); 'wagon': the four-axle wagon over one rail (car body and two bogies in bounce and pitch, four wheel sets with their contact masses), built from the same per-wheel masses and springs; 'train': the trains of train_file or timetable_file, wagons of that kind coupled through the track (docs/TRAINS.md).
     vehicle_model: 'quarter'
     # Mass of the wheel in contact, m_bg1. [kg]
     contact_mass_kg: 110.0
@@ -72,6 +72,12 @@
     # Distance of the car body's centre of gravity ahead of (+) or behind (-) the middle between the bogie centres: an off-centre load. [m]
     car_body_load_offset_m: 0.0
     # -- train
+    # A train, its vehicles front to back (docs/TRAINS.md), run again and again at speed_kmh, train_headway_s apart, under vehicle_model train; '' for none.
+    train_file: ''
+    # The trains of a day at the site, each with its speed and headway, played in order and cycled (docs/TRAINS.md), under vehicle_model train; '' for none.
+    timetable_file: ''
+    # Quiet track between one train's last axle leaving the section and the next train's first arriving, for train_file (a timetable gives its own). [s]
+    train_headway_s: 60.0
     # Distance from each end of the rail to where a train's wheels start to pass between the static support and the rail (5 sleeper spacings: the rail end is soft within about 2.5/beta of it, docs/MODEL.md). [m]
     section_inset_m: 2.7175
     # Length over which a train's wheel passes from the static support to the rail and back (4 sleeper spacings: the transfer takes 78 ms at 100 km/h, long against the track's slowest mode, docs/MODEL.md). [m]

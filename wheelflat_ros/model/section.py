@@ -27,7 +27,7 @@ and G the track's static influence line: the rail's deflection at a
 distance d from a unit load, computed here from the section's own
 stiffness (K_T u = f) and averaged over the load's place within a bay.
 All wheels move at one speed, so c_j is constant.  Over a ramp at each end
-of the section (``section_ramp``) a wheel passes from the support to the
+of the section (schema.section_ramps_m) a wheel passes from the support to the
 rail (solver.support); docs/MODEL.md gives the choice and its errors.
 """
 
@@ -51,17 +51,6 @@ class InfluenceLine(NamedTuple):
         n = (self.values.size - 1) // 2
         k = np.asarray(distance, dtype=float) / self.step + n
         return np.interp(k, np.arange(self.values.size), self.values, left=0.0, right=0.0)
-
-
-def section_ramp(p) -> np.ndarray:
-    """Return (entry start, entry end, exit start, exit end) of the support ramps [m].
-
-    The entry ramp starts ``section_inset_m`` from the rail's first end and
-    is ``section_ramp_m`` long; the exit ramp mirrors it at the other end.
-    """
-    length = (p['n_sleepers'] - 1) * p['sleeper_spacing_m']
-    inset, ramp = p['section_inset_m'], p['section_ramp_m']
-    return np.array([inset, inset + ramp, length - inset - ramp, length - inset])
 
 
 def influence_line(model: Model, reach_m: float) -> InfluenceLine:

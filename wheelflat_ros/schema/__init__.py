@@ -38,11 +38,13 @@ from .table import (BY_NAME, defaults, GROUPS, PARAMETERS, sensor_parameter_name
                     TABLE_HINT, VEHICLE_DEFAULTS)
 from .values import (AUTOMATIC_POINT_STRIDE, axle_count, axle_flat_angles_deg, axle_flat_lengths_m,
                      axle_offsets_m, contact_window_half_width_m, flat_length_m, passage_steps,
-                     rail_description, sound_wheel_point_stride)
+                     rail_description, section_ramps_m, sound_wheel_point_stride,
+                     wagon_slots)
 from .checks import (changed, check_consistency, LOCAL_DEFECTS, lookup, MAX_PASSAGE_STEPS,
                      parse_assignment, resolve, select, unknown_parameter)
 from .consist import Consist, read_consist, Vehicle, VehicleType
-from .timetable import read_timetable, ScheduledTrain, Timetable, TimetableEntry
+from .timetable import (read_timetable, ScheduledTrain, Timetable, TimetableEntry,
+                        traffic_of)
 from .files import (load_params_file, params_yaml, PROJECT_YAML_HEAD, read_yaml_file,
                     to_markdown_table, to_yaml, USER_YAML_HEAD)
 
@@ -73,8 +75,11 @@ __all__ = [
     'passage_steps',
     'PROJECT_YAML_HEAD',
     'rail_description',
+    'section_ramps_m',
     'read_consist',
     'read_timetable',
+    'traffic_of',
+    'wagon_slots',
     'read_yaml_file',
     'resolve',
     'ScheduledTrain',

@@ -26,7 +26,7 @@ from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
 from .parameter import Parameter, ParameterError
 from .table import BY_NAME, defaults, GROUPS, PARAMETERS, TABLE_HINT, VEHICLE_DEFAULTS
 from .values import (axle_count, axle_flat_lengths_m, axle_offsets_m, contact_window_half_width_m,
-                     flat_length_m, passage_steps)
+                     flat_length_m, passage_steps, rail_description, section_ramps_m)
 
 
 #: The most time steps a passage may take, checked from the parameters before it
@@ -69,8 +69,48 @@ def select(names: Sequence[str] = (), group: Optional[str] = None) -> List[Param
             and (group is None or p.group == group)]
 
 
+def _check_train(values: Mapping[str, Any]) -> None:
+    """Check a train's files, its section and its rail (vehicle_model train)."""
+    files = [n for n in ('train_file', 'timetable_file') if values[n]]
+    if values['vehicle_model'] != 'train':
+        if files:
+            raise ParameterError(f'parameter {files[0]!r}: is read under vehicle_model train '
+                                 f"only, not {values['vehicle_model']}")
+        return
+    if len(files) != 1:
+        raise ParameterError("parameter 'vehicle_model': train needs one of train_file or "
+                             f"timetable_file, {'both' if files else 'neither'} given")
+    for name in ('axle_flat_lengths_mm', 'axle_flat_angles_deg'):
+        if values[name]:
+            raise ParameterError(f'parameter {name!r}: allowed none under vehicle_model '
+                                 "train (a train's flats and angles are in its train file)")
+    rail = rail_description(values)
+    if rail != 'smooth rail':
+        raise ParameterError(f"parameter 'vehicle_model': train runs on a smooth rail only "
+                             f'(the unevenness is defined on the section, not on the static '
+                             f'support), not {rail}')
+    ramps = section_ramps_m(values)
+    spacing = values['sleeper_spacing_m']
+    if ramps[1] >= ramps[2]:
+        raise ParameterError(
+            f"parameter 'section_inset_m': got {values['section_inset_m']:g}, with "
+            f"section_ramp_m {values['section_ramp_m']:g} the two ramps overlap on the "
+            f"{(values['n_sleepers'] - 1) * spacing:g} m track")
+    margin = contact_window_half_width_m(values) + spacing
+    first = int(math.ceil((ramps[1] + margin) / spacing - 1e-9)) + 1
+    last = int(math.floor((ramps[2] - margin) / spacing + 1e-9)) + 1
+    for name in ('voided_sleepers', 'instrumented_sleepers'):
+        outside = [j for j in values[name] if not first <= j <= last]
+        if outside:
+            raise ParameterError(
+                f'parameter {name!r}: sleeper {outside[0]} lies on or next to a ramp of '
+                f"the train's section, allowed {first}..{last} (docs/MODEL.md)")
+
+
 def _check_axles(values: Mapping[str, Any]) -> None:
     """Check the per-axle lists and the wagon's geometry against the vehicle model."""
+    if values['vehicle_model'] == 'train':
+        return                      # _check_train: the lists are the train file's
     n = axle_count(values)
     for name in ('axle_flat_lengths_mm', 'axle_flat_angles_deg'):
         if values[name] and len(values[name]) != n:
@@ -205,6 +245,7 @@ def check_consistency(values: Mapping[str, Any]) -> None:
             f"parameter 'rail_accelerometer_positions_m': got {bad[0]:g}, allowed "
             f'[0, {track_length:g}] m (the track)')
     _check_irregularities(values, track_length)
+    _check_train(values)
     if values['report_error_kn'] < values['report_warn_kn']:
         raise ParameterError(
             f"parameter 'report_error_kn': got {values['report_error_kn']:g}, must be at "

@@ -48,6 +48,7 @@ from typing import Any, Dict, List, Mapping, Optional, Tuple
 import yaml
 
 from .table import BY_NAME, defaults
+from .values import WAGON_LENGTH_M
 from .yaml_nodes import Entries, MAX_FILE_BYTES, scalar, Source
 
 #: The largest train file read [bytes], and the most vehicles after ``count``.
@@ -56,8 +57,6 @@ MAX_VEHICLES = 400
 
 #: The wagon's tare, whole vehicle [kg] (data sheets of 12-1303, 12-2104, 12-296-01).
 WAGON_TARE_MASS_KG = 23500.0
-#: The wagon's length over the couplers' pulling faces [m] (the same data sheets).
-WAGON_LENGTH_M = 13.92
 
 TYPES = ('wagon',)
 LOADS = ('loaded', 'empty')

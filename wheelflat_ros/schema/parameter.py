@@ -20,6 +20,8 @@ from typing import Any, Optional, Tuple
 
 
 NODE_NAME = 'track_sim'
+#: The vehicle models built of the four-axle wagon (they share its defaults).
+WAGON_MODELS = ('wagon', 'train')
 
 
 class ParameterError(ValueError):
@@ -45,7 +47,7 @@ class Parameter:
     max: Optional[float] = None
     choices: Optional[Tuple[str, ...]] = None
     exclusive_min: bool = False   # ``min`` itself not allowed
-    wagon_default: Any = None     # the default under vehicle_model wagon, if it differs
+    wagon_default: Any = None     # the default under vehicle_model wagon (and train), if it differs
 
     def allowed(self) -> str:
         """Describe the allowed values in words, for error messages."""
@@ -100,7 +102,7 @@ class Parameter:
     def default_for(self, vehicle_model: str) -> Any:
         """Return the default under ``vehicle_model`` (a fresh list for a list)."""
         value = self.default
-        if vehicle_model == 'wagon' and self.wagon_default is not None:
+        if vehicle_model in WAGON_MODELS and self.wagon_default is not None:
             value = self.wagon_default
         return list(value) if isinstance(value, list) else value
 

@@ -81,8 +81,9 @@ PARAMETERS: Tuple[Parameter, ...] = (
        "'quarter': the paper's chain of four masses over one wheel (Appendix 2); "
        "'wagon': the four-axle wagon over one rail (car body and two bogies in bounce "
        'and pitch, four wheel sets with their contact masses), built from the same '
-       'per-wheel masses and springs.', 'vehicle', live=False,
-       choices=('quarter', 'wagon')),
+       "per-wheel masses and springs; 'train': the trains of train_file or "
+       'timetable_file, wagons of that kind coupled through the track (docs/TRAINS.md).',
+       'vehicle', live=False, choices=('quarter', 'wagon', 'train')),
     _p('contact_mass_kg', 'float', 110.0, 'kg', 'Mass of the wheel in contact, m_bg1.',
        'vehicle', min=0.0, max=1e4, exclusive_min=True),
     _p('wheelset_mass_kg', 'float', 640.0, 'kg', 'Half the wheel set mass, m_bg2.',
@@ -131,6 +132,18 @@ PARAMETERS: Tuple[Parameter, ...] = (
        'middle between the bogie centres: an off-centre load.', 'wagon', live=False,
        min=-50.0, max=50.0),
     # -- train (a consist over the section) -------------------------------------
+    _p('train_file', 'path', '', '',
+       "A train, its vehicles front to back (docs/TRAINS.md), run again and again at "
+       "speed_kmh, train_headway_s apart, under vehicle_model train; '' for none.",
+       'train', live=False),
+    _p('timetable_file', 'path', '', '',
+       'The trains of a day at the site, each with its speed and headway, played in order '
+       "and cycled (docs/TRAINS.md), under vehicle_model train; '' for none.", 'train',
+       live=False),
+    _p('train_headway_s', 'float', 60.0, 's',
+       "Quiet track between one train's last axle leaving the section and the next "
+       "train's first arriving, for train_file (a timetable gives its own).", 'train',
+       min=0.0, max=86400.0),
     _p('section_inset_m', 'float', 2.7175, 'm',
        "Distance from each end of the rail to where a train's wheels start to pass "
        'between the static support and the rail (5 sleeper spacings: the rail end is '

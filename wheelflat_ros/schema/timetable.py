@@ -69,10 +69,10 @@ import numpy as np
 import yaml
 
 from .consist import (AXLES_PER_VEHICLE, Consist, consist_from_entries, consist_from_node,
-                      EXPECTED as CONSIST_EXPECTED, TOP_KEYS as CONSIST_KEYS)
+                      EXPECTED as CONSIST_EXPECTED, read_consist, TOP_KEYS as CONSIST_KEYS)
 from .parameter import ParameterError
 from .table import BY_NAME, defaults
-from .values import axle_flat_angles_deg
+from .values import axle_flat_angles_deg, WAGON_LENGTH_M, wagon_slots
 from .yaml_nodes import Entries, MAX_FILE_BYTES, scalar, Source
 
 #: The largest timetable read [bytes], and the most trains in it.
@@ -332,3 +332,32 @@ def _random_flats(node: yaml.Node, src: Source) -> Tuple[float, Tuple[float, flo
     if lo > hi:
         raise src.bad(span, f'{allowed}; lo > hi here')
     return probability, (lo, hi)
+
+
+def traffic_of(values: Mapping[str, Any]) -> Timetable:
+    """Return the trains of a resolved set under vehicle_model train, read once.
+
+    ``timetable_file`` as it is, or ``train_file`` run again and again at
+    ``speed_kmh``, ``train_headway_s`` apart, its angles the file's.  Every
+    train's wagons must fit the section's slots as the default wagon does
+    (``wagon_slots``): a shorter wagon type would need more.  Raises a
+    one-line ParameterError.
+    """
+    if values['timetable_file']:
+        timetable = read_timetable(values['timetable_file'], values)
+    else:
+        consist = read_consist(values['train_file'], values)
+        timetable = Timetable.from_consist(consist, values['speed_kmh'],
+                                           values['train_headway_s'], params=values)
+    slots = wagon_slots(values)
+    for entry in timetable.entries:
+        for vtype in entry.consist.types:
+            spread = vtype.axle_offsets_m[-1] - vtype.axle_offsets_m[0]
+            need = wagon_slots(values, vtype.length_over_couplers_m, spread)
+            if need > slots:
+                raise ParameterError(
+                    f'{entry.consist.path}: vehicle type {vtype.name} '
+                    f'({vtype.length_over_couplers_m:g} m) needs {need} wagon slots on the '
+                    f'section, allowed types that need at most {slots} (as the '
+                    f'{WAGON_LENGTH_M:g} m wagon)')
+    return timetable

@@ -22,6 +22,8 @@ import math
 import os
 from typing import Any, List, Mapping
 
+from .parameter import WAGON_MODELS
+
 
 def rail_description(values: Mapping[str, Any]) -> str:
     """Return the rail's irregularities in a few words: 'smooth rail' or 'rail_psd=fra4, ...'.
@@ -58,21 +60,55 @@ def flat_length_m(values: Mapping[str, Any]) -> float:
     return 1e-3 * values['flat_length_mm']
 
 
+#: The wagon's length over the couplers' pulling faces [m] (the data sheets of
+#: schema.consist; here for the section's wagon slots, ``wagon_slots``).
+WAGON_LENGTH_M = 13.92
+WAGON_AXLES = 4
+
+
+def section_ramps_m(values: Mapping[str, Any]) -> List[float]:
+    """Return (entry start, entry end, exit start, exit end) of a train's support ramps [m].
+
+    The entry ramp starts ``section_inset_m`` from the rail's first end and
+    is ``section_ramp_m`` long; the exit ramp mirrors it at the other end.
+    """
+    length = (values['n_sleepers'] - 1) * values['sleeper_spacing_m']
+    inset, ramp = values['section_inset_m'], values['section_ramp_m']
+    return [inset, inset + ramp, length - inset - ramp, length - inset]
+
+
+def wagon_slots(values: Mapping[str, Any], length_m: float = WAGON_LENGTH_M,
+                axle_spread_m: float = None) -> int:
+    """Return the most wagons of ``length_m`` that are near a train's section at once.
+
+    A wagon is near it from its first axle at the entry ramp's start to its
+    last axle at the exit ramp's end (solver.train): that span plus its
+    axles' spread, wagons one length apart.
+    """
+    ramps = section_ramps_m(values)
+    spread = (values['bogie_centre_distance_m'] + values['bogie_wheelbase_m']
+              if axle_spread_m is None else axle_spread_m)
+    return int(math.floor((ramps[3] - ramps[0] + spread) / length_m)) + 1
+
+
 def axle_count(values: Mapping[str, Any]) -> int:
-    """Return the number of wheels of the vehicle model: 1 (quarter) or 4 (wagon)."""
-    return 4 if values['vehicle_model'] == 'wagon' else 1
+    """Return the wheels of the vehicle model: 1 (quarter), 4 (wagon), a train's wheel slots."""
+    model = values['vehicle_model']
+    if model == 'train':
+        return WAGON_AXLES * wagon_slots(values)
+    return WAGON_AXLES if model == 'wagon' else 1
 
 
 def axle_offsets_m(values: Mapping[str, Any]) -> List[float]:
-    """Distance of each axle behind axle 1, the leading one [m]."""
-    if values['vehicle_model'] != 'wagon':
+    """Distance of each axle behind axle 1, the leading one [m] (a train's: of one wagon)."""
+    if values['vehicle_model'] not in WAGON_MODELS:
         return [0.0]
     a, b = values['bogie_wheelbase_m'], values['bogie_centre_distance_m']
     return [0.0, a, b, a + b]
 
 
 #: sound_wheel_point_stride's 0 by vehicle model: the stride it stands for.
-AUTOMATIC_POINT_STRIDE = {'quarter': 1, 'wagon': 4}
+AUTOMATIC_POINT_STRIDE = {'quarter': 1, 'wagon': 4, 'train': 4}
 
 
 def sound_wheel_point_stride(values: Mapping[str, Any]) -> int:

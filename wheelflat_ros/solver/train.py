@@ -14,7 +14,7 @@
 
 """A whole train over the site: its wagons take *slots* of the model as they come.
 
-The model holds a fixed number of wagon slots (``slot_count``: the most
+The model holds a fixed number of wagon slots (schema.wagon_slots: the most
 wagons that can be near the section at once), each the four-axle wagon of
 model.vehicle, so the cost of a step does not depend on the train's length.
 A wagon takes a free slot when its first axle reaches the entry ramp (every
@@ -48,11 +48,11 @@ from ..compat import check_versions
 from ..model import irregularity
 from ..model.compiled import compile_model, point_strides, to_scipy
 from ..model.contact import nonlinear_forces
-from ..model.section import influence_line, InfluenceLine, section_ramp, support_heights
+from ..model.section import influence_line, InfluenceLine, support_heights
 from ..model.vehicle import static_state, Vehicle, wagon_vehicle
 from ..model.wheel import dip_table, wheel_profile
 from ..model.window import full_window
-from ..schema import resolve
+from ..schema import resolve, section_ramps_m, wagon_slots
 from ..schema.consist import Consist, VehicleType
 
 #: Wheels farther apart than this are not coupled through the rail's A^-1 [m]
@@ -108,17 +108,6 @@ def wagon_of(p, vtype: VehicleType, car_body_mass_kg: float) -> Vehicle:
     return wagon_vehicle(wagon_params(p, vtype, car_body_mass_kg), offsets)
 
 
-def slot_count(vtype: VehicleType, ramp) -> int:
-    """Return the most wagons of ``vtype`` that hold a slot at once.
-
-    A wagon holds one from its first axle at the entry ramp's start to its
-    last axle at the exit ramp's end: an interval of the train's travel of
-    that span plus its axles' spread, wagons one length apart.
-    """
-    span = ramp[3] - ramp[0] + (vtype.axle_offsets_m[-1] - vtype.axle_offsets_m[0])
-    return int(math.floor(span / vtype.length_over_couplers_m)) + 1
-
-
 def stacked(vehicles: Sequence[Vehicle]) -> Vehicle:
     """Return the vehicles side by side as one Vehicle (block-diagonal matrices)."""
     sizes = [v.mass.shape[0] for v in vehicles]
@@ -170,13 +159,17 @@ class TrainSimulation:
     def __init__(self, params: Dict[str, Any], vtype: VehicleType, longest_flat_mm: float = 0.0,
                  rail_profile=None):
         check_versions()
-        p = resolve(dict(params, vehicle_model='wagon'))
+        given = dict(params)
+        if given.get('vehicle_model') != 'train':   # the wagon's data, without a train file
+            given['vehicle_model'] = 'wagon'
+        p = resolve(given)
         self.params = p
         self.vtype = vtype
         if rail_profile is None:
             rail_profile = irregularity.read_rail_profile(p)
-        self.ramp = section_ramp(p)
-        self.n_slots = slot_count(vtype, self.ramp)
+        self.ramp = np.array(section_ramps_m(p))
+        self.n_slots = wagon_slots(p, vtype.length_over_couplers_m,
+                                   vtype.axle_offsets_m[-1] - vtype.axle_offsets_m[0])
         loaded = wagon_of(p, vtype, p['car_body_mass_kg'])
         n_w = AXLES * self.n_slots
         self.longest_flat_mm = float(longest_flat_mm)
