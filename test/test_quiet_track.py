@@ -46,7 +46,7 @@ def quiet(model, sensor_model, first_step, n_steps, chain=None):
 
 
 def test_the_quiet_track_continues_the_sample_and_clock_grids(wagon_model):
-    """Samples and /clock ticks every k-th step from the span's start, the last chunk final."""
+    """Samples and /clock ticks every k-th step from the span's start; no chunk ends a passage."""
     first_step, n_steps = 12_345, 21_000
     plan, _, chunks = quiet(wagon_model, 'ideal', first_step, n_steps)
     stamps = np.concatenate([c.stamps for c in chunks])
@@ -55,7 +55,8 @@ def test_the_quiet_track_continues_the_sample_and_clock_grids(wagon_model):
     at = START_NS + np.rint((steps - first_step + 1) * plan.dt * 1e9).astype(np.int64)
     np.testing.assert_array_equal(stamps, at[steps % plan.sample_step == 0])
     np.testing.assert_array_equal(clock, at[steps % plan.clock_step == 0])
-    assert [c.final for c in chunks] == [False] * (len(chunks) - 1) + [True]
+    assert len(chunks) > 1 and not any(c.final for c in chunks)
+    assert all(c.quiet for c in chunks)
     assert sum(c.steps for c in chunks) == n_steps
 
 

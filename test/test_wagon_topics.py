@@ -69,8 +69,10 @@ def test_four_wheels_add_axles_2_to_4():
     wagon = schema.axle_count(schema.resolve({'vehicle_model': 'wagon'}))
     assert catalogue.sample_topics(wagon) == topics
     assert node_wheels(default_topics(4)) == 4 and node_wheels(default_topics(1)) == 1
+    with pytest.raises(ValueError):                     # beyond a train's wheel slots
+        catalogue.sample_topics(catalogue.MAX_WHEELS + 1)
     with pytest.raises(ValueError):
-        catalogue.sample_topics(5)
+        catalogue.sample_topics(0)
 
 
 @pytest.fixture(scope='module')

@@ -38,6 +38,7 @@ from ..topics.catalogue import (qos_depth, sample_topics, STATUS_TOPIC_TYPES, TO
                                 TOPIC_DIAGNOSTICS, TOPIC_REPORT, topic_types, TopicSet)
 from ..topics.cdr import BulkCdr, SampleCdr, typestore
 from ..topics.chunks import Chunk
+from ..wayside.train_report import TrainReport
 from ..wayside.sampling import SamplingPlan
 
 #: Storage plugins by the name ``--storage`` takes.
@@ -132,6 +133,13 @@ class RawBagWriter:
         return False
 
 
+def report_statuses_of(chunk: Chunk):
+    """Return the statuses of a chunk's report: a train's (wayside.train_report) or a passage's."""
+    if isinstance(chunk.report, TrainReport):
+        return statuses.train_report_statuses(chunk.report)
+    return statuses.report_statuses(chunk.report, chunk.info.index)
+
+
 class BagWriter:
     """Write a bag of the node's topics at ``path`` (which must not exist yet).
 
@@ -203,8 +211,7 @@ class BagWriter:
         ns = chunk.info.start_ns if ns is None else ns
         written = 0
         if chunk.report is not None:
-            self._write_array(TOPIC_REPORT, ns,
-                              statuses.report_statuses(chunk.report, chunk.info.index))
+            self._write_array(TOPIC_REPORT, ns, report_statuses_of(chunk))
             written += 1
         tally['passages'] += 1
         tally['samples_total'] += tally['samples']
@@ -217,7 +224,7 @@ class BagWriter:
                   ('simulated_time_s', ns * 1e-9), ('scenario', chunk.info.scenario)]
         self._write_array(TOPIC_DIAGNOSTICS, ns, [statuses.status(
             statuses.OK, f'{schema.NODE_NAME}: simulation',
-            f'passage {chunk.info.index} done (recorded offline)', values)])
+            f'{chunk.info.scenario.partition(":")[0]} done (recorded offline)', values)])
         tally.update(samples=0, newton_max=0)
         return written + 1
 

@@ -54,9 +54,20 @@ def record_command(args) -> int:
     from ..solver.simulation import Simulation, SolverError
     from ..topics.catalogue import topic_set
 
-    sim = Simulation(params)
+    if params['vehicle_model'] == 'train':      # a day at the site: trains, quiet track
+        from ..bags.trains import TrainDay
+        sim = TrainDay(params)
+        steps = sim.total_steps(passages, duration)
+
+        def chunks():
+            return sim.chunks(plan, trains=passages, duration_s=duration)
+    else:
+        sim = Simulation(params)
+        steps = total_steps(sim, passages, duration)
+
+        def chunks():
+            return passage_chunks(sim, plan, passages=passages, duration_s=duration)
     plan = record_plan(sim.params)
-    steps = total_steps(sim, passages, duration)
     if steps < 1:
         raise UsageError(f'the recording would have no time step of {params["time_step_s"]:g} '
                          's (check --duration, start_position_m and end_position_m)')
@@ -72,7 +83,7 @@ def record_command(args) -> int:
                                publish_clock=sim.params['publish_clock'])
             with open(os.path.join(out, 'params.yaml'), 'w', encoding='utf-8') as stream:
                 stream.write(params_yaml(sim.params))
-            for chunk in passage_chunks(sim, plan, passages=passages, duration_s=duration):
+            for chunk in chunks():
                 progress.add(chunk, writer)
                 bar.update(chunk.steps)
                 if stop.received:
@@ -167,7 +178,9 @@ def add_record(subparsers) -> None:
                     'with params.yaml of the run.')
     add_parameter_options(p)
     length = p.add_mutually_exclusive_group()
-    length.add_argument('--passages', metavar='N', help='record N whole passages (default 1)')
+    length.add_argument('--passages', metavar='N',
+                        help='record N whole passages (default 1); under vehicle_model train '
+                             'N trains, each with the quiet track after it')
     length.add_argument('--duration', metavar='S',
                         help='record S seconds of simulated time (passages one after another)')
     p.add_argument('--storage', choices=STORAGES, default='mcap',

@@ -22,6 +22,8 @@ import math
 import os
 from typing import Any, List, Mapping
 
+from .parameter import WAGON_MODELS
+
 
 def rail_description(values: Mapping[str, Any]) -> str:
     """Return the rail's irregularities in a few words: 'smooth rail' or 'rail_psd=fra4, ...'.
@@ -62,6 +64,8 @@ def flat_length_m(values: Mapping[str, Any]) -> float:
 #: schema.consist; here for the section's wagon slots, ``wagon_slots``).
 WAGON_LENGTH_M = 13.92
 WAGON_AXLES = 4
+#: The most wagon slots a train's section may hold (its topics: 4 wheel slots each).
+MAX_WAGON_SLOTS = 6
 
 
 def section_ramps_m(values: Mapping[str, Any]) -> List[float]:
@@ -90,20 +94,23 @@ def wagon_slots(values: Mapping[str, Any], length_m: float = WAGON_LENGTH_M,
 
 
 def axle_count(values: Mapping[str, Any]) -> int:
-    """Return the number of wheels of the vehicle model: 1 (quarter) or 4 (wagon)."""
-    return WAGON_AXLES if values['vehicle_model'] == 'wagon' else 1
+    """Return the wheels of the vehicle model: 1 (quarter), 4 (wagon), a train's wheel slots."""
+    model = values['vehicle_model']
+    if model == 'train':
+        return WAGON_AXLES * wagon_slots(values)
+    return WAGON_AXLES if model == 'wagon' else 1
 
 
 def axle_offsets_m(values: Mapping[str, Any]) -> List[float]:
-    """Distance of each axle behind axle 1, the leading one [m]."""
-    if values['vehicle_model'] != 'wagon':
+    """Distance of each axle behind axle 1, the leading one [m] (a train's: of one wagon)."""
+    if values['vehicle_model'] not in WAGON_MODELS:
         return [0.0]
     a, b = values['bogie_wheelbase_m'], values['bogie_centre_distance_m']
     return [0.0, a, b, a + b]
 
 
 #: sound_wheel_point_stride's 0 by vehicle model: the stride it stands for.
-AUTOMATIC_POINT_STRIDE = {'quarter': 1, 'wagon': 4}
+AUTOMATIC_POINT_STRIDE = {'quarter': 1, 'wagon': 4, 'train': 4}
 
 
 def sound_wheel_point_stride(values: Mapping[str, Any]) -> int:

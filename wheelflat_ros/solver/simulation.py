@@ -38,7 +38,7 @@ from ..model import irregularity
 from ..model.compiled import compile_model, Model
 from ..model.contact import pad_forces
 from ..model.vehicle import vehicle_of
-from ..schema import axle_flat_angles_deg, resolve
+from ..schema import axle_flat_angles_deg, ParameterError, resolve
 
 
 class SolverError(RuntimeError):
@@ -158,6 +158,10 @@ class Simulation:
         check_versions()                # once: a warning if numba & co. are untested
         self.params = resolve(params)
         p = self.params
+        if p['vehicle_model'] == 'train':
+            raise ParameterError("parameter 'vehicle_model': train is run by "
+                                 'wheelflat-sim record (bags.trains), not by this passage '
+                                 'solver; allowed here quarter or wagon')
         if rail_profile is None:
             rail_profile = irregularity.read_rail_profile(p)
         self.vehicle = vehicle_of(p) if vehicle is None else vehicle

@@ -159,7 +159,10 @@ class TrainSimulation:
     def __init__(self, params: Dict[str, Any], vtype: VehicleType, longest_flat_mm: float = 0.0,
                  rail_profile=None):
         check_versions()
-        p = resolve(dict(params, vehicle_model='wagon'))
+        given = dict(params)
+        if given.get('vehicle_model') != 'train':   # the wagon's data, without a train file
+            given['vehicle_model'] = 'wagon'
+        p = resolve(given)
         self.params = p
         self.vtype = vtype
         if rail_profile is None:

@@ -28,7 +28,12 @@ accelerometers, k = 1.. in the order of their parameter) and, with
 ``sensor_model: daq``, the peak-hold topics ``track/sleepers_peak`` and
 ``track/shear_bridges_peak``.
 
-Axles: the quarter model has one wheel, the wagon four (axle 1 leading).
+Axles: the quarter model has one wheel, the wagon four (axle 1 leading),
+a train (``vehicle_model: train``) its section's wheel slots: axle k is
+slot k, whose wheel changes as the train's wagons pass, and
+``train/wheel_slots`` says per sample which wheel of the train each slot
+holds (:data:`~.chunks.SLOT_LABELS`).  Between trains only the site's
+topics are published.
 The topics without an axle number (``wheel/contact_force``, ``axlebox/imu``,
 ``wheel/state``) carry axle 1; axles 2.. get ``axle_k/contact_force``,
 ``axle_k/imu`` and ``axle_k/state`` (:func:`axle_topics`), so a quarter
@@ -50,6 +55,7 @@ TOPIC_BRIDGES = 'track/shear_bridges'
 TOPIC_SLEEPERS_PEAK = 'track/sleepers_peak'
 TOPIC_BRIDGES_PEAK = 'track/shear_bridges_peak'
 TOPIC_REPORT = 'site/passage_report'
+TOPIC_WHEEL_SLOTS = 'train/wheel_slots'
 #: The topic of rail-foot accelerometer k >= 1 (``str.format(k=k)``) and its frame.
 RAIL_ACCEL_TOPIC = 'track/rail_accel_{k}'
 FRAME_RAIL_ACCEL = 'rail_accel_{k}'
@@ -67,8 +73,9 @@ AXLE_TOPIC_FORMATS = (('axle_{k}/contact_force', TOPIC_CONTACT),
 #: Frames of axle k >= 2 (``str.format(k=k)``).
 FRAME_CONTACT_AXLE = FRAME_CONTACT + '_{k}'
 FRAME_AXLEBOX_AXLE = FRAME_AXLEBOX + '_{k}'
-#: Most wheels a vehicle model has (the wagon's four axles).
-MAX_WHEELS = 4
+#: Most wheels a vehicle model has: the wagon's four axles, a train's wheel slots
+#: (schema.MAX_WAGON_SLOTS wagons of four).
+MAX_WHEELS = 4 * schema.MAX_WAGON_SLOTS
 
 #: Names of ``wheel/state`` (JointState): every value is in ``position``.
 WHEEL_STATE_NAMES = (
@@ -95,6 +102,7 @@ class TopicSet(NamedTuple):
     bridge_cribs: tuple = ()      # cribs with a shear bridge: track/shear_bridges
     n_accelerometers: int = 0     # rail-foot accelerometers: track/rail_accel_k
     peak_hold: bool = False       # sensor_model daq: the *_peak topics
+    wheel_slots: bool = False     # vehicle_model train: train/wheel_slots labels the wheels
 
 
 def topic_set(params) -> TopicSet:
@@ -103,7 +111,8 @@ def topic_set(params) -> TopicSet:
                     n_wheels=schema.axle_count(params),
                     bridge_cribs=tuple(params['shear_bridge_cribs']),
                     n_accelerometers=len(params['rail_accelerometer_positions_m']),
-                    peak_hold=params['sensor_model'] == 'daq')
+                    peak_hold=params['sensor_model'] == 'daq',
+                    wheel_slots=params['vehicle_model'] == 'train')
 
 
 def as_topic_set(topics) -> TopicSet:
@@ -125,6 +134,8 @@ TOPIC_TYPES = {
     TOPIC_STATE: 'sensor_msgs/msg/JointState',
     TOPIC_CLOCK: 'rosgraph_msgs/msg/Clock',
 }
+#: Message type of a train's labels of its wheel slots.
+TRAIN_TOPIC_TYPES = {TOPIC_WHEEL_SLOTS: 'sensor_msgs/msg/JointState'}
 #: Message type of each topic of the site (:class:`TopicSet`); track/rail_accel_k is an Imu.
 SITE_TOPIC_TYPES = {
     TOPIC_BRIDGES: 'sensor_msgs/msg/JointState',
@@ -174,6 +185,8 @@ def sample_topics(topics=1) -> tuple:
         out.append(TOPIC_SLEEPERS_PEAK)
         if topics.bridge_cribs:
             out.append(TOPIC_BRIDGES_PEAK)
+    if topics.wheel_slots:
+        out.append(TOPIC_WHEEL_SLOTS)
     return tuple(out)
 
 
@@ -201,7 +214,8 @@ def node_topic_type(topic: str) -> str:
     if topic != TOPIC_CLOCK and topic.startswith('/'):
         topic = topic[1:]
     base = base_topic(topic)
-    return TOPIC_TYPES.get(base) or SITE_TOPIC_TYPES.get(base, '')
+    return (TOPIC_TYPES.get(base) or SITE_TOPIC_TYPES.get(base)
+            or TRAIN_TOPIC_TYPES.get(base, ''))
 
 
 def topic_types(topics=1) -> Dict[str, str]:

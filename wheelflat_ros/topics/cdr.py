@@ -200,7 +200,10 @@ class SampleCdr:
         return layout
 
     def pack(self, chunk: Chunk) -> Dict[str, np.ndarray]:
-        """Return each sample topic's messages of ``chunk``: (samples, size) uint8, in order."""
+        """Return each sample topic's messages of ``chunk``: (samples, size) uint8, in order.
+
+        A quiet chunk (the track between trains) has the site's topics only.
+        """
         fields = topic_fields(chunk)
         return {topic: self._layout(topic, fields[topic]).pack(chunk.stamps, fields[topic])
-                for topic in self.topics}
+                for topic in self.topics if topic in fields}

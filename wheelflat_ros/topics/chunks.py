@@ -74,7 +74,11 @@ CHUNK_FIELDS = (
     'pad_force_peak',   # daq: peak-hold of the load cells per sample interval, else None
     'rail_shear_force_peak',   # daq: and of the shear bridges
     'report',           # the last chunk of a passage: the site's report (wayside.report)
+    'quiet',            # the track between two trains (quiet_chunks): no wheel near the site
+    'wheel_slots',      # a train's: (samples, W x len(SLOT_LABELS)) labels of each wheel slot
 )
+#: What ``train/wheel_slots`` says of each wheel slot of a train (0 for an empty slot).
+SLOT_LABELS = ('axle_in_train', 'car', 'axle', 'flat_length_mm', 'static_load_n')
 
 
 class Chunk:
@@ -115,6 +119,21 @@ def passage_info(index: int, start_ns: int, params, model, flat_angle_rad: float
         headline=passage_log.headline(params))
 
 
+def train_info(index: int, start_ns: int, params, model, consist, speed_kmh: float,
+               headway_s: float) -> PassageInfo:
+    """Return the :class:`PassageInfo` of train ``index`` (its number in the day)."""
+    flats = [f'car {v.index + 1} axle {a + 1} {length:g} mm'
+             for v in consist.vehicles for a, length in enumerate(v.axle_flat_lengths_mm)
+             if length > 0.0]
+    scenario = (f'train {index}: {len(consist.vehicles)} cars, {consist.axle_count} axles, '
+                f"{speed_kmh:g} km/h, {'flats ' + ', '.join(flats) if flats else 'no flat'}; "
+                f'{headway_s:g} s of quiet track after it')
+    return PassageInfo(index=index, start_ns=start_ns, speed_mps=model.speed,
+                       spin_rad_s=model.spin, gravity_mps2=params['gravity_mps2'],
+                       flat_entry_angle=0.0, rtf=params['real_time_factor'],
+                       scenario=scenario, headline=scenario.partition(': ')[2])
+
+
 def scenario_line(index: int, p, angle_rad: float) -> str:
     """Return the one-line description of a passage (/diagnostics' ``scenario``)."""
     return (f"passage {index}: {p['speed_kmh']:g} km/h, {p['flat_shape']} flat "
@@ -126,7 +145,7 @@ def scenario_line(index: int, p, angle_rad: float) -> str:
 
 def make_chunk(record, passage_first_step: int, info: PassageInfo, plan: SamplingPlan,
                sleepers: Sequence[int], final: bool, solver_wall_s: float,
-               solver_steps: int, acquisition=None) -> Chunk:
+               solver_steps: int, acquisition=None, wheel_slots=None) -> Chunk:
     """Pick the samples and clock ticks of ``record``.
 
     ``record`` holds the solver steps on the grid of ``plan.record_step``;
@@ -137,7 +156,9 @@ def make_chunk(record, passage_first_step: int, info: PassageInfo, plan: Samplin
     statistics are those of the recorded steps.  With an ``acquisition``
     (:class:`wheelflat_ros.wayside.acquisition.Acquisition`, fed every
     solver step) the measured channels are its output
-    (:func:`~wheelflat_ros.wayside.channels.measured_channels`).
+    (:func:`~wheelflat_ros.wayside.channels.measured_channels`).  A train's
+    ``wheel_slots`` (one row of :data:`SLOT_LABELS` per slot, per record
+    row) are picked with the samples.
     """
     n = record.n_samples
     steps = passage_first_step + np.rint(record.t / plan.dt).astype(np.int64) - 1
@@ -154,6 +175,7 @@ def make_chunk(record, passage_first_step: int, info: PassageInfo, plan: Samplin
         clock=stamps_ns[ticks].tolist(), steps=solver_steps, solver_wall_s=solver_wall_s,
         newton_sum=float(iterations.sum()) if n else 0.0,
         newton_max=int(iterations.max()) if n else 0, markers=None, report=None,
+        quiet=False, wheel_slots=None if wheel_slots is None else wheel_slots[pick],
         **channels)
 
 
@@ -170,7 +192,8 @@ def quiet_chunks(plan: SamplingPlan, info: PassageInfo, sizes: dict, first_step:
     start; the steps are those of the record grid, in chunks of
     ``plan.chunk_steps``, so the samples and /clock ticks continue the
     grid.  The wheel channels are zeros too: a publisher leaves the wheels'
-    topics out between trains.  ``sizes``: the record's
+    topics out between trains.  No chunk is ``final`` (that ends a
+    passage).  ``sizes``: the record's
     (:func:`~wheelflat_ros.solver.record.record_sizes` of the model).
     """
     done = 0
@@ -182,5 +205,7 @@ def quiet_chunks(plan: SamplingPlan, info: PassageInfo, sizes: dict, first_step:
         record = Record.from_rows(rows, **sizes)
         record.t[:] = steps * plan.dt
         done += count
-        yield make_chunk(record, first_step, info, plan, sleepers, done >= n_steps, 0.0,
-                         count, acquisition)
+        chunk = make_chunk(record, first_step, info, plan, sleepers, False, 0.0, count,
+                           acquisition)
+        chunk.quiet = True
+        yield chunk

@@ -34,8 +34,8 @@ from .catalogue import (as_topic_set, axle_topics, FRAME_AXLEBOX, FRAME_AXLEBOX_
                         FRAME_CONTACT, FRAME_CONTACT_AXLE, FRAME_RAIL_ACCEL, FRAME_TRACK,
                         rail_accel_topics, SAMPLE_TOPICS, sample_topics, TOPIC_BRIDGES,
                         TOPIC_BRIDGES_PEAK, TOPIC_CONTACT, TOPIC_IMU, TOPIC_SLEEPERS,
-                        TOPIC_SLEEPERS_PEAK, TOPIC_STATE, WHEEL_STATE_NAMES)
-from .chunks import Chunk
+                        TOPIC_SLEEPERS_PEAK, TOPIC_STATE, TOPIC_WHEEL_SLOTS, WHEEL_STATE_NAMES)
+from .chunks import Chunk, SLOT_LABELS
 from ..solver.record import AXLEBOX
 from ..wayside.channels import WHEEL_CHANNELS
 
@@ -51,6 +51,11 @@ def sleeper_names(instrumented: Sequence[int]) -> List[str]:
 def crib_names(cribs: Sequence[int]) -> List[str]:
     """``crib_NN`` of each crib with a shear bridge (crib k: between sleepers k and k+1)."""
     return [f'crib_{k:02d}' for k in cribs]
+
+
+def slot_label_names(n_slots: int) -> List[str]:
+    """Return ``slot_K/label`` of each wheel slot and SLOT_LABELS entry (train/wheel_slots)."""
+    return [f'slot_{k}/{label}' for k in range(1, n_slots + 1) for label in SLOT_LABELS]
 
 
 def constant_fields(topics) -> Dict[str, Dict[str, object]]:
@@ -76,6 +81,8 @@ def constant_fields(topics) -> Dict[str, Dict[str, object]]:
         TOPIC_BRIDGES_PEAK: {'header.frame_id': FRAME_TRACK,
                              'name': crib_names(topics.bridge_cribs)},
     }
+    out[TOPIC_WHEEL_SLOTS] = {'header.frame_id': FRAME_TRACK,
+                              'name': slot_label_names(topics.n_wheels)}
     for k, topic in enumerate(rail_accel_topics(topics.n_accelerometers), start=1):
         out[topic] = {'header.frame_id': FRAME_RAIL_ACCEL.format(k=k),
                       'orientation_covariance': list(no_orientation)}
@@ -101,21 +108,30 @@ def topic_fields(chunk: Chunk) -> Dict[str, Dict[str, np.ndarray]]:
     Every other field is :func:`constant_fields` or 0; the stamp is the
     sample's (``chunk.stamps``).  Units are the record's (docs/NODE.md).
     The topics are those of :func:`sample_topics` for the chunk's wheels
-    and sensors (the site's only where the chunk has their channels).
+    and sensors (the site's only where the chunk has their channels); of a
+    quiet chunk (the track between trains) the site's only.
     """
+    if chunk.quiet:
+        return dict(_sleeper_fields(chunk), **_site_fields(chunk))
     axle_1 = {name: getattr(chunk, name) for name in WHEEL_CHANNELS}
-    out = _wheel_fields(chunk, axle_1, 1)
-    out[TOPIC_SLEEPERS] = {
-        'position': np.asarray(chunk.sleeper_displacement, dtype=np.float64),
-        'velocity': np.asarray(chunk.sleeper_velocity, dtype=np.float64),
-        'effort': np.asarray(chunk.pad_force, dtype=np.float64)}
+    out = dict(_wheel_fields(chunk, axle_1, 1), **_sleeper_fields(chunk))
     out = {topic: out[topic] for topic in SAMPLE_TOPICS}      # publishing order
     for k, wheel in enumerate(chunk.axles, start=2):
         fields = _wheel_fields(chunk, wheel, k)
         for topic, base in axle_topics(k).items():
             out[topic] = fields[base]
     out.update(_site_fields(chunk))
+    if chunk.wheel_slots is not None:
+        out[TOPIC_WHEEL_SLOTS] = {'position': np.asarray(chunk.wheel_slots, dtype=np.float64)}
     return out
+
+
+def _sleeper_fields(chunk: Chunk) -> Dict[str, Dict[str, np.ndarray]]:
+    """Return the fields of ``track/sleepers``: the instrumented sleepers' motion and load."""
+    return {TOPIC_SLEEPERS: {
+        'position': np.asarray(chunk.sleeper_displacement, dtype=np.float64),
+        'velocity': np.asarray(chunk.sleeper_velocity, dtype=np.float64),
+        'effort': np.asarray(chunk.pad_force, dtype=np.float64)}}
 
 
 def _site_fields(chunk: Chunk) -> Dict[str, Dict[str, np.ndarray]]:

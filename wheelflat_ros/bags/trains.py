@@ -1,0 +1,147 @@
+# Copyright 2026 The wheelflat_ros Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""A day at the site, offline: the trains of a timetable and the quiet track between them.
+
+:class:`TrainDay` reads the trains of a parameter set under
+``vehicle_model: train`` (``train_file`` or ``timetable_file``, once:
+schema.traffic_of), builds one
+:class:`~wheelflat_ros.solver.train.TrainSimulation` for them and yields the
+chunks a site records: each train's passage (its samples, the labels of the
+wheel slots, and on its last chunk the site's report of the whole train,
+wayside.train_report), then ``headway_s`` of quiet track
+(topics.chunks.quiet_chunks), through one acquisition chain, the steps
+numbered continuously from 1 and each span starting where the last ended.
+No ROS import.
+"""
+
+import math
+import time
+from typing import Any, Dict, Iterator, Optional
+
+import numpy as np
+
+from .. import schema
+from ..solver.record import record_sizes
+from ..solver.train import AXLES, TrainSimulation
+from ..topics.chunks import Chunk, make_chunk, quiet_chunks, SLOT_LABELS, train_info
+from ..wayside.acquisition import acquisition_for
+from ..wayside.sampling import SamplingPlan
+from ..wayside.train_report import TrainReporter
+
+
+class TrainDay:
+    """The trains of a parameter set and the one simulation that runs them."""
+
+    def __init__(self, params: Dict[str, Any]):
+        self.params = params
+        self.timetable = schema.traffic_of(params)
+        entries = self.timetable.entries
+        types = {t for e in entries for t in e.consist.types}
+        if len(types) != 1:
+            raise schema.ParameterError(
+                f"parameter 'timetable_file': its trains use {len(types)} kinds of wagon, "
+                'allowed one (the section holds wagons of one kind)')
+        longest = max([max(v.axle_flat_lengths_mm) for e in entries
+                       for v in e.consist.vehicles]
+                      + [e.random_flat_length_mm[1] for e in entries
+                         if e.random_flat_length_mm is not None])
+        self.sim = TrainSimulation(params, types.pop(), longest)
+        self.integrator = self.sim.integrator
+
+    def passage_steps(self, k: int) -> int:
+        """Return the solver steps of train ``k``'s passage (without its headway)."""
+        train = self.timetable.train(k)
+        axles = train.consist.axle_positions_m
+        span = self.sim.ramp[3] + (axles[-1] - axles[0]) - self.sim.ramp[0]
+        return int(math.floor(span / (train.speed_kmh / 3.6 * self.integrator.dt) + 1e-9))
+
+    def headway_steps(self, k: int) -> int:
+        """Return the solver steps of the quiet track after train ``k``."""
+        return int(round(self.timetable.train(k).headway_s / self.integrator.dt))
+
+    def total_steps(self, trains: Optional[int], duration_s: Optional[float]) -> int:
+        """Return the steps of ``trains`` trains and their headways, or of ``duration_s``."""
+        if duration_s is not None:
+            return int(round(duration_s / self.integrator.dt))
+        count = 1 if trains is None else trains
+        return sum(self.passage_steps(k) + self.headway_steps(k) for k in range(count))
+
+    def chunks(self, plan: SamplingPlan, trains: Optional[int] = None,
+               duration_s: Optional[float] = None) -> Iterator[Chunk]:
+        """Yield the chunks of ``trains`` trains (default 1) or of ``duration_s`` seconds.
+
+        Each train is followed by its headway of quiet track.  Raises
+        SolverError from the solver.
+        """
+        p, sim = self.params, self.sim
+        columns = [j - 1 for j in p['instrumented_sleepers']]
+        acquisition = acquisition_for(p, sim.model, plan.rate_hz, columns)
+        budget = math.inf if duration_s is None else int(round(duration_s / plan.dt))
+        count = 1 if trains is None and duration_s is None else trains
+        step, start_ns, done_total, k = 1, 0, 0, 0
+        while (count is None or k < count) and done_total < budget:
+            train = self.timetable.train(k)
+            passage = sim.start_passage(train.consist, train.speed_kmh,
+                                        np.radians(train.flat_angles_deg))
+            info = train_info(k, start_ns, p, passage.model, train.consist, train.speed_kmh,
+                              train.headway_s)
+            reporter = TrainReporter(p, passage.model, passage, train=k)
+            labels = slot_labels(passage)
+            first_step = step
+            while not passage.done and done_total < budget:
+                began = time.perf_counter()
+                before = passage.steps
+                want = int(min(plan.chunk_steps, budget - done_total))
+                record, slots = passage.advance(want, record_every=plan.record_step,
+                                                friction_every=plan.sample_step,
+                                                record_phase=first_step - 1)
+                done = passage.steps - before
+                if done == 0:
+                    break
+                step += done
+                done_total += done
+                chunk = make_chunk(record, first_step, info, plan, columns, passage.done,
+                                   time.perf_counter() - began, done, acquisition,
+                                   labels[slots].reshape(len(slots), -1))
+                reporter.add(record, slots, chunk)
+                if passage.done:
+                    chunk.report = reporter.reports()
+                yield chunk
+            start_ns += int(round(passage.time_s * 1e9))
+            quiet = int(min(self.headway_steps(k), budget - done_total))
+            if quiet > 0:
+                quiet_info = info._replace(start_ns=start_ns)
+                for chunk in quiet_chunks(plan, quiet_info, record_sizes(sim.model), step,
+                                          quiet, columns, acquisition):
+                    yield chunk
+                step += quiet
+                done_total += quiet
+                start_ns += int(round(quiet * plan.dt * 1e9))
+            k += 1
+
+
+def slot_labels(passage) -> np.ndarray:
+    """Return the labels of each train wheel (SLOT_LABELS), a row of zeros last for a free slot.
+
+    Indexed by a slot map's entries (-1: the last row).
+    """
+    consist = passage.consist
+    rows = []
+    for j in range(consist.axle_count):
+        vehicle = consist.vehicles[j // AXLES]
+        rows.append((j + 1, vehicle.index + 1, j % AXLES + 1,
+                     vehicle.axle_flat_lengths_mm[j % AXLES], passage.wheels.loads[j]))
+    table = np.array(rows + [(0.0,) * len(SLOT_LABELS)], dtype=np.float64)
+    return table
