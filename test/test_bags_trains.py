@@ -110,6 +110,20 @@ def test_the_wheel_slots_say_which_wheel_each_slot_holds(day):
     assert np.all(flats[labels[:, :, 2][held] != 2.0] == 0.0)
 
 
+def test_only_record_runs_trains(tmp_path, capsys):
+    """The run and sweep commands say in one line that they do not run trains; nothing written."""
+    train = ['--set', 'vehicle_model=train', '--set', f'train_file={tmp_path / "t.yaml"}']
+    (tmp_path / 't.yaml').write_text(
+        'vehicles:\n  - {type: wagon, axle_flat_lengths_mm: [0, 0, 0, 0]}\n')
+    for argv in (['run', '--out', str(tmp_path / 'run')] + train,
+                 ['sweep', '--out', str(tmp_path / 'sweep'), '--grid', 'speed_kmh=60,80',
+                  '--workers', '0'] + train):
+        assert main(argv) == 2
+        err = capsys.readouterr().err.strip()
+        assert "parameter 'vehicle_model'" in err and 'record' in err and '\n' not in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ['t.yaml']
+
+
 @pytest.mark.parametrize('changes, named', [
     ({'vehicle_model': 'train'}, 'vehicle_model'),
     ({'vehicle_model': 'train', 'train_file': 'a.yaml', 'rail_psd': 'fra4'}, 'vehicle_model'),

@@ -121,6 +121,9 @@ def _sweep(args) -> int:
         grids.check_files(grid, cases)
     except ParameterError as exc:
         raise UsageError(str(exc)) from None
+    if any(p['vehicle_model'] == 'train' for p in cases):
+        raise UsageError("parameter 'vehicle_model': a sweep runs the quarter and wagon "
+                         'models; a day of trains is recorded by wheelflat-sim record')
     out = check_out_dir(args.out)
     ids = [store.case_id(p, passages) for p in cases]
     if len(set(ids)) != len(ids):
