@@ -38,7 +38,6 @@ from ..topics.catalogue import (qos_depth, sample_topics, STATUS_TOPIC_TYPES, TO
                                 TOPIC_DIAGNOSTICS, TOPIC_REPORT, topic_types, TopicSet)
 from ..topics.cdr import BulkCdr, SampleCdr, typestore
 from ..topics.chunks import Chunk
-from ..wayside.train_report import TrainReport
 from ..wayside.sampling import SamplingPlan
 
 #: Storage plugins by the name ``--storage`` takes.
@@ -133,13 +132,6 @@ class RawBagWriter:
         return False
 
 
-def report_statuses_of(chunk: Chunk):
-    """Return the statuses of a chunk's report: a train's (wayside.train_report) or a passage's."""
-    if isinstance(chunk.report, TrainReport):
-        return statuses.train_report_statuses(chunk.report)
-    return statuses.report_statuses(chunk.report, chunk.info.index)
-
-
 class BagWriter:
     """Write a bag of the node's topics at ``path`` (which must not exist yet).
 
@@ -211,7 +203,8 @@ class BagWriter:
         ns = chunk.info.start_ns if ns is None else ns
         written = 0
         if chunk.report is not None:
-            self._write_array(TOPIC_REPORT, ns, report_statuses_of(chunk))
+            self._write_array(TOPIC_REPORT, ns,
+                              statuses.statuses_for(chunk.report, chunk.info.index))
             written += 1
         tally['passages'] += 1
         tally['samples_total'] += tally['samples']

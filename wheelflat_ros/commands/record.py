@@ -55,7 +55,7 @@ def record_command(args) -> int:
     from ..topics.catalogue import topic_set
 
     if params['vehicle_model'] == 'train':      # a day at the site: trains, quiet track
-        from ..bags.trains import TrainDay
+        from ..compute.day import TrainDay
         sim = TrainDay(params)
         steps = sim.total_steps(passages, duration)
 

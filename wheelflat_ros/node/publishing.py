@@ -35,7 +35,7 @@ from sensor_msgs.msg import Imu, JointState
 from ..topics.catalogue import qos_depth, TOPIC_CLOCK, topic_types, TopicSet
 from ..topics.cdr import SampleCdr
 from ..topics.chunks import Chunk, PassageInfo
-from ..topics.report import report_statuses, status as report_status
+from ..topics.report import status as report_status, statuses_for
 from ..wayside.sampling import SamplingPlan
 
 #: rclpy message class of each message type of the sample topics.
@@ -63,11 +63,11 @@ STATUS_LEVELS = {'OK': DiagnosticStatus.OK, 'WARN': DiagnosticStatus.WARN,
 
 
 def report_array(reports, info: PassageInfo, ns: Optional[int]) -> DiagnosticArray:
-    """Return the site's report of one passage: one status per wheel, axle 1 first.
+    """Return the site's report of one passage (one status per wheel) or of a train.
 
-    The fields are :func:`wheelflat_ros.topics.report.report_statuses`' (the bag writer's too).
+    The fields are :func:`wheelflat_ros.topics.report.statuses_for`' (the bag writer's too).
     """
-    return _array(report_statuses(reports, info.index), ns)
+    return _array(statuses_for(reports, info.index), ns)
 
 
 def _array(statuses, ns: Optional[int]) -> DiagnosticArray:

@@ -369,6 +369,8 @@ class TrackSimNode(Node):
 
     def _log_passage(self, chunk: Chunk, began: float, ended: float) -> None:
         """Add a published chunk to its passage's tally; log the passage after its last."""
+        if chunk.quiet:                  # the track between trains: no passage
+            return
         tally = self._tally
         if tally is None or tally.index != chunk.info.index:
             tally = passage_log.PassageTally(chunk.info.index, 1 + len(chunk.axles))

@@ -138,6 +138,9 @@ class SolverWorker:
             cursor.sim = self._build(cursor)
             if cursor.sim is None:
                 return
+        if cursor.active['vehicle_model'] == 'train':
+            self._run_train(cursor)
+            return
         passage = self._start_passage(cursor)
         if passage is not None:
             self._run_passage(cursor, passage)
@@ -154,10 +157,16 @@ class SolverWorker:
             f'{n} = {pending[n]!r} (was {cursor.active[n]!r})' for n in names))
         if any(n not in NO_REBUILD for n in names):
             cursor.sim = None
+        elif cursor.sim is not None and hasattr(cursor.sim, 'timetable'):
+            cursor.sim.params = pending      # a day of trains reads its thresholds there
         cursor.active = pending
 
     def _build(self, cursor: 'Cursor'):
-        """Build the simulation; on failure log once and wait for a parameter change."""
+        """Build the simulation; on failure log once and wait for a parameter change.
+
+        Under vehicle_model train: the day of trains (compute.day.TrainDay).
+        """
+        from ..compute.day import TrainDay
         from ..solver.simulation import Simulation
         first = cursor.index == 0 and cursor.step == 1
         what = STARTING if first else (f'rebuilding the model for passage {cursor.index} '
@@ -169,7 +178,8 @@ class SolverWorker:
             ' (the first run on a machine also compiles the numba kernels, minutes)'
             if first else ''))
         try:
-            sim = Simulation(cursor.active, self._rail_profile)
+            sim = (TrainDay(cursor.active) if cursor.active['vehicle_model'] == 'train'
+                   else Simulation(cursor.active, self._rail_profile))
         except Exception as exc:         # a running node keeps running
             sim = None
             self._solver_error(f'cannot build the model: {one_line(exc)}; waiting for a '
@@ -186,8 +196,13 @@ class SolverWorker:
             return None
         if self._stop.is_set():          # stopped during the build: nothing more to do
             return None
-        self._log.info(f'model ready: {sim.model.n_dofs} unknowns, '
-                       f'{sim.passage_steps()} steps per passage')
+        if isinstance(sim, TrainDay):
+            self._log.info(f'model ready: {sim.sim.model.n_dofs} unknowns, '
+                           f'{len(sim.timetable.entries)} trains in the timetable, played '
+                           f'from train {cursor.index} on')
+        else:
+            self._log.info(f'model ready: {sim.model.n_dofs} unknowns, '
+                           f'{sim.passage_steps()} steps per passage')
         return sim
 
     def _start_passage(self, cursor: 'Cursor'):
@@ -200,6 +215,34 @@ class SolverWorker:
                                f'{one_line(exc)}; retrying', kind='static')
             self._stop.wait(1.0)
             return None
+
+    def _run_train(self, cursor: 'Cursor') -> None:
+        """Run the next train of the day and the quiet track after it onto the queue.
+
+        A solver error ends the train (logged); the next starts after the
+        steps already published, so the grid and /clock stay continuous.
+        """
+        from ..solver.simulation import SolverError
+        day = cursor.sim
+        if self._acquisition is None:    # one chain, running on across trains (_run_passage)
+            self._acquisition = day.acquisition(self.plan)
+        day.position = (cursor.step, cursor.start_ns, cursor.index)
+        first_step = cursor.step
+        try:
+            for chunk in day.chunks(self.plan, trains=1, acquisition=self._acquisition):
+                cursor.step += chunk.steps
+                self._count(chunk)
+                self._put(chunk)
+                if self._stop.is_set():
+                    return
+        except SolverError as exc:
+            self._solver_error(f'train {cursor.index}: {one_line(exc)}; starting the next '
+                               'train', kind='solver')
+            elapsed = (cursor.step - first_step) * self.plan.dt
+            cursor.start_ns += int(round(elapsed * 1e9))
+            cursor.index += 1
+            return
+        cursor.step, cursor.start_ns, cursor.index = day.position
 
     def _passage_info(self, cursor: 'Cursor', passage) -> PassageInfo:
         return passage_info(cursor.index, cursor.start_ns, cursor.active, cursor.sim.model,

@@ -159,8 +159,8 @@ class Simulation:
         self.params = resolve(params)
         p = self.params
         if p['vehicle_model'] == 'train':
-            raise ParameterError("parameter 'vehicle_model': train is run by "
-                                 'wheelflat-sim record (bags.trains), not by this passage '
+            raise ParameterError("parameter 'vehicle_model': a train is run by compute.day "
+                                 '(the node, wheelflat-sim record), not by this passage '
                                  'solver; allowed here quarter or wagon')
         if rail_profile is None:
             rail_profile = irregularity.read_rail_profile(p)

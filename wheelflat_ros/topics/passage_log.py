@@ -33,6 +33,7 @@ import numpy as np
 
 from .. import schema
 from ..wayside.report import worst_level
+from ..wayside.train_report import TrainReport
 
 #: Wall seconds between two passage lines at least.
 LOG_EVERY_S = 2.0
@@ -79,6 +80,11 @@ class PassageTally:
         words = [f'passage {self.index}: {headline}']
         if self.samples == 0:
             return words[0] + ': no sample published'
+        if isinstance(self.report, TrainReport):
+            # a train's wheel slots hold many wheels, on the rail and off it: its report
+            # says what the site saw of each
+            words = [f'train {self.index}: {headline}', report_words(self.report)]
+            return self._ending(words, not_logged)
         axle = int(np.argmax(self.peak_n))
         where = f' on axle {axle + 1}' if n_axles > 1 else ''
         words.append(f'peak contact force {self.peak_n[axle] / 1e3:.1f} kN{where} at x '
@@ -92,6 +98,10 @@ class PassageTally:
             words.append('no loss of contact')
         if self.report is not None:
             words.append(report_words(self.report))
+        return self._ending(words, not_logged)
+
+    def _ending(self, words, not_logged: int) -> str:
+        """Join the words of the line and add the real-time factor and the lines not shown."""
         rtf = self.real_time_factor()
         if rtf is not None:
             words.append(f'real-time factor {significant(rtf)}')
@@ -124,6 +134,12 @@ def significant(value: float, digits: int = 3) -> str:
 
 def report_words(reports) -> str:
     """Return the site's report in a few words: its worst level, the largest peak."""
+    if isinstance(reports, TrainReport):
+        if not reports.measured:
+            return 'site report: not measured'
+        return (f'site report {reports.level} (peak load {reports.worst_peak_load_kn:.1f} kN '
+                f'on car {reports.worst_car} axle {reports.worst_axle}; {reports.measured} of '
+                f'{reports.axle_count} wheels measured at {reports.speed_kmh:.1f} km/h)')
     measured = [r for r in reports if r.level]
     if not measured:
         return 'site report: not measured'

@@ -35,6 +35,8 @@ its car); every status's values start with ``train``.
 import math
 from typing import Any, List, NamedTuple, Sequence, Tuple
 
+from ..wayside.train_report import TrainReport
+
 #: diagnostic_msgs/DiagnosticStatus levels.
 OK, WARN, ERROR, STALE = 0, 1, 2, 3
 #: The status level of each level name ('' : the wheel was not measured).
@@ -82,3 +84,10 @@ def train_report_statuses(report) -> List[Status]:
     return [first] + [
         status(LEVELS[r.level], f'wheel impact load detector: car {r.car} axle {r.axle_in_car}',
                r.line(), train + r.key_values()) for r in report.wheels]
+
+
+def statuses_for(report, passage: int) -> List[Status]:
+    """Return the statuses of a chunk's report: a train's (wayside.train_report) or a passage's."""
+    if isinstance(report, TrainReport):
+        return train_report_statuses(report)
+    return report_statuses(report, passage)

@@ -12,7 +12,7 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""A day at the site, offline: the trains of a timetable and the quiet track between them.
+"""A day at the site: the trains of a timetable and the quiet track between them, as chunks.
 
 :class:`TrainDay` reads the trains of a parameter set under
 ``vehicle_model: train`` (``train_file`` or ``timetable_file``, once:
@@ -22,8 +22,9 @@ chunks a site records: each train's passage (its samples, the labels of the
 wheel slots, and on its last chunk the site's report of the whole train,
 wayside.train_report), then ``headway_s`` of quiet track
 (topics.chunks.quiet_chunks), through one acquisition chain, the steps
-numbered continuously from 1 and each span starting where the last ended.
-No ROS import.
+numbered continuously and each span starting where the last ended
+(:attr:`TrainDay.position`), so that the node can play the day a train at
+a time and ``wheelflat-sim record`` write it into a bag.  No ROS import.
 """
 
 import math
@@ -59,6 +60,8 @@ class TrainDay:
                          if e.random_flat_length_mm is not None])
         self.sim = TrainSimulation(params, types.pop(), longest)
         self.integrator = self.sim.integrator
+        #: Where the day stands: (next solver step, its start [ns], next train's number)
+        self.position = (1, 0, 0)
 
     def passage_steps(self, k: int) -> int:
         """Return the solver steps of train ``k``'s passage (without its headway)."""
@@ -78,20 +81,31 @@ class TrainDay:
         count = 1 if trains is None else trains
         return sum(self.passage_steps(k) + self.headway_steps(k) for k in range(count))
 
+    def acquisition(self, plan: SamplingPlan):
+        """Return a new acquisition chain for the site (None with ``sensor_model: ideal``)."""
+        columns = [j - 1 for j in self.params['instrumented_sleepers']]
+        return acquisition_for(self.params, self.sim.model, plan.rate_hz, columns)
+
     def chunks(self, plan: SamplingPlan, trains: Optional[int] = None,
-               duration_s: Optional[float] = None) -> Iterator[Chunk]:
+               duration_s: Optional[float] = None, acquisition=None) -> Iterator[Chunk]:
         """Yield the chunks of ``trains`` trains (default 1) or of ``duration_s`` seconds.
 
-        Each train is followed by its headway of quiet track.  Raises
-        SolverError from the solver.
+        From :attr:`position` on (the day's start at first), which it keeps
+        up to date after each train and each quiet span.  Each train is
+        followed by its headway of quiet track; ``acquisition`` is the site's
+        chain (:meth:`acquisition`; a new one if None), so that its filters
+        and noise run on from one call to the next.  Raises SolverError from
+        the solver.
         """
         p, sim = self.params, self.sim
         columns = [j - 1 for j in p['instrumented_sleepers']]
-        acquisition = acquisition_for(p, sim.model, plan.rate_hz, columns)
+        if acquisition is None:
+            acquisition = self.acquisition(plan)
         budget = math.inf if duration_s is None else int(round(duration_s / plan.dt))
         count = 1 if trains is None and duration_s is None else trains
-        step, start_ns, done_total, k = 1, 0, 0, 0
-        while (count is None or k < count) and done_total < budget:
+        step, start_ns, k = self.position
+        done_total, first_k = 0, k
+        while (count is None or k - first_k < count) and done_total < budget:
             train = self.timetable.train(k)
             passage = sim.start_passage(train.consist, train.speed_kmh,
                                         np.radians(train.flat_angles_deg))
@@ -120,6 +134,7 @@ class TrainDay:
                     chunk.report = reporter.reports()
                 yield chunk
             start_ns += int(round(passage.time_s * 1e9))
+            self.position = (step, start_ns, k)
             quiet = int(min(self.headway_steps(k), budget - done_total))
             if quiet > 0:
                 quiet_info = info._replace(start_ns=start_ns)
@@ -130,6 +145,7 @@ class TrainDay:
                 done_total += quiet
                 start_ns += int(round(quiet * plan.dt * 1e9))
             k += 1
+            self.position = (step, start_ns, k)
 
 
 def slot_labels(passage) -> np.ndarray:

@@ -1,0 +1,140 @@
+# Copyright 2026 The wheelflat_ros Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""The node plays a timetable: two trains, the quiet track between them, a report per train."""
+
+import os
+import threading
+
+import numpy as np
+import pytest
+
+import harness
+
+rclpy = pytest.importorskip('rclpy')
+
+from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
+from geometry_msgs.msg import WrenchStamped  # noqa: E402
+from rclpy.executors import SingleThreadedExecutor  # noqa: E402
+from rclpy.node import Node  # noqa: E402
+from rclpy.parameter import Parameter  # noqa: E402
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
+from rosgraph_msgs.msg import Clock  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
+from wheelflat_ros.node.sim_node import TrackSimNode  # noqa: E402
+
+NS = f'/wheelflat_trains_{os.getpid()}'
+HEADWAY_S = 0.3
+SAMPLE_NS = 500_000                     # 2 kHz
+TOPICS = {'wheel/contact_force': WrenchStamped, 'track/sleepers': JointState,
+          'train/wheel_slots': JointState, 'clock': Clock,
+          'site/passage_report': DiagnosticArray}
+
+
+class Listener(Node):
+    """Keeps every message of the topics the test reads, with its stamp."""
+
+    def __init__(self, context):
+        super().__init__(f'{NS[1:]}_listener', context=context)
+        self.lock = threading.Lock()
+        self.msgs = {topic: [] for topic in TOPICS}
+        for topic, kind in TOPICS.items():
+            qos = QoSProfile(depth=100_000, reliability=ReliabilityPolicy.RELIABLE)
+            if topic == 'site/passage_report':
+                qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                                 durability=DurabilityPolicy.TRANSIENT_LOCAL)
+            self.create_subscription(kind, f'{NS}/{topic}', self._keep(topic), qos)
+
+    def _keep(self, topic):
+        def keep(msg):
+            with self.lock:
+                self.msgs[topic].append(msg)
+        return keep
+
+    def take(self, topic):
+        with self.lock:
+            return list(self.msgs[topic])
+
+
+def stamp_ns(msg):
+    stamp = msg.clock if isinstance(msg, Clock) else msg.header.stamp
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+
+@pytest.fixture(scope='module')
+def day(tmp_path_factory):
+    root = tmp_path_factory.mktemp('node_day')
+    (root / 'sound.yaml').write_text(
+        'vehicles:\n  - {type: wagon, axle_flat_lengths_mm: [0, 0, 0, 0]}\n')
+    (root / 'flatted.yaml').write_text(
+        'vehicles:\n  - {type: wagon, axle_flat_lengths_mm: [0, 80, 0, 0]}\n')
+    (root / 'day.yaml').write_text(
+        'trains:\n'
+        f'  - {{consist: sound.yaml, speed_kmh: 100, headway_s: {HEADWAY_S}}}\n'
+        f'  - {{consist: flatted.yaml, speed_kmh: 100, headway_s: {HEADWAY_S}}}\n')
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    overrides = {'vehicle_model': 'train', 'timetable_file': str(root / 'day.yaml'),
+                 'sample_rate_hz': 2000.0, 'real_time_factor': 0.0, 'report_warn_kn': 250.0,
+                 'marker_rate_hz': 0.0}
+    node = TrackSimNode(namespace=NS, context=context,
+                        cli_args=['--ros-args', '-r', f'/clock:={NS}/clock'],
+                        parameter_overrides=[Parameter(k, value=v) for k, v in overrides.items()])
+    listener = Listener(context)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    executor.add_node(listener)
+    thread = threading.Thread(target=executor.spin, daemon=True)
+    thread.start()
+    node.start()
+    try:
+        harness.wait_for(lambda: len(listener.take('site/passage_report')) >= 2, 600.0,
+                         'two trains reported')
+        yield {topic: listener.take(topic) for topic in TOPICS}
+    finally:
+        node.stop()
+        executor.shutdown(timeout_sec=10.0)
+        thread.join(timeout=10.0)
+        node.destroy_node()
+        listener.destroy_node()
+        rclpy.try_shutdown(context=context)
+
+
+def test_the_node_reports_each_train_per_wheel_and_as_a_train(day):
+    reports = day['site/passage_report'][:2]
+    for number, report in enumerate(reports):
+        assert [s.name for s in report.status] == [
+            f'wheel impact load detector: train {number}'] + [
+            f'wheel impact load detector: car 1 axle {a}' for a in range(1, 5)]
+    levels = [[ord(s.level) for s in report.status] for report in reports]  # bytes in rclpy
+    assert levels[0] == [0] * 5
+    assert levels[1][0] == 1 and levels[1][2] == 1 and max(levels[1][3:] + levels[1][1:2]) == 0
+
+
+def test_the_node_publishes_the_quiet_track_between_trains(day):
+    """The site runs on at the sample rate; the wheels fall silent for the headway."""
+    site = np.array([stamp_ns(m) for m in day['track/sleepers']])
+    assert np.all(np.diff(site) == SAMPLE_NS)
+    clock = np.array([stamp_ns(m) for m in day['clock']])
+    assert np.all(np.diff(clock) == np.diff(clock)[0])
+    wheels = np.array([stamp_ns(m) for m in day['wheel/contact_force']])
+    quiet = int(round(HEADWAY_S * 1e9 / SAMPLE_NS))
+    gaps = np.diff(wheels)
+    assert gaps.max() == (quiet + 1) * SAMPLE_NS and np.sum(gaps > SAMPLE_NS) == 1
+    between = (site > wheels[np.argmax(gaps)]) & (site < wheels[np.argmax(gaps) + 1])
+    assert between.sum() == quiet
+    loads = np.array([m.effort for m in day['track/sleepers']])[between]
+    assert not np.any(loads)                                    # ideal sensors at rest
+    slots = np.array([stamp_ns(m) for m in day['train/wheel_slots']])
+    np.testing.assert_array_equal(slots, wheels[:slots.size])
