@@ -76,6 +76,8 @@
     train_file: ''
     # The trains of a day at the site, each with its speed and headway, played in order and cycled (docs/TRAINS.md), under vehicle_model train; '' for none.
     timetable_file: ''
+    # Worker processes that compute a train's passage ahead while the node publishes the one before (vehicle_model train); 0: the node's solver thread computes each as it publishes it.
+    solver_workers: 0
     # Quiet track between one train's last axle leaving the section and the next train's first arriving, for train_file (a timetable gives its own). [s]
     train_headway_s: 60.0
     # Distance from each end of the rail to where a train's wheels start to pass between the static support and the rail (5 sleeper spacings: the rail end is soft within about 2.5/beta of it, docs/MODEL.md). [m]

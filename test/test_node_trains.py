@@ -39,14 +39,14 @@ HEADWAY_S = 0.3
 SAMPLE_NS = 500_000                     # 2 kHz
 TOPICS = {'wheel/contact_force': WrenchStamped, 'track/sleepers': JointState,
           'train/wheel_slots': JointState, 'clock': Clock,
-          'site/passage_report': DiagnosticArray}
+          'site/passage_report': DiagnosticArray, 'diagnostics': DiagnosticArray}
 
 
 class Listener(Node):
     """Keeps every message of the topics the test reads, with its stamp."""
 
-    def __init__(self, context):
-        super().__init__(f'{NS[1:]}_listener', context=context)
+    def __init__(self, context, ns):
+        super().__init__(f'{ns[1:]}_listener', context=context)
         self.lock = threading.Lock()
         self.msgs = {topic: [] for topic in TOPICS}
         for topic, kind in TOPICS.items():
@@ -54,7 +54,7 @@ class Listener(Node):
             if topic == 'site/passage_report':
                 qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
                                  durability=DurabilityPolicy.TRANSIENT_LOCAL)
-            self.create_subscription(kind, f'{NS}/{topic}', self._keep(topic), qos)
+            self.create_subscription(kind, f'{ns}/{topic}', self._keep(topic), qos)
 
     def _keep(self, topic):
         def keep(msg):
@@ -72,26 +72,26 @@ def stamp_ns(msg):
     return stamp.sec * 1_000_000_000 + stamp.nanosec
 
 
-@pytest.fixture(scope='module')
-def day(tmp_path_factory):
-    root = tmp_path_factory.mktemp('node_day')
+def play(root, ns, headway_s, **more):
+    """Run a node on the day of two trains in ``root``; return its messages once both are reported."""
     (root / 'sound.yaml').write_text(
         'vehicles:\n  - {type: wagon, axle_flat_lengths_mm: [0, 0, 0, 0]}\n')
     (root / 'flatted.yaml').write_text(
         'vehicles:\n  - {type: wagon, axle_flat_lengths_mm: [0, 80, 0, 0]}\n')
     (root / 'day.yaml').write_text(
         'trains:\n'
-        f'  - {{consist: sound.yaml, speed_kmh: 100, headway_s: {HEADWAY_S}}}\n'
-        f'  - {{consist: flatted.yaml, speed_kmh: 100, headway_s: {HEADWAY_S}}}\n')
+        f'  - {{consist: sound.yaml, speed_kmh: 100, headway_s: {headway_s}}}\n'
+        f'  - {{consist: flatted.yaml, speed_kmh: 100, headway_s: {headway_s}}}\n')
     context = rclpy.Context()
     rclpy.init(context=context)
-    overrides = {'vehicle_model': 'train', 'timetable_file': str(root / 'day.yaml'),
-                 'sample_rate_hz': 2000.0, 'real_time_factor': 0.0, 'report_warn_kn': 250.0,
-                 'marker_rate_hz': 0.0}
-    node = TrackSimNode(namespace=NS, context=context,
-                        cli_args=['--ros-args', '-r', f'/clock:={NS}/clock'],
+    overrides = dict({'vehicle_model': 'train', 'timetable_file': str(root / 'day.yaml'),
+                      'sample_rate_hz': 2000.0, 'real_time_factor': 0.0,
+                      'report_warn_kn': 250.0, 'marker_rate_hz': 0.0}, **more)
+    node = TrackSimNode(namespace=ns, context=context,
+                        cli_args=['--ros-args', '-r', f'/clock:={ns}/clock', '-r',
+                                  f'/diagnostics:={ns}/diagnostics'],
                         parameter_overrides=[Parameter(k, value=v) for k, v in overrides.items()])
-    listener = Listener(context)
+    listener = Listener(context, ns)
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
     executor.add_node(listener)
@@ -101,7 +101,9 @@ def day(tmp_path_factory):
     try:
         harness.wait_for(lambda: len(listener.take('site/passage_report')) >= 2, 600.0,
                          'two trains reported')
-        yield {topic: listener.take(topic) for topic in TOPICS}
+        harness.wait_for(lambda: len(listener.take('diagnostics')) >= 2, 30.0,
+                         'diagnostics')
+        return {topic: listener.take(topic) for topic in TOPICS}
     finally:
         node.stop()
         executor.shutdown(timeout_sec=10.0)
@@ -109,6 +111,11 @@ def day(tmp_path_factory):
         node.destroy_node()
         listener.destroy_node()
         rclpy.try_shutdown(context=context)
+
+
+@pytest.fixture(scope='module')
+def day(tmp_path_factory):
+    return play(tmp_path_factory.mktemp('node_day'), NS, HEADWAY_S)
 
 
 def test_the_node_reports_each_train_per_wheel_and_as_a_train(day):
@@ -138,3 +145,24 @@ def test_the_node_publishes_the_quiet_track_between_trains(day):
     assert not np.any(loads)                                    # ideal sensors at rest
     slots = np.array([stamp_ns(m) for m in day['train/wheel_slots']])
     np.testing.assert_array_equal(slots, wheels[:slots.size])
+
+
+def test_trains_from_worker_processes_late_for_the_timetable_are_delayed(tmp_path):
+    """A worker still building its model when the day starts: the first train waits.
+
+    The quiet track fills the wait in whole samples before the first
+    train's wheels appear, /clock and the site's samples run on evenly, and
+    /diagnostics says WARN with the delay.
+    """
+    late = play(tmp_path, f'{NS}_late', 0.01, solver_workers=1)
+    assert len(late['site/passage_report']) >= 2
+    site = np.array([stamp_ns(m) for m in late['track/sleepers']])
+    assert np.all(np.diff(site) == SAMPLE_NS)
+    clock = np.array([stamp_ns(m) for m in late['clock']])
+    assert np.all(np.diff(clock) == np.diff(clock)[0])
+    wheels = np.array([stamp_ns(m) for m in late['wheel/contact_force']])
+    waited = np.sum(site < wheels[0])               # quiet samples before the first train
+    assert waited > 0 and site[0] == SAMPLE_NS      # from the day's first sample on
+    statuses = [s for msg in late['diagnostics'] for s in msg.status
+                if s.name.endswith('simulation')]
+    assert any(ord(s.level) == 1 and 'late by' in s.message for s in statuses)

@@ -27,14 +27,15 @@ numbered continuously and each span starting where the last ended
 a time and ``wheelflat-sim record`` write it into a bag.  No ROS import.
 """
 
+import json
 import math
 import time
-from typing import Any, Dict, Iterator, Optional
+from typing import Any, Dict, Iterator, List, Optional
 
 import numpy as np
 
 from .. import schema
-from ..solver.record import record_sizes
+from ..solver.record import Record, record_sizes
 from ..solver.train import AXLES, TrainSimulation
 from ..topics.chunks import Chunk, make_chunk, quiet_chunks, SLOT_LABELS, train_info
 from ..wayside.acquisition import acquisition_for
@@ -86,16 +87,26 @@ class TrainDay:
         columns = [j - 1 for j in self.params['instrumented_sleepers']]
         return acquisition_for(self.params, self.sim.model, plan.rate_hz, columns)
 
+    def start(self, k: int):
+        """Return train ``k``'s passage (solver.train.TrainPassage) at its start."""
+        train = self.timetable.train(k)
+        return self.sim.start_passage(train.consist, train.speed_kmh,
+                                      np.radians(train.flat_angles_deg))
+
     def chunks(self, plan: SamplingPlan, trains: Optional[int] = None,
-               duration_s: Optional[float] = None, acquisition=None) -> Iterator[Chunk]:
+               duration_s: Optional[float] = None, acquisition=None,
+               records=None) -> Iterator[Chunk]:
         """Yield the chunks of ``trains`` trains (default 1) or of ``duration_s`` seconds.
 
         From :attr:`position` on (the day's start at first), which it keeps
         up to date after each train and each quiet span.  Each train is
         followed by its headway of quiet track; ``acquisition`` is the site's
         chain (:meth:`acquisition`; a new one if None), so that its filters
-        and noise run on from one call to the next.  Raises SolverError from
-        the solver.
+        and noise run on from one call to the next.  ``records(k, first
+        step)``, if given, returns train k's solver output computed elsewhere
+        (:func:`compute_train`: a worker process) instead of running it here;
+        the chunks are the same to the last bit.  Raises SolverError from the
+        solver.
         """
         p, sim = self.params, self.sim
         columns = [j - 1 for j in p['instrumented_sleepers']]
@@ -107,33 +118,24 @@ class TrainDay:
         done_total, first_k = 0, k
         while (count is None or k - first_k < count) and done_total < budget:
             train = self.timetable.train(k)
-            passage = sim.start_passage(train.consist, train.speed_kmh,
-                                        np.radians(train.flat_angles_deg))
+            passage = self.start(k)
             info = train_info(k, start_ns, p, passage.model, train.consist, train.speed_kmh,
                               train.headway_s)
             reporter = TrainReporter(p, passage.model, passage, train=k)
             labels = slot_labels(passage)
             first_step = step
-            while not passage.done and done_total < budget:
-                began = time.perf_counter()
-                before = passage.steps
-                want = int(min(plan.chunk_steps, budget - done_total))
-                record, slots = passage.advance(want, record_every=plan.record_step,
-                                                friction_every=plan.sample_step,
-                                                record_phase=first_step - 1)
-                done = passage.steps - before
-                if done == 0:
-                    break
+            source = (train_records(passage, plan, first_step, budget - done_total)
+                      if records is None else records(k, first_step))
+            for record, slots, done, wall, final in source:
                 step += done
                 done_total += done
-                chunk = make_chunk(record, first_step, info, plan, columns, passage.done,
-                                   time.perf_counter() - began, done, acquisition,
-                                   labels[slots].reshape(len(slots), -1))
+                chunk = make_chunk(record, first_step, info, plan, columns, final, wall, done,
+                                   acquisition, labels[slots].reshape(len(slots), -1))
                 reporter.add(record, slots, chunk)
-                if passage.done:
+                if final:
                     chunk.report = reporter.reports()
                 yield chunk
-            start_ns += int(round(passage.time_s * 1e9))
+            start_ns += int(round((step - first_step) * plan.dt * 1e9))
             self.position = (step, start_ns, k)
             quiet = int(min(self.headway_steps(k), budget - done_total))
             if quiet > 0:
@@ -161,3 +163,52 @@ def slot_labels(passage) -> np.ndarray:
                      vehicle.axle_flat_lengths_mm[j % AXLES], passage.wheels.loads[j]))
     table = np.array(rows + [(0.0,) * len(SLOT_LABELS)], dtype=np.float64)
     return table
+
+
+def train_records(passage, plan: SamplingPlan, first_step: int, budget=math.inf):
+    """Yield a train's solver output chunk by chunk: (record, slot map, steps, wall s, last).
+
+    The record holds the steps of the node's record grid (numbered from
+    ``first_step``); at most ``budget`` steps.
+    """
+    done_total = 0
+    while not passage.done and done_total < budget:
+        began = time.perf_counter()
+        before = passage.steps
+        record, slots = passage.advance(int(min(plan.chunk_steps, budget - done_total)),
+                                        record_every=plan.record_step,
+                                        friction_every=plan.sample_step,
+                                        record_phase=first_step - 1)
+        done = passage.steps - before
+        if done == 0:
+            return
+        done_total += done
+        yield record, slots, done, time.perf_counter() - began, passage.done
+
+
+#: The days a worker process holds, by their parameters (compute_train).
+_DAYS: Dict[str, TrainDay] = {}
+
+
+def compute_train(job) -> List[tuple]:
+    """Compute one train in a worker: its solver output as :func:`train_records` gives it.
+
+    ``job`` = (params, train number k, its first step, the sampling plan);
+    returns [(record rows, record sizes, slot map, steps, wall s, last)].  The
+    worker keeps the day of each parameter set it was given (the model is
+    built once).
+    """
+    params, k, first_step, plan = job
+    key = json.dumps(params, sort_keys=True, default=str)
+    day = _DAYS.get(key)
+    if day is None:
+        day = _DAYS[key] = TrainDay(params)
+    passage = day.start(k)
+    return [(record.rows, record.sizes, slots, done, wall, final)
+            for record, slots, done, wall, final in train_records(passage, plan, first_step)]
+
+
+def from_worker(output) -> Iterator[tuple]:
+    """Return :func:`compute_train`'s output as :func:`train_records` yields it."""
+    for rows, sizes, slots, done, wall, final in output:
+        yield Record.from_rows(rows, **sizes), slots, done, wall, final

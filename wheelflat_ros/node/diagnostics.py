@@ -57,6 +57,9 @@ class Stats:
         self.build_began = time.monotonic()
         self.built = ''              # what it built last
         self.build_ended = -math.inf  # monotonic time the last build ended
+        self.trains_late = 0         # trains that started late (solver_workers behind)
+        self.train_delay_s = 0.0     # the last late train's delay, s of quiet track added
+        self.late = ''               # which train was late and by how much
 
     def snapshot(self) -> Dict[str, Any]:
         """Return every counter by name; ``newton_max`` starts again from 0."""
@@ -123,6 +126,9 @@ def level(snap, before, window, figures, dt: float) -> Tuple[str, str]:
     if snap['solver_errors'] - before['solver_errors']:
         name = 'WARN'
         message = f'{message}; solver error: {snap["last_error"]}'
+    if snap['trains_late'] - before['trains_late']:
+        name = 'WARN'
+        message = f'{message}; {snap["late"]}'
     return name, message
 
 
@@ -156,5 +162,7 @@ def status_values(snap, figures, dt: float, rate_hz: float,
         ('schedule_restarts', snap['restarts']),
         ('queue_chunks', queue_chunks),
         ('solver_errors', snap['solver_errors']),
+        ('trains_late', snap['trains_late']),
+        ('train_delay_s', snap['train_delay_s']),
         ('scenario', snap['scenario']),
     ]

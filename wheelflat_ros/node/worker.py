@@ -85,6 +85,8 @@ class SolverWorker:
         self._acquisition = None            # sensor_model daq: the chain
         self._reporter = None               # the passage's report
         self._logged: Dict[str, float] = {}     # last log time of each repeated error
+        self._pool = None                   # solver_workers: the trains' worker processes
+        self._submitted: Dict[int, int] = {}    # train number -> id of the day it is of
         #: Set (one line) when the solver cannot be loaded: the node cannot run.
         self.fatal: Optional[str] = None
 
@@ -102,16 +104,20 @@ class SolverWorker:
             self.fatal = f'cannot load the solver: {type(exc).__name__}: {one_line(exc)}'
             return
         cursor = Cursor(dict(self._values))
-        while not self._stop.is_set():
-            try:
-                self.next_passage(cursor)
-            except Exception as exc:     # a running node keeps running
-                if self._stop.is_set():
-                    return
-                self._solver_error(f'solver: {type(exc).__name__}: {one_line(exc)}; '
-                                   'rebuilding the model', kind='unexpected')
-                cursor.sim = None
-                self._stop.wait(1.0)
+        try:
+            while not self._stop.is_set():
+                try:
+                    self.next_passage(cursor)
+                except Exception as exc:     # a running node keeps running
+                    if self._stop.is_set():
+                        return
+                    self._solver_error(f'solver: {type(exc).__name__}: {one_line(exc)}; '
+                                       'rebuilding the model', kind='unexpected')
+                    cursor.sim = None
+                    self._stop.wait(1.0)
+        finally:
+            if self._pool is not None:
+                self._pool.close()
 
     def _fill_kernel_cache(self) -> None:
         """At a first start, compile numba's kernels in a child process.
@@ -227,9 +233,16 @@ class SolverWorker:
         if self._acquisition is None:    # one chain, running on across trains (_run_passage)
             self._acquisition = day.acquisition(self.plan)
         day.position = (cursor.step, cursor.start_ns, cursor.index)
+        records = None
+        if cursor.active['solver_workers']:
+            records = self._from_workers(cursor, day)
+            if records is None:          # stopped, or the train failed in its worker
+                return
+            cursor.step, cursor.start_ns = day.position[:2]
         first_step = cursor.step
         try:
-            for chunk in day.chunks(self.plan, trains=1, acquisition=self._acquisition):
+            for chunk in day.chunks(self.plan, trains=1, acquisition=self._acquisition,
+                                    records=records):
                 cursor.step += chunk.steps
                 self._count(chunk)
                 self._put(chunk)
@@ -243,6 +256,81 @@ class SolverWorker:
             cursor.index += 1
             return
         cursor.step, cursor.start_ns, cursor.index = day.position
+
+    def _from_workers(self, cursor: 'Cursor', day):
+        """Return records(k, first step) of the next train from the worker processes.
+
+        Keeps ``solver_workers`` + 1 trains submitted ahead (with the first steps
+        they will have if on time).  While the next is not computed and the
+        publisher is about to run dry, the site's quiet track goes on, in
+        whole samples (so the train's record grid stays the same), and the
+        train is late: logged and counted for /diagnostics.  Returns None
+        when stopped or when the train failed in its worker (logged).
+        """
+        from ..compute.day import compute_train, from_worker
+        from ..compute.pool import JobFailed, make_pool
+        from ..topics.chunks import quiet_chunks
+        from ..solver.record import record_sizes
+        workers = cursor.active['solver_workers']
+        if self._pool is None:
+            self._pool = make_pool(workers, compute_train)
+        for number, owner in list(self._submitted.items()):
+            if owner != id(day) or number < cursor.index:    # a rebuilt day's, or done
+                self._pool.cancel(number)
+                del self._submitted[number]
+        step = cursor.step
+        for number in range(cursor.index, cursor.index + workers + 1):  # one more queued
+            if number not in self._submitted:
+                self._pool.submit(number, (day.params, number, step, self.plan))
+                self._submitted[number] = id(day)
+            step += day.passage_steps(number) + day.headway_steps(number)
+        k = cursor.index
+        columns = [j - 1 for j in day.params['instrumented_sleepers']]
+        quiet_steps = self.plan.sample_step * max(1, self.plan.chunk_steps
+                                                  // self.plan.sample_step)
+        late = 0
+        while True:
+            try:
+                output = self._pool.result(k, timeout=POLL_S)
+                break
+            except TimeoutError:
+                pass
+            except JobFailed as exc:
+                del self._submitted[k]
+                self._solver_error(f'train {k}: {one_line(exc)}; starting the next train',
+                                   kind='solver')
+                cursor.index += 1
+                return None
+            if self._stop.is_set():
+                return None
+            if self._queue.qsize() > 1:
+                continue
+            step, start_ns, _ = day.position
+            info = self._late_info(day, k, start_ns)
+            for chunk in quiet_chunks(self.plan, info, record_sizes(day.sim.model), step,
+                                      quiet_steps, columns, self._acquisition):
+                self._put(chunk)
+            day.position = (step + quiet_steps,
+                            start_ns + int(round(quiet_steps * self.plan.dt * 1e9)), k)
+            late += quiet_steps
+        del self._submitted[k]
+        if late:
+            delay = late * self.plan.dt
+            self._log.warning(f'train {k} late by {delay:.3f} s: the worker processes '
+                              'are behind the timetable; the quiet track went on')
+            with self._stats.lock:
+                self._stats.trains_late += 1
+                self._stats.train_delay_s = delay
+                self._stats.late = f'train {k} late by {delay:.3f} s'
+        return lambda number, first_step: from_worker(output)
+
+    @staticmethod
+    def _late_info(day, k: int, start_ns: int):
+        """Return the PassageInfo of the quiet track while train ``k`` is awaited."""
+        from ..topics.chunks import train_info
+        train = day.timetable.train(k)
+        return train_info(k, start_ns, day.params, day.sim.model, train.consist,
+                          train.speed_kmh, train.headway_s)
 
     def _passage_info(self, cursor: 'Cursor', passage) -> PassageInfo:
         return passage_info(cursor.index, cursor.start_ns, cursor.active, cursor.sim.model,

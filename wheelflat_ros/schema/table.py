@@ -140,6 +140,10 @@ PARAMETERS: Tuple[Parameter, ...] = (
        'The trains of a day at the site, each with its speed and headway, played in order '
        "and cycled (docs/TRAINS.md), under vehicle_model train; '' for none.", 'train',
        live=False),
+    _p('solver_workers', 'int', 0, '',
+       "Worker processes that compute a train's passage ahead while the node publishes "
+       "the one before (vehicle_model train); 0: the node's solver thread computes each "
+       'as it publishes it.', 'train', live=False, min=0, max=16),
     _p('train_headway_s', 'float', 60.0, 's',
        "Quiet track between one train's last axle leaving the section and the next "
        "train's first arriving, for train_file (a timetable gives its own).", 'train',
