@@ -73,7 +73,7 @@ def stamp_ns(msg):
 
 
 def play(root, ns, headway_s, **more):
-    """Run a node on a day of two trains written in ``root``; return its messages, both reported."""
+    """Run a node on a day of two trains written in ``root``; return its messages."""
     (root / 'sound.yaml').write_text(
         'vehicles:\n  - {type: wagon, axle_flat_lengths_mm: [0, 0, 0, 0]}\n')
     (root / 'flatted.yaml').write_text(
