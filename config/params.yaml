@@ -78,6 +78,8 @@
     timetable_file: ''
     # Worker processes that compute a train's passage ahead while the node publishes the one before (vehicle_model train); 0: the node's solver thread computes each as it publishes it.
     solver_workers: 0
+    # A Dask scheduler whose workers compute the coming trains instead of local processes (solver_workers trains ahead; the workers must see the train files at the same paths); '' for local ones.
+    dask_scheduler_address: ''
     # Quiet track between one train's last axle leaving the section and the next train's first arriving, for train_file (a timetable gives its own). [s]
     train_headway_s: 60.0
     # Distance from each end of the rail to where a train's wheels start to pass between the static support and the rail (5 sleeper spacings: the rail end is soft within about 2.5/beta of it, docs/MODEL.md). [m]

@@ -288,7 +288,7 @@ def test_every_schema_parameter_is_described(running):
     assert len(response.descriptors) == len(names)
     kinds = {'float': ParameterType.PARAMETER_DOUBLE, 'int': ParameterType.PARAMETER_INTEGER,
              'bool': ParameterType.PARAMETER_BOOL, 'str': ParameterType.PARAMETER_STRING,
-             'path': ParameterType.PARAMETER_STRING,
+             'path': ParameterType.PARAMETER_STRING, 'address': ParameterType.PARAMETER_STRING,
              'int_list': ParameterType.PARAMETER_INTEGER_ARRAY,
              'float_list': ParameterType.PARAMETER_DOUBLE_ARRAY}
     for spec, desc in zip(schema.PARAMETERS, response.descriptors):

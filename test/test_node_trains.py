@@ -166,3 +166,21 @@ def test_trains_from_worker_processes_late_for_the_timetable_are_delayed(tmp_pat
     statuses = [s for msg in late['diagnostics'] for s in msg.status
                 if s.name.endswith('simulation')]
     assert any(ord(s.level) == 1 and 'late by' in s.message for s in statuses)
+
+
+def test_trains_from_a_dask_scheduler_are_the_day_s_trains(tmp_path):
+    """A Dask scheduler's worker computes the trains; the day plays as with local ones."""
+    distributed = pytest.importorskip('distributed')
+    with distributed.LocalCluster(n_workers=1, processes=True, threads_per_worker=1,
+                                  dashboard_address=None) as cluster:
+        dask = play(tmp_path, f'{NS}_dask', HEADWAY_S, solver_workers=1,
+                    dask_scheduler_address=cluster.scheduler_address)
+        with distributed.Client(cluster.scheduler_address) as client:   # it did the work
+            assert client.run_on_scheduler(
+                lambda dask_scheduler: dask_scheduler.transition_counter) > 0
+    reports = dask['site/passage_report'][:2]
+    assert [r.status[0].name for r in reports] == [
+        f'wheel impact load detector: train {k}' for k in (0, 1)]
+    assert ord(reports[1].status[2].level) == 1                 # the flatted wheel, WARN
+    site = np.array([stamp_ns(m) for m in dask['track/sleepers']])
+    assert np.all(np.diff(site) == SAMPLE_NS)

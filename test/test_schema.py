@@ -237,8 +237,23 @@ def test_names_are_unique_and_described():
     assert len(names) == len(set(names))
     for param in schema.PARAMETERS:
         assert param.description.strip(), param.name
-        assert param.type in ('float', 'int', 'bool', 'str', 'path', 'int_list',
+        assert param.type in ('float', 'int', 'bool', 'str', 'path', 'address', 'int_list',
                               'float_list'), param.name
+
+
+@pytest.mark.parametrize('value, ok', [
+    ('', True), ('tcp://127.0.0.1:8786', True), ('scheduler.site:8786', True),
+    ('[::1]:8786', True), ('tls://a.b:1', True), ('8786', False), ('http://a:1', False),
+    ('a b:1', False), ('a:', False), ('tcp://:1', False)])
+def test_a_scheduler_address_is_host_and_port(value, ok):
+    """dask_scheduler_address: [tcp:// or tls://]host:port or nothing, else one line."""
+    if ok:
+        assert schema.resolve({'dask_scheduler_address': value})['dask_scheduler_address'] \
+            == value
+    else:
+        with pytest.raises(ParameterError, match="'dask_scheduler_address': allowed a "
+                                                 'scheduler address'):
+            schema.resolve({'dask_scheduler_address': value})
 
 
 # -- generated files ---------------------------------------------------------

@@ -46,6 +46,7 @@ ROS_TYPES = {
     'bool': RosParameter.Type.BOOL,
     'str': RosParameter.Type.STRING,
     'path': RosParameter.Type.STRING,
+    'address': RosParameter.Type.STRING,
     'int_list': RosParameter.Type.INTEGER_ARRAY,
     'float_list': RosParameter.Type.DOUBLE_ARRAY,
 }
@@ -93,6 +94,7 @@ ACCEPTED_TYPES = {
     'bool': (RosParameter.Type.BOOL,),
     'str': (RosParameter.Type.STRING,),
     'path': (RosParameter.Type.STRING,),
+    'address': (RosParameter.Type.STRING,),
     'int_list': (RosParameter.Type.INTEGER_ARRAY, RosParameter.Type.NOT_SET,
                  RosParameter.Type.BYTE_ARRAY),
     'float_list': (RosParameter.Type.DOUBLE_ARRAY, RosParameter.Type.INTEGER_ARRAY,

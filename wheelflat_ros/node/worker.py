@@ -273,7 +273,8 @@ class SolverWorker:
         from ..solver.record import record_sizes
         workers = cursor.active['solver_workers']
         if self._pool is None:
-            self._pool = make_pool(workers, compute_train)
+            self._pool = make_pool(workers, compute_train,
+                                   cursor.active['dask_scheduler_address'])
         for number, owner in list(self._submitted.items()):
             if owner != id(day) or number < cursor.index:    # a rebuilt day's, or done
                 self._pool.cancel(number)

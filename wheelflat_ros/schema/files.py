@@ -136,7 +136,7 @@ def _yaml_value(p: Parameter, vehicle_model: str = 'quarter') -> str:
     value = p.default_for(vehicle_model)
     if p.type == 'bool':
         return 'true' if value else 'false'
-    if p.type in ('str', 'path'):
+    if p.type in ('str', 'path', 'address'):
         return f"'{value}'"
     if p.type == 'int_list':
         return '[' + ', '.join(str(v) for v in value) + ']'

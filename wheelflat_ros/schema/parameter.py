@@ -16,10 +16,14 @@
 
 from dataclasses import dataclass
 import math
+import re
 from typing import Any, Optional, Tuple
 
 
 NODE_NAME = 'track_sim'
+#: A network address: [tcp://|tls://]host:port, host a name, IPv4 or [IPv6].
+_ADDRESS = re.compile(r'((tcp|tls)://)?([A-Za-z0-9][A-Za-z0-9.-]{0,252}|\[[0-9A-Fa-f:.]+\])'
+                      r':[0-9]{1,5}\Z')
 #: The vehicle models built of the four-axle wagon (they share its defaults).
 WAGON_MODELS = ('wagon', 'train')
 
@@ -36,7 +40,8 @@ class Parameter:
     """One entry of the schema."""
 
     name: str
-    # type: 'float', 'int', 'bool', 'str' (one of choices), 'path', 'int_list', 'float_list'
+    # type: 'float', 'int', 'bool', 'str' (one of choices), 'path', 'address' (a network
+    # scheduler's), 'int_list', 'float_list'
     type: str
     default: Any
     unit: str
@@ -55,6 +60,8 @@ class Parameter:
             return 'true or false'
         if self.type == 'path':
             return "a file path as text ('' for none)"
+        if self.type == 'address':
+            return "a scheduler address host:port or tcp://host:port ('' for none)"
         if self.choices:
             return 'one of ' + ', '.join(self.choices)
         lo = '(' if self.exclusive_min else '['
@@ -77,6 +84,10 @@ class Parameter:
             raise ParameterError(f'{where}: got {value!r}, allowed {self.allowed()}')
         if self.type == 'path':
             if not isinstance(value, str) or '\0' in value or len(value) > 4096:
+                raise ParameterError(f'{where}: allowed {self.allowed()}')
+            return value
+        if self.type == 'address':
+            if not isinstance(value, str) or not (value == '' or _ADDRESS.match(value)):
                 raise ParameterError(f'{where}: allowed {self.allowed()}')
             return value
         if self.type == 'str':

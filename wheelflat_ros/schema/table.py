@@ -144,6 +144,10 @@ PARAMETERS: Tuple[Parameter, ...] = (
        "Worker processes that compute a train's passage ahead while the node publishes "
        "the one before (vehicle_model train); 0: the node's solver thread computes each "
        'as it publishes it.', 'train', live=False, min=0, max=16),
+    _p('dask_scheduler_address', 'address', '', '',
+       "A Dask scheduler whose workers compute the coming trains instead of local "
+       "processes (solver_workers trains ahead; the workers must see the train files at "
+       "the same paths); '' for local ones.", 'train', live=False),
     _p('train_headway_s', 'float', 60.0, 's',
        "Quiet track between one train's last axle leaving the section and the next "
        "train's first arriving, for train_file (a timetable gives its own).", 'train',
