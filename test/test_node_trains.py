@@ -148,24 +148,28 @@ def test_the_node_publishes_the_quiet_track_between_trains(day):
 
 
 def test_trains_from_worker_processes_late_for_the_timetable_are_delayed(tmp_path):
-    """A worker still building its model when the day starts: the first train waits.
+    """One worker behind a timetable of short trains played as fast as possible.
 
-    The quiet track fills the wait in whole samples before the first
-    train's wheels appear, /clock and the site's samples run on evenly, and
-    /diagnostics says WARN with the delay.
+    Train 1 is submitted when train 0 is, but one worker computes them one
+    after the other while the node publishes train 0 faster than real time
+    and its headway is 5 ms: train 1 is late.  The quiet track fills the wait
+    in whole samples (/clock and the site's samples run on evenly, the wheels
+    silent for more than the headway) and /diagnostics says WARN with the
+    delay.  The day's first train is waited for: nothing comes before it.
     """
-    late = play(tmp_path, f'{NS}_late', 0.01, solver_workers=1)
-    assert len(late['site/passage_report']) >= 2
+    late = play(tmp_path, f'{NS}_late', 0.005, solver_workers=1)
     site = np.array([stamp_ns(m) for m in late['track/sleepers']])
     assert np.all(np.diff(site) == SAMPLE_NS)
     clock = np.array([stamp_ns(m) for m in late['clock']])
     assert np.all(np.diff(clock) == np.diff(clock)[0])
     wheels = np.array([stamp_ns(m) for m in late['wheel/contact_force']])
-    waited = np.sum(site < wheels[0])               # quiet samples before the first train
-    assert waited > 0 and site[0] == SAMPLE_NS      # from the day's first sample on
+    assert wheels[0] == site[0] == SAMPLE_NS                    # the day begins with train 0
+    gap = np.diff(wheels).max()
+    assert gap > (int(round(0.005 * 1e9 / SAMPLE_NS)) + 1) * SAMPLE_NS   # beyond the headway
+    assert gap % SAMPLE_NS == 0
     statuses = [s for msg in late['diagnostics'] for s in msg.status
                 if s.name.endswith('simulation')]
-    assert any(ord(s.level) == 1 and 'late by' in s.message for s in statuses)
+    assert any(ord(s.level) == 1 and 'train 1 late by' in s.message for s in statuses)
 
 
 def test_trains_from_a_dask_scheduler_are_the_day_s_trains(tmp_path):

@@ -264,7 +264,9 @@ class SolverWorker:
         they will have if on time).  While the next is not computed and the
         publisher is about to run dry, the site's quiet track goes on, in
         whole samples (so the train's record grid stays the same), and the
-        train is late: logged and counted for /diagnostics.  Returns None
+        train is late: logged and counted for /diagnostics.  The day's first
+        train is waited for (the workers load their model first): nothing is
+        published before it.  Returns None
         when stopped or when the train failed in its worker (logged).
         """
         from ..compute.day import compute_train, from_worker
@@ -304,8 +306,8 @@ class SolverWorker:
                 return None
             if self._stop.is_set():
                 return None
-            if self._queue.qsize() > 1:
-                continue
+            if self._queue.qsize() > 1 or cursor.step == 1:
+                continue                 # the day starts with its first train, when ready
             step, start_ns, _ = day.position
             info = self._late_info(day, k, start_ns)
             for chunk in quiet_chunks(self.plan, info, record_sizes(day.sim.model), step,
