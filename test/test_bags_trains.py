@@ -110,17 +110,14 @@ def test_the_wheel_slots_say_which_wheel_each_slot_holds(day):
     assert np.all(flats[labels[:, :, 2][held] != 2.0] == 0.0)
 
 
-def test_only_record_runs_trains(tmp_path, capsys):
-    """The run and sweep commands say in one line that they do not run trains; nothing written."""
+def test_run_does_not_run_trains(tmp_path, capsys):
+    """The run command says in one line that it does not run trains; nothing written."""
     train = ['--set', 'vehicle_model=train', '--set', f'train_file={tmp_path / "t.yaml"}']
     (tmp_path / 't.yaml').write_text(
         'vehicles:\n  - {type: wagon, axle_flat_lengths_mm: [0, 0, 0, 0]}\n')
-    for argv in (['run', '--out', str(tmp_path / 'run')] + train,
-                 ['sweep', '--out', str(tmp_path / 'sweep'), '--grid', 'speed_kmh=60,80',
-                  '--workers', '0'] + train):
-        assert main(argv) == 2
-        err = capsys.readouterr().err.strip()
-        assert "parameter 'vehicle_model'" in err and 'record' in err and '\n' not in err
+    assert main(['run', '--out', str(tmp_path / 'run')] + train) == 2
+    err = capsys.readouterr().err.strip()
+    assert "parameter 'vehicle_model'" in err and 'record' in err and '\n' not in err
     assert sorted(p.name for p in tmp_path.iterdir()) == ['t.yaml']
 
 

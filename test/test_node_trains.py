@@ -72,12 +72,18 @@ def stamp_ns(msg):
     return stamp.sec * 1_000_000_000 + stamp.nanosec
 
 
-def play(root, ns, headway_s, **more):
-    """Run a node on a day of two trains written in ``root``; return its messages."""
+def play(root, ns, headway_s, sound_after=0, **more):
+    """Run a node on a day of two trains written in ``root``; return its messages.
+
+    Train 0 is one sound wagon, train 1 a wagon with an 80 mm flat on axle
+    2 and ``sound_after`` sound wagons behind it.
+    """
     (root / 'sound.yaml').write_text(
         'vehicles:\n  - {type: wagon, axle_flat_lengths_mm: [0, 0, 0, 0]}\n')
     (root / 'flatted.yaml').write_text(
-        'vehicles:\n  - {type: wagon, axle_flat_lengths_mm: [0, 80, 0, 0]}\n')
+        'vehicles:\n  - {type: wagon, axle_flat_lengths_mm: [0, 80, 0, 0]}\n'
+        + (f'  - {{type: wagon, count: {sound_after}, axle_flat_lengths_mm: [0, 0, 0, 0]}}\n'
+           if sound_after else ''))
     (root / 'day.yaml').write_text(
         'trains:\n'
         f'  - {{consist: sound.yaml, speed_kmh: 100, headway_s: {headway_s}}}\n'
@@ -152,21 +158,24 @@ def test_trains_from_worker_processes_late_for_the_timetable_are_delayed(tmp_pat
 
     Train 1 is submitted when train 0 is, but one worker computes them one
     after the other while the node publishes train 0 faster than real time
-    and its headway is 5 ms: train 1 is late.  The quiet track fills the wait
+    and its headway is 5 ms: train 1, four wagons long against train 0's
+    one (published at 500 Hz, so quickly), is late.  The quiet track fills the wait
     in whole samples (/clock and the site's samples run on evenly, the wheels
     silent for more than the headway) and /diagnostics says WARN with the
     delay.  The day's first train is waited for: nothing comes before it.
     """
-    late = play(tmp_path, f'{NS}_late', 0.005, solver_workers=1)
+    late = play(tmp_path, f'{NS}_late', 0.005, sound_after=3, solver_workers=1,
+                sample_rate_hz=500.0)               # publishing train 0 is quick
+    sample_ns = 4 * SAMPLE_NS
     site = np.array([stamp_ns(m) for m in late['track/sleepers']])
-    assert np.all(np.diff(site) == SAMPLE_NS)
+    assert np.all(np.diff(site) == sample_ns)
     clock = np.array([stamp_ns(m) for m in late['clock']])
     assert np.all(np.diff(clock) == np.diff(clock)[0])
     wheels = np.array([stamp_ns(m) for m in late['wheel/contact_force']])
-    assert wheels[0] == site[0] == SAMPLE_NS                    # the day begins with train 0
+    assert wheels[0] == site[0] == sample_ns                    # the day begins with train 0
     gap = np.diff(wheels).max()
-    assert gap > (int(round(0.005 * 1e9 / SAMPLE_NS)) + 1) * SAMPLE_NS   # beyond the headway
-    assert gap % SAMPLE_NS == 0
+    assert gap > (int(round(0.005 * 1e9 / sample_ns)) + 1) * sample_ns   # beyond the headway
+    assert gap % sample_ns == 0
     statuses = [s for msg in late['diagnostics'] for s in msg.status
                 if s.name.endswith('simulation')]
     assert any(ord(s.level) == 1 and 'train 1 late by' in s.message for s in statuses)

@@ -31,7 +31,7 @@ import sys
 import pytest
 from harness import child_env, wait_for
 from wheelflat_ros.commands.main import main
-from wheelflat_ros.sweep import load_cases, store, table as tables
+from wheelflat_ros.sweep import load_cases, rows, store, table as tables
 import yaml
 
 PREFIX = 'wheelflat-sim: error:'
@@ -113,8 +113,8 @@ def test_link_names_are_file_names():
     """A path value's slashes become _, a leading dot too; the name stays readable."""
     assert tables.link_name('rail_profile_csv=/data/a b.csv') == 'rail_profile_csv=_data_a_b.csv'
     assert tables.link_name('.x=1') == '_.x=1'
-    assert tables.case_name({'speed_kmh': 80.0, 'flat_length_mm': 0.1, 'flat_only': True},
-                            ['speed_kmh', 'flat_length_mm', 'flat_only']) == \
+    assert rows.case_name({'speed_kmh': 80.0, 'flat_length_mm': 0.1, 'flat_only': True},
+                          ['speed_kmh', 'flat_length_mm', 'flat_only']) == \
         'speed_kmh=80,flat_length_mm=0.1,flat_only=true'
 
 

@@ -211,3 +211,26 @@ def test_a_long_train_holds_a_few_slots_and_every_wheel_passes(tmp_path):
     pad = train.pad_force[:, 30]
     assert np.isfinite(train.rows).all()
     assert 0.6 * 34.9e3 < pad.max() < 1.4 * 34.9e3
+
+
+def test_a_flat_strikes_on_the_section_only(tmp_path):
+    """An 80 mm flat hits the flexible section and rolls round on the support beyond it.
+
+    On the exit support its impacts would be about twice the track's
+    (docs/MODEL.md, "Flats outside the section"); taken off at the exit
+    ramp, the wheel carries its static load there, with the wagon's body
+    swaying (1.5 times the static load bounds that with room: the sound
+    wheels reach 1.2 over the section at this speed).
+    """
+    p = wagon_params(speed_kmh=90.0)
+    consist = consist_file(tmp_path, 'flat',
+                           ['{type: wagon, axle_flat_lengths_mm: [0, 80, 0, 0]}'])
+    sim, (record, slots) = train_run(p, consist, None, 80.0)
+    static = sim.start_passage(consist, 90.0).wheels.loads[1]
+    mine = slots == 1
+    x = record.every_wheel('wheel_position')[mine]
+    force = record.every_wheel('contact_force')[mine]
+    on = (x > sim.ramp[1]) & (x < sim.ramp[2])
+    beyond = x > sim.ramp[2] + 2 * math.pi * p['wheel_radius_m']   # a turn to clear the window
+    assert force[on].max() > 3.0 * static                # impacts on the section
+    assert beyond.sum() > 1000 and force[beyond].max() < 1.5 * static

@@ -38,7 +38,7 @@ from ..sweep.store import usual_mode
 
 __all__ = ['add_parameter_options', 'check_out_dir', 'CommandError', 'EXIT_FAILED', 'EXIT_USAGE',
            'OUT_ALLOWED', 'params_yaml', 'parse_count', 'parse_duration', 'parse_seconds', 'PROG',
-           'resolve_params', 'UsageError', 'write_staged']
+           'read_params', 'resolve_params', 'UsageError', 'write_staged']
 
 PROG = 'wheelflat-sim'
 EXIT_FAILED = 1
@@ -59,6 +59,15 @@ class UsageError(CommandError):
 
 def resolve_params(params_file: Optional[str], assignments) -> Dict[str, Any]:
     """Return the parameters: the file's, then each ``name=value`` in order, validated."""
+    return schema.resolve(read_params(params_file, assignments))
+
+
+def read_params(params_file: Optional[str], assignments) -> Dict[str, Any]:
+    """Return the values the file and the ``name=value`` give, each valid, not yet resolved.
+
+    Each value is checked on its own; what holds between them is checked by
+    schema.resolve (:func:`resolve_params`).
+    """
     values: Dict[str, Any] = {}
     if params_file is not None:
         raw = schema.load_params_file(params_file)
@@ -76,7 +85,7 @@ def resolve_params(params_file: Optional[str], assignments) -> Dict[str, Any]:
                 message = f'--set {text!r}: {message}'
             raise ParameterError(message) from None
         values[name] = value
-    return schema.resolve(values)
+    return values
 
 
 def add_parameter_options(parser) -> None:

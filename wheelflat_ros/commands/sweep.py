@@ -29,12 +29,13 @@ import re
 import sys
 import time
 
+from .. import schema
 from ..schema import ParameterError
 from ..sweep import grid as grids
 from ..sweep import store, table as tables
 from ..sweep.engine import CONNECT_TIMEOUT_S, DaskEngine, EngineError, SerialEngine, warm_kernels
 from .common import (add_parameter_options, check_out_dir, CommandError, OUT_ALLOWED,
-                     parse_count, PROG, resolve_params, UsageError)
+                     parse_count, PROG, read_params, UsageError)
 from .place import StopSignals
 
 EXIT_INTERRUPTED = 130
@@ -115,19 +116,20 @@ def sweep_command(args) -> int:
 def _sweep(args) -> int:
     passages = parse_count('--passages', args.passages, 1, default=1)
     try:
-        base = resolve_params(args.params, args.set or [])
+        values = read_params(args.params, args.set or [])
         grid = grids.parse_grid(args.grid or [])
-        cases = grids.expand(grid, base)
+        cases = grids.expand(grid, values)
         grids.check_files(grid, cases)
     except ParameterError as exc:
         raise UsageError(str(exc)) from None
-    if any(p['vehicle_model'] == 'train' for p in cases):
-        raise UsageError("parameter 'vehicle_model': a sweep runs the quarter and wagon "
-                         'models; a day of trains is recorded by wheelflat-sim record')
     out = check_out_dir(args.out)
     ids = [store.case_id(p, passages) for p in cases]
     if len(set(ids)) != len(ids):
         raise UsageError('--grid: two combinations give the same parameters')
+    try:
+        base = schema.resolve(values)
+    except ParameterError:              # what the fixed values need, the grid gives
+        base = cases[0]
     fixed = {k: v for k, v in store.base_of(base).items() if k not in grid}
     spec = store.describe(grid, fixed, passages, args.bags, len(cases))
     engine = _engine(args)
@@ -216,7 +218,7 @@ def _run(args, out, spec, grid, cases, passages, engine) -> int:
                                   if counts['lost'] else ''))
     print(f"{'wall time':<24}{wall:.2f} s, {rate:.1f} cases per minute")
     print(f"{'written':<24}{os.path.join(args.out, '')}: {store.TABLE}, {store.CSV} "
-          f'({table.num_rows} rows), {tables.BY_NAME}/')
+          f'({table.num_rows} rows), {store.WHEELS}, {store.WHEELS_CSV}, {tables.BY_NAME}/')
     if interrupted:
         say(f'interrupted: {finished} of {len(cases)} cases finished, {len(cases) - finished} '
             'not run; rerun the same command to resume')

@@ -95,7 +95,7 @@ class TrainDay:
 
     def chunks(self, plan: SamplingPlan, trains: Optional[int] = None,
                duration_s: Optional[float] = None, acquisition=None,
-               records=None) -> Iterator[Chunk]:
+               records=None, tap=None) -> Iterator[Chunk]:
         """Yield the chunks of ``trains`` trains (default 1) or of ``duration_s`` seconds.
 
         From :attr:`position` on (the day's start at first), which it keeps
@@ -105,8 +105,10 @@ class TrainDay:
         and noise run on from one call to the next.  ``records(k, first
         step)``, if given, returns train k's solver output computed elsewhere
         (:func:`compute_train`: a worker process) instead of running it here;
-        the chunks are the same to the last bit.  Raises SolverError from the
-        solver.
+        the chunks are the same to the last bit.  ``tap(k, passage,
+        record, slot map)``, if given, sees each of train k's solver records
+        before its chunk is made (the ground truth at every recorded step).  Raises
+        SolverError from the solver.
         """
         p, sim = self.params, self.sim
         columns = [j - 1 for j in p['instrumented_sleepers']]
@@ -127,6 +129,8 @@ class TrainDay:
             source = (train_records(passage, plan, first_step, budget - done_total)
                       if records is None else records(k, first_step))
             for record, slots, done, wall, final in source:
+                if tap is not None:
+                    tap(k, passage, record, slots)
                 step += done
                 done_total += done
                 chunk = make_chunk(record, first_step, info, plan, columns, final, wall, done,

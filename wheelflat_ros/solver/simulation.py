@@ -160,7 +160,7 @@ class Simulation:
         p = self.params
         if p['vehicle_model'] == 'train':
             raise ParameterError("parameter 'vehicle_model': a train is run by compute.day "
-                                 '(the node, wheelflat-sim record), not by this passage '
+                                 '(the node, wheelflat-sim record and sweep), not by this passage '
                                  'solver; allowed here quarter or wagon')
         if rail_profile is None:
             rail_profile = irregularity.read_rail_profile(p)

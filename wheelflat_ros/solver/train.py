@@ -65,14 +65,15 @@ INFLUENCE_REACH_M = 9.0
 PARKED_AHEAD_M = 1.0e3
 PARKED_SUPPORT_M = -1.0
 #: A flat that is in the contact window when its wheel has fully entered the
-#: section is set this much later [m of travel] (see ``TrainPassage``).
+#: section (or reaches the exit ramp) is set (or taken off) this much later
+#: [m of travel] (see ``TrainPassage``).
 FLAT_RETRY_M = 0.1
 #: The flat is clear of the window when it changes no gap by more than its
 #: table's ripple (model.wheel) and this [m].
 FLAT_CLEAR_M = 1e-9
 AXLES = 4
 #: The kinds of the passage's events, in the order they apply at one place.
-FREE, TAKE, FLAT_ON = 0, 1, 2
+FREE, TAKE, FLAT_ON, FLAT_OFF = 0, 1, 2, 3
 
 
 class Slot(NamedTuple):
@@ -250,9 +251,11 @@ class TrainPassage(PassageClock):
 
     A flatted wheel rolls as a round one until it has wholly entered the
     section (the end of the entry ramp) and gets its flat there, at the
-    first moment the flat is clear of the contact window: on the rigid
-    support its impacts would be far harder than on the track (about
-    twice), and they would set the wagon's body bouncing before the site.
+    first moment the flat is clear of the contact window; it loses the flat
+    again as it reaches the exit ramp, likewise.  On the rigid support its
+    impacts would be about twice as hard as on the track and would set the
+    wagon's body bouncing, before the site and, with its other bogie still
+    on the site, while it is measured.
     """
 
     def __init__(self, sim: TrainSimulation, index: int, consist: Consist, speed_kmh: float,
@@ -284,6 +287,7 @@ class TrainPassage(PassageClock):
             self.events.append((ramp[3] + wheels.offsets[last], FREE, i))
         for j in np.flatnonzero(wheels.tables != 0):
             self.events.append((ramp[1] + wheels.offsets[j], FLAT_ON, int(j)))
+            self.events.append((ramp[2] + wheels.offsets[j], FLAT_OFF, int(j)))
         self.events.sort()
         self.x_start = float(ramp[0])
         self.x_end = float(ramp[3] + wheels.offsets[-1])
@@ -324,6 +328,12 @@ class TrainPassage(PassageClock):
         if angles.shape != offsets.shape:
             raise ValueError(f'{offsets.size} flat angles needed, one per wheel of the train')
         return TrainWheels(offsets, loads, heights, tables, angles)
+
+    def wheel_flats(self) -> List[Tuple[float, str, float]]:
+        """Return each train wheel's flat, front to back: (length mm, shape, depth m)."""
+        return [(length, shape, float(self._depth[table]))
+                for (length, shape), table in ((self._wheel_keys[t], t)
+                                               for t in self.wheels.tables)]
 
     # -- slots ----------------------------------------------------------------
 
@@ -378,21 +388,34 @@ class TrainPassage(PassageClock):
         self.slot_vehicle[k] = i
         self._set_pairs()
 
-    def _flat_on(self, j: int, x_front: float) -> None:
-        """Give wheel j its flat if the flat is clear of the window, else try again later."""
+    def _switch_flat(self, j: int, x_front: float, kind: int) -> None:
+        """Give wheel j its flat (FLAT_ON) or take it off (FLAT_OFF) if clear of the window.
+
+        The flat is clear when the switch moves no gap of the window's
+        points beyond the flat table's ripple; else the event comes again
+        :data:`FLAT_RETRY_M` later.  A flat not yet set when its wheel
+        reaches the exit ramp is never set.
+        """
         m, st = self.model, self.state
         w = int(np.flatnonzero(self.slot_wheel == j)[0])
+        flat = int(self.wheels.tables[j])
+        if kind == FLAT_ON and x_front - self.wheels.offsets[j] >= self.sim.ramp[2]:
+            return
+        before, after = (0, flat) if kind == FLAT_ON else (flat, 0)
+        if int(m.wheel_table[w]) != before:
+            return
         x = x_front - m.axle_offsets[w]
         beta = st.beta_start[w] - m.spin * st.clock[0]
+        self._set_wheel_table(w, 0)
         geo, n_cand = full_window(m, x, beta, 0.0, w)
         points = geo.candidates[:n_cand].copy()        # a round wheel's: every stride-th
         round_gap = geo.gap[points]
-        self._set_wheel_table(w, self.wheels.tables[j])
+        self._set_wheel_table(w, flat)
         flat_gap = full_window(m, x, beta, 0.0, w)[0].gap[points]
-        table = self.wheels.tables[j]       # clear: no gap moves beyond the table's ripple
-        if np.max(np.abs(flat_gap - round_gap)) > self._ripple[table] + FLAT_CLEAR_M:
-            self._set_wheel_table(w, 0)
-            bisect.insort(self.events, (x_front + FLAT_RETRY_M, FLAT_ON, j),
+        self._set_wheel_table(w, after)
+        if np.max(np.abs(flat_gap - round_gap)) > self._ripple[flat] + FLAT_CLEAR_M:
+            self._set_wheel_table(w, before)
+            bisect.insort(self.events, (x_front + FLAT_RETRY_M, kind, j),
                           lo=self._next_event + 1)
 
     def _set_wheel_table(self, w: int, table: int) -> None:
@@ -471,7 +494,7 @@ class TrainPassage(PassageClock):
             elif kind == FREE:
                 self._park(int(np.flatnonzero(self.slot_vehicle == i)[0]))
             else:
-                self._flat_on(i, x_front)
+                self._switch_flat(i, x_front, kind)
             self._next_event += 1
 
     def passage_steps(self) -> int:

@@ -26,6 +26,10 @@ every step: the summary comes from all the steps, the bag (``bag/``, the
 writer of ``wheelflat-sim record``) from the steps on the node's record
 grid, the rows ``advance(record_every=...)`` would have kept.
 
+A case of ``vehicle_model: train`` runs its first K trains instead
+(:func:`.trains.run_trains`: the day as ``record`` plays it, a summary per
+train).
+
 Any exception of a case becomes its ``error.txt`` (one line); the worker
 goes on with the next case.  The kernels load from numba's on-disk cache
 the first time a worker imports the solver, never per case.
@@ -58,13 +62,18 @@ def _dump(path: str, data: Any) -> None:
         stream.write('\n')
 
 
+def wheel_angles_deg(passage) -> list:
+    """Return every wheel's entry flat angle of a passage, axle 1 first [deg]."""
+    return [math.degrees(float(a)) for a in passage.flat_angles_rad]
+
+
 def _track_angles(sim, angles) -> None:
-    """Make ``sim.start_passage`` note the entry flat angle of every passage (deg)."""
+    """Make ``sim.start_passage`` note every wheel's entry flat angle of each passage (deg)."""
     start = sim.start_passage
 
     def start_passage(flat_angle_rad=None):
         passage = start(flat_angle_rad)
-        angles.append(math.degrees(passage.flat_angle_rad))
+        angles.append(wheel_angles_deg(passage))
         return passage
 
     sim.start_passage = start_passage
@@ -105,7 +114,7 @@ def run_passages_with_bag(params: Mapping[str, Any], passages: int, bag_dir: str
         for index in range(passages):
             t0 = time.perf_counter()
             passage = sim.start_passage()
-            angles.append(math.degrees(passage.flat_angle_rad))
+            angles.append(wheel_angles_deg(passage))
             info = passage_info(index, start_ns, p, sim.model, passage.flat_angle_rad,
                                 passage.flat_angles_rad)
             first_step = step
@@ -164,10 +173,13 @@ def run_case(root: str, cid: str, params: Dict[str, Any], passages: int,
         with open(os.path.join(tmp, store.PARAMS), 'w', encoding='utf-8') as stream:
             stream.write(params_yaml(params))
         error, summaries, angles = None, [], []
+        bag = os.path.join(tmp, store.BAG) if bags else None
         try:
-            if bags:
-                summaries, angles = run_passages_with_bag(params, passages,
-                                                          os.path.join(tmp, store.BAG))
+            if params.get('vehicle_model') == 'train':
+                from .trains import run_trains
+                summaries, angles = run_trains(params, passages, bag)
+            elif bags:
+                summaries, angles = run_passages_with_bag(params, passages, bag)
             else:
                 summaries, angles = run_passages(params, passages)
         except Exception as exc:        # noqa: B902 - any failure of a case is its result
@@ -175,7 +187,9 @@ def run_case(root: str, cid: str, params: Dict[str, Any], passages: int,
             shutil.rmtree(os.path.join(tmp, store.BAG), ignore_errors=True)
         wall = time.perf_counter() - began
         _dump(os.path.join(tmp, store.CASE_FILE),
-              {'case_id': cid, 'passages': passages, 'flat_angle_deg': angles,
+              {'case_id': cid, 'passages': passages,
+               'flat_angle_deg': [wheels[0] for wheels in angles],
+               'flat_angles_deg': angles,
                'wall_time_s': wall})
         if error is None:
             _dump(os.path.join(tmp, store.SUMMARY),

@@ -55,6 +55,10 @@ def warm_kernels(params: dict, say: Callable[[str], None]) -> None:
     if kernels_cached():
         return
     say('compiling the solver kernels into the on-disk cache once (a few minutes)')
+    if params['vehicle_model'] == 'train':
+        from ..compute.day import TrainDay
+        TrainDay(dict(params)).start(0).advance(1)
+        return
     from ..solver.simulation import Simulation
     Simulation(dict(params)).start_passage().advance(1)
 

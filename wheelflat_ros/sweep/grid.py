@@ -118,21 +118,31 @@ def combinations(grid: Mapping[str, Sequence[Any]]) -> List[Dict[str, Any]]:
     return [dict(zip(names, values)) for values in itertools.product(*grid.values())]
 
 
-def expand(grid: Mapping[str, Sequence[Any]], base: Mapping[str, Any]) -> List[Dict[str, Any]]:
-    """Return the resolved parameters of every case: ``base`` (resolved) with its grid values.
+def expand(grid: Mapping[str, Sequence[Any]], values: Mapping[str, Any]) -> List[Dict[str, Any]]:
+    """Return the resolved parameters of every case: ``values`` with its grid values, resolved.
 
-    Raises ParameterError naming the combination whose values the schema refuses.
+    ``values`` are the fixed parameters as given (each valid, not resolved:
+    a grid may supply what they need, a ``train_file`` to a
+    ``vehicle_model: train``).  Raises ParameterError naming the
+    combination whose values the schema refuses, or without a combination
+    when the fixed values are refused whatever the grid gives.
     """
+    try:
+        schema.resolve(values)
+        fixed_error = None
+    except ParameterError as exc:
+        fixed_error = str(exc)
     cases = []
-    for values in combinations(grid):
-        overrides = {name: value for name, value in values.items()}
+    for combo in combinations(grid):
         try:
-            case = schema.resolve(overrides, base=base)
+            case = schema.resolve(dict(values, **combo))
             check_record_size(case, schema.passage_steps(case))
             cases.append(case)
         except ParameterError as exc:
-            combo = ', '.join(f'{n}={_text(v)}' for n, v in values.items())
-            raise ParameterError(f'--grid case {combo}: {exc}') from None
+            if str(exc) == fixed_error or not combo:
+                raise
+            text = ', '.join(f'{n}={_text(v)}' for n, v in combo.items())
+            raise ParameterError(f'--grid case {text}: {exc}') from None
     return cases
 
 
@@ -141,21 +151,29 @@ def check_files(grid: Mapping[str, Sequence[Any]], cases: Sequence[Mapping[str, 
 
     The measured rail profile (``rail_profile_csv``) is read and checked
     against each case's track once per distinct file, offset and track
-    length.  Raises ParameterError naming the first combination refused.
+    length; the trains of a case of ``vehicle_model: train`` are read
+    and checked (schema.traffic_of).  Raises ParameterError
+    naming the first combination refused.
     """
     from ..model.irregularity import read_rail_profile, track_length_m
+    from ..schema import traffic_of
     seen = set()
     for values, params in zip(combinations(grid), cases):
         key = (params['rail_profile_csv'], params['rail_profile_offset_m'],
                track_length_m(params))
-        if not key[0] or key in seen:
-            continue
-        try:
-            read_rail_profile(params)
-        except ParameterError as exc:
-            combo = ', '.join(f'{n}={_text(v)}' for n, v in values.items())
-            raise ParameterError(f'--grid case {combo}: {exc}') from None
-        seen.add(key)
+        reads = []
+        if key[0] and key not in seen:
+            reads.append(lambda params=params: read_rail_profile(params))
+            seen.add(key)
+        if params['vehicle_model'] == 'train':
+            reads.append(lambda params=params: traffic_of(params))
+        for read in reads:
+            try:
+                read()
+            except ParameterError as exc:
+                combo = ', '.join(f'{n}={_text(v)}' for n, v in values.items())
+                raise ParameterError(f'--grid case {combo}: {exc}' if combo else str(exc)) \
+                    from None
 
 
 def _text(value: Any) -> str:

@@ -24,6 +24,8 @@ Layout (docs/DATASETS.md)::
                             summary.json (or error.txt), with --bags bag/
     DIR/cases.parquet       one row per case and passage, rebuilt from the
     DIR/cases.csv           case directories at the end of every run
+    DIR/wheels.parquet      one row per wheel passage (every wheel of every
+    DIR/wheels.csv          passage or train), rebuilt likewise
     DIR/by_name/<name>      a link to each case's directory (sweep.table)
     DIR/.lock               while a sweep runs in DIR (SweepLock)
 
@@ -57,6 +59,8 @@ SPEC = 'sweep.yaml'
 CASES = 'cases'
 TABLE = 'cases.parquet'
 CSV = 'cases.csv'
+WHEELS = 'wheels.parquet'
+WHEELS_CSV = 'wheels.csv'
 CASE_FILE = 'case.json'
 SUMMARY = 'summary.json'
 ERROR = 'error.txt'
@@ -272,6 +276,8 @@ class SweepDir:
         self.cases = os.path.join(root, CASES)
         self.table = os.path.join(root, TABLE)
         self.csv = os.path.join(root, CSV)
+        self.wheels = os.path.join(root, WHEELS)
+        self.wheels_csv = os.path.join(root, WHEELS_CSV)
 
     def case(self, cid: str) -> str:
         """Return the directory of case ``cid``."""

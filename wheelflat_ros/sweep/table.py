@@ -19,7 +19,10 @@ every run.  One row per case and passage: the case's id and readable name
 (:func:`case_name`: its swept values), its status, the swept parameters,
 the labels (:data:`LABELS`, what the passage is), the site report's columns
 (:func:`report_columns`, what the detector made of it against the truth)
-and the numbers of summary.json (:func:`summary_columns`).  ``by_name/``
+and the numbers of summary.json (:func:`summary_columns`).  A case of
+trains has a row per train (:func:`train_row`: :data:`TRAIN_LABELS`, the
+train's report, the truth's peaks); every wheel of every passage or train
+is a row of ``wheels.parquet`` (:mod:`.wheels`).  ``by_name/``
 holds one symbolic link per case, named by :func:`link_name`, to its
 directory in ``cases/``.
 """
@@ -31,11 +34,20 @@ import tempfile
 from typing import Any, Dict, List, Mapping, Sequence
 
 from .. import schema
+from .rows import row_head
 from .store import CASES, read_case, staged_file, SweepDir, usual_mode
+from .wheels import collect_wheel_rows
 
 #: The labels of every row (besides the swept parameters), in column order.
 LABELS = ('speed_kmh', 'flat_length_mm', 'flat_depth_mm', 'flat_shape', 'rail_psd',
           'random_seed', 'flat_angle_deg', 'vehicle_model', 'sensor_model')
+#: The labels of a train's row (vehicle_model train), in column order.
+TRAIN_LABELS = ('train', 'speed_kmh', 'cars', 'axle_count', 'mass_t', 'flatted_wheels',
+                'longest_flat_mm', 'consist', 'rail_psd', 'random_seed', 'vehicle_model',
+                'sensor_model')
+#: The train report's numbers in a train's row (``report_<key>``).
+TRAIN_REPORT_KEYS = ('worst_car', 'worst_axle', 'worst_peak_load_kN', 'speed_kmh',
+                     'truth_speed_kmh', 'measured')
 #: The site report's numbers in the table, as the report's keys name them.
 REPORT_KEYS = ('peak_load_kN', 'mean_load_kN', 'dynamic_ratio', 'speed_kmh',
                'impact_position_m', 'impact_circumference_deg', 'samples',
@@ -43,24 +55,13 @@ REPORT_KEYS = ('peak_load_kN', 'mean_load_kN', 'dynamic_ratio', 'speed_kmh',
                'truth_impact_position_m', 'truth_impact_circumference_deg')
 #: The report's columns of every wheel (``report_<key>_<axle>``).
 REPORT_AXLE_KEYS = ('level', 'peak_load_kN', 'dynamic_ratio', 'truth_peak_load_kN')
+#: The columns of an empty ``cases.parquet`` and ``wheels.parquet``.
+CASE_HEAD = ('case_id', 'passage', 'status', 'error', 'case_name')
+WHEEL_HEAD = ('case_id', 'passage', 'case_name', 'train', 'car', 'axle', 'axle_in_train')
 #: The index of the cases by name.
 BY_NAME = 'by_name'
 #: Characters a link name keeps; any other becomes '_'.
 _UNSAFE = re.compile(r'[^A-Za-z0-9._,=+-]')
-
-
-def value_text(value: Any) -> str:
-    """Return a parameter value as the case's name writes it (``80``, ``0.1``, ``true``)."""
-    if isinstance(value, bool):
-        return 'true' if value else 'false'
-    if isinstance(value, float):
-        return f'{value:.12g}'
-    return str(value)
-
-
-def case_name(params: Mapping[str, Any], swept: Sequence[str]) -> str:
-    """Return the readable name of a case: its swept values, ``speed_kmh=80,flat_length_mm=60``."""
-    return ','.join(f'{name}={value_text(params.get(name))}' for name in swept)
 
 
 def link_name(name: str) -> str:
@@ -120,18 +121,36 @@ def summary_columns(summary: Mapping[str, Any]) -> Dict[str, Any]:
     return out
 
 
+def train_row(row: Dict[str, Any], p: Mapping[str, Any], summary: Mapping[str, Any]) -> None:
+    """Fill a train's row: :data:`TRAIN_LABELS`, the train's report, the truth's peaks."""
+    labels = {'speed_kmh': summary.get('speed_kmh', float(p['speed_kmh'])),
+              'rail_psd': p['rail_psd'], 'random_seed': p['random_seed'],
+              'vehicle_model': p['vehicle_model'], 'sensor_model': p['sensor_model']}
+    for name in TRAIN_LABELS:
+        row.setdefault(name, labels.get(name, summary.get(name)))
+    report = summary.get('report') or {}
+    row['report_level'] = report.get('level', '')
+    for key in TRAIN_REPORT_KEYS:
+        row[f'report_{key}'] = report.get(key)
+    row['peak_contact_force_kN'] = summary.get('peak_contact_force_kN')
+    for j, force in (summary.get('peak_pad_force_kN') or {}).items():
+        row[f'peak_pad_force_kN_{j}'] = force
+    for key in ('headway_s', 'steps', 'sim_time_s', 'wall_time_s'):
+        row[key] = summary.get(key)
+
+
 def case_rows(cid: str, data: Mapping[str, Any], swept) -> List[Dict[str, Any]]:
-    """Return the rows (one per passage) of a finished case."""
+    """Return the rows (one per passage, or per train) of a finished case."""
     p, case = data['params'], data['case']
     angles = case.get('flat_angle_deg') or []
     rows = []
     for k in range(int(case['passages'])):
-        row: Dict[str, Any] = {'case_id': cid, 'passage': k,
-                               'status': 'failed' if data['error'] is not None else 'ok',
-                               'error': data['error'] or '', 'case_name': case_name(p, swept)}
-        for name in swept:
-            row[name] = p.get(name)
+        row = row_head(cid, data, swept, k)
         summary = data['summaries'][k] if k < len(data['summaries']) else {}
+        if p['vehicle_model'] == 'train':
+            train_row(row, p, summary)
+            rows.append(row)
+            continue
         labels = {'speed_kmh': float(p['speed_kmh']),
                   'flat_length_mm': 1e3 * schema.flat_length_m(p),
                   'flat_depth_mm': summary.get('flat_depth_mm'),
@@ -157,8 +176,11 @@ def collect_rows(root: str, swept) -> List[Dict[str, Any]]:
     return rows
 
 
-def rows_to_table(rows: List[Dict[str, Any]]):
-    """Return the rows as a pyarrow Table (columns in order of first appearance)."""
+def rows_to_table(rows: List[Dict[str, Any]], empty: Sequence[str] = CASE_HEAD):
+    """Return the rows as a pyarrow Table (columns in order of first appearance).
+
+    Without rows the table has the columns ``empty``, no row.
+    """
     import pyarrow as pa
     names: List[str] = []
     seen = set()
@@ -168,13 +190,13 @@ def rows_to_table(rows: List[Dict[str, Any]]):
                 seen.add(key)
                 names.append(key)
     if not names:
-        names = ['case_id', 'passage', 'status', 'error', 'case_name']
+        names = list(empty)
     columns = {}
     for name in names:
         values = [row.get(name) for row in rows]
         if name == 'passage':
             columns[name] = pa.array(values, type=pa.int64())
-        elif name in ('case_id', 'case_name', 'status', 'error'):
+        elif name in ('case_id', 'case_name', 'status', 'error') or not rows:
             columns[name] = pa.array(values, type=pa.string())
         else:
             kinds = {type(v) for v in values if v is not None}
@@ -218,7 +240,7 @@ def write_index(root: str, rows: Sequence[Mapping[str, Any]]) -> None:
 
 
 def write_table(root: str, swept):
-    """Rebuild ``cases.parquet``, ``cases.csv`` and ``by_name/`` from the case directories.
+    """Rebuild ``cases.parquet``, ``cases.csv``, ``wheels.*`` and ``by_name/`` from the cases.
 
     Returns the table.
     """
@@ -226,9 +248,12 @@ def write_table(root: str, swept):
     import pyarrow.parquet as pq
     rows = collect_rows(root, swept)
     table = rows_to_table(rows)
+    wheels = rows_to_table(collect_wheel_rows(root, swept), WHEEL_HEAD)
     where = SweepDir(root)
-    for path, write in ((where.table, pq.write_table), (where.csv, pacsv.write_csv)):
-        staged_file(path, lambda tmp, write=write: write(table, tmp))
+    for data, parquet, csv in ((table, where.table, where.csv),
+                               (wheels, where.wheels, where.wheels_csv)):
+        for path, write in ((parquet, pq.write_table), (csv, pacsv.write_csv)):
+            staged_file(path, lambda tmp, write=write, data=data: write(data, tmp))
     write_index(root, rows)
     return table
 
