@@ -88,9 +88,11 @@ def standard_cases(quick: bool = False) -> List[Case]:
                    round(1.0 / (rate * lookup('time_step_s').default)))]
     # whole trains (solver.train) at 100 km/h, each its whole passage from the
     # first axle at the entry ramp to the last past the exit: per simulated
-    # second, the cost of a long train against a short one's
+    # second, the cost of a long train against a short one's (the short
+    # one's 2 s passage three times: one run of it varies by 15 % here)
     span = 20_000 if quick else 0
-    cases += [Case(f'train_{n}', {'vehicle_model': 'wagon'}, span, 1, wagons=n) for n in (3, 20)]
+    cases += [Case(f'train_{n}', {'vehicle_model': 'wagon'}, span, times, wagons=n)
+              for n, times in ((3, 1 if quick else 3), (20, 1))]
     return cases
 
 
