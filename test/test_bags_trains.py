@@ -123,7 +123,6 @@ def test_run_does_not_run_trains(tmp_path, capsys):
 
 @pytest.mark.parametrize('changes, named', [
     ({'vehicle_model': 'train'}, 'vehicle_model'),
-    ({'vehicle_model': 'train', 'train_file': 'a.yaml', 'rail_psd': 'fra4'}, 'vehicle_model'),
     ({'train_file': 'a.yaml'}, 'train_file'),
     ({'vehicle_model': 'train', 'train_file': 'a.yaml', 'n_sleepers': 300}, 'n_sleepers'),
     ({'vehicle_model': 'train', 'train_file': 'a.yaml', 'voided_sleepers': [3]},

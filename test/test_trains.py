@@ -93,6 +93,70 @@ def test_a_one_wagon_train_reads_at_the_site_as_the_wagon(tmp_path, flats):
                                    rtol=0.03)
 
 
+@pytest.mark.parametrize('rail, bound', [
+    ({'weld_dip_depth_mm': 1.0}, 0.01),
+    ({'rail_psd': 'fra5', 'rail_psd_seed': 3}, 0.08),
+], ids=['weld-dip', 'fra5'])
+def test_a_one_wagon_train_on_an_uneven_rail_reads_at_the_site_as_the_wagon(
+        tmp_path, rail, bound):
+    """The unevenness faded in over the entry ramp: the site's pad-force peaks as the wagon's.
+
+    A 1 mm dipped weld at the site: within 1 % (both wagons arrive at it
+    from a smooth rail; measured 0.03 %).  A class-5 rail from the spectrum
+    of the FRA: within 8 % (measured 6.3 %), for the train's wagon has
+    rolled 10 m over the uneven rail before the site, with the body motion
+    that builds up, while the wagon model starts at rest in its static
+    state 3 m before it (docs/MODEL.md).
+    """
+    p = wagon_params(axle_flat_lengths_mm=[0.0] * 4, **rail)
+    wagon = Simulation(p).run().record
+    consist = consist_file(tmp_path, 'one', ['{type: wagon, axle_flat_lengths_mm: [0, 0, 0, 0]}'])
+    _, (train, slots) = train_run(p, consist, angles_of(p, p['start_position_m']))
+    pads = aligned(p, wagon.pad_force, train.pad_force)[:, SITE]
+    np.testing.assert_allclose(pads.max(axis=0), wagon.pad_force[:, SITE].max(axis=0),
+                               rtol=bound)
+
+
+def test_the_unevenness_fades_in_and_out_over_the_ramps():
+    """Under a train the rail's unevenness is w(x) Delta Z: 0 off the section, as is on it.
+
+    The fade's derivatives against central differences (step 1e-4 m: their
+    error, h^2/6 times the next derivative, is far below the 1e-3 relative
+    bound), and the table's slopes against its values' differences, as
+    closely as the whole rail's.
+    """
+    from wheelflat_ros.model.rail_surface import faded_surface, rail_surface, section_fade
+    from wheelflat_ros.schema import section_ramps_m
+    p = wagon_params(rail_psd='german_low', rail_psd_seed=2)
+    ramp = section_ramps_m(p)
+    whole = rail_surface(p)
+    faded = faded_surface(whole, ramp)
+    x = whole.x0 + whole.step * np.arange(whole.dz.shape[0])
+    inside = (x >= ramp[1]) & (x <= ramp[2])
+    outside = (x <= ramp[0]) | (x >= ramp[3])
+    np.testing.assert_array_equal(faded.dz[inside], whole.dz[inside])
+    assert not np.any(faded.dz[outside]) and not np.any(faded.slope[outside])
+    on_ramp = (x > ramp[0]) & (x < ramp[1])
+    assert np.all(np.abs(faded.dz[on_ramp]) <= np.abs(whole.dz[on_ramp]))
+    h = 1e-4
+    xs = np.linspace(ramp[0] + 0.01, ramp[1] - 0.01, 50)
+    _, w1, w2 = section_fade(ramp, xs)
+    np.testing.assert_allclose((section_fade(ramp, xs + h)[0] - section_fade(ramp, xs - h)[0])
+                               / (2 * h), w1, rtol=1e-3, atol=1e-9)
+    np.testing.assert_allclose((section_fade(ramp, xs + h)[1] - section_fade(ramp, xs - h)[1])
+                               / (2 * h), w2, rtol=1e-3, atol=1e-6)
+    # the table's slopes are its values' derivative as closely as the whole rail's are
+    # central differences, away from the table's ends and from the ramps' ends (where
+    # w'' jumps and a difference across the jump errs by about h |dz| |jump| / 4)
+    away = np.min(np.abs(x[:, None] - np.asarray(ramp)[None, :]), axis=1) > 2.5 * whole.step
+    away[[0, -1]] = False
+
+    def error(surface):
+        return np.abs(surface.slope - np.gradient(surface.dz, surface.step))[away].max()
+    assert error(faded) <= 2.0 * error(whole)
+    assert faded.on == 1
+
+
 def static_pad_forces(p, wheel_x, loads, n_sleepers=200):
     """Pad forces of a long track's sleepers under point loads: K_T u = F, solved directly."""
     long = dict(p, n_sleepers=n_sleepers)

@@ -92,6 +92,47 @@ def rail_surface(params, measured=None) -> RailSurface:
                        block_tops(dz, slope, step), block_bends(dz, slope, step))
 
 
+def section_fade(ramp, x):
+    """Return the fade w(x) of the unevenness under a train and its first two derivatives.
+
+    ``ramp`` = (entry start, entry end, exit start, exit end) [m]: w is 0
+    outside the section, 1 on it and sin^2 over each ramp, as a wheel's
+    support weight is (solver.support), so that the unevenness comes in
+    with the rail.
+    """
+    x = np.asarray(x, dtype=float)
+    w, w1, w2 = np.zeros_like(x), np.zeros_like(x), np.zeros_like(x)
+    w[(x >= ramp[1]) & (x <= ramp[2])] = 1.0
+    for start, end, sign in ((ramp[0], ramp[1], 1.0), (ramp[3], ramp[2], -1.0)):
+        length = abs(end - start)
+        xi = sign * (x - start) / length
+        on = (xi > 0.0) & (xi < 1.0)
+        arg = np.pi * xi[on]
+        w[on] = np.sin(0.5 * arg) ** 2
+        w1[on] = sign * 0.5 * np.pi / length * np.sin(arg)
+        w2[on] = 0.5 * (np.pi / length) ** 2 * np.cos(arg)
+    return w, w1, w2
+
+
+def faded_surface(surface: RailSurface, ramp) -> RailSurface:
+    """Return ``surface`` with its unevenness faded in and out over the ramps (trains).
+
+    Delta Z becomes w Delta Z (:func:`section_fade`), its slope and
+    curvature by the product rule; a smooth rail stays smooth.
+    """
+    if not surface.on:
+        return surface
+    x = surface.x0 + surface.step * np.arange(surface.dz.shape[0])
+    w, w1, w2 = section_fade(ramp, x)
+    dz = np.ascontiguousarray(w * surface.dz)
+    slope = np.ascontiguousarray(w1 * surface.dz + w * surface.slope)
+    curvature = np.ascontiguousarray(w2 * surface.dz + 2.0 * w1 * surface.slope
+                                     + w * surface.curvature)
+    return surface._replace(dz=dz, slope=slope, curvature=curvature,
+                            top=block_tops(dz, slope, surface.step),
+                            bend=block_bends(dz, slope, surface.step))
+
+
 def _by_block(per_cell):
     """Largest value of each block of BLOCK_CELLS cells."""
     pad = (-per_cell.shape[0]) % BLOCK_CELLS

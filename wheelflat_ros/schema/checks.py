@@ -26,8 +26,8 @@ from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
 from .parameter import Parameter, ParameterError
 from .table import BY_NAME, defaults, GROUPS, PARAMETERS, TABLE_HINT, VEHICLE_DEFAULTS
 from .values import (axle_count, axle_flat_lengths_m, axle_offsets_m, contact_window_half_width_m,
-                     flat_length_m, MAX_WAGON_SLOTS, passage_steps, rail_description,
-                     section_ramps_m, wagon_slots)
+                     flat_length_m, MAX_WAGON_SLOTS, passage_steps, section_ramps_m,
+                     wagon_slots)
 
 
 #: The most time steps a passage may take, checked from the parameters before it
@@ -71,7 +71,7 @@ def select(names: Sequence[str] = (), group: Optional[str] = None) -> List[Param
 
 
 def _check_train(values: Mapping[str, Any]) -> None:
-    """Check a train's files, its section and its rail (vehicle_model train)."""
+    """Check a train's files and its section (vehicle_model train)."""
     files = [n for n in ('train_file', 'timetable_file') if values[n]]
     if values['vehicle_model'] != 'train':
         if files:
@@ -85,11 +85,6 @@ def _check_train(values: Mapping[str, Any]) -> None:
         if values[name]:
             raise ParameterError(f'parameter {name!r}: allowed none under vehicle_model '
                                  "train (a train's flats and angles are in its train file)")
-    rail = rail_description(values)
-    if rail != 'smooth rail':
-        raise ParameterError(f"parameter 'vehicle_model': train runs on a smooth rail only "
-                             f'(the unevenness is defined on the section, not on the static '
-                             f'support), not {rail}')
     ramps = section_ramps_m(values)
     spacing = values['sleeper_spacing_m']
     if ramps[1] >= ramps[2]:

@@ -48,6 +48,7 @@ from ..compat import check_versions
 from ..model import irregularity
 from ..model.compiled import compile_model, point_strides, to_scipy
 from ..model.contact import nonlinear_forces
+from ..model.rail_surface import faded_surface
 from ..model.section import influence_line, InfluenceLine, support_heights
 from ..model.vehicle import static_state, Vehicle, wagon_vehicle
 from ..model.wheel import dip_table, wheel_profile
@@ -176,10 +177,7 @@ class TrainSimulation:
         self.longest_flat_mm = float(longest_flat_mm)
         flat = dict(p, axle_flat_lengths_mm=[self.longest_flat_mm] + [0.0] * (n_w - 1))
         model = compile_model(flat, rail_profile, stacked([loaded] * self.n_slots))
-        if model.surface.on:
-            raise ValueError('a train runs on a smooth rail only: the rail unevenness '
-                             '(rail_psd, rail_roughness, rail_profile_csv, defects) is '
-                             'defined on the section, not on the static support')
+        model = model._replace(surface=faded_surface(model.surface, self.ramp))
         size = loaded.mass.shape[0]
         self.slots = tuple(Slot(model.first_vehicle + k * size, size,
                                 tuple(range(AXLES * k, AXLES * (k + 1))))
