@@ -82,6 +82,8 @@
     dask_scheduler_address: ''
     # Quiet track between one train's last axle leaving the section and the next train's first arriving, for train_file (a timetable gives its own). [s]
     train_headway_s: 60.0
+    # Quiet track at the start of the day, before its first train arrives: what sets the trains' place on the sample grid (the sample phase), which a detector's peak depends on. [s]
+    first_train_delay_s: 0.0
     # Distance from each end of the rail to where a train's wheels start to pass between the static support and the rail (5 sleeper spacings: the rail end is soft within about 2.5/beta of it, docs/MODEL.md). [m]
     section_inset_m: 2.7175
     # Length over which a train's wheel passes from the static support to the rail and back (4 sleeper spacings: the transfer takes 78 ms at 100 km/h, long against the track's slowest mode, docs/MODEL.md). [m]

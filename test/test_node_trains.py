@@ -182,12 +182,18 @@ def test_trains_from_worker_processes_late_for_the_timetable_are_delayed(tmp_pat
 
 
 def test_trains_from_a_dask_scheduler_are_the_day_s_trains(tmp_path):
-    """A Dask scheduler's worker computes the trains; the day plays as with local ones."""
+    """A Dask scheduler's worker computes the trains; the day plays as with local ones.
+
+    The day starts with 0.75 ms of quiet track (first_train_delay_s): one
+    sample before the first train, which starts midway between two samples,
+    its worker's record grid on the node's.
+    """
     distributed = pytest.importorskip('distributed')
     with distributed.LocalCluster(n_workers=1, processes=True, threads_per_worker=1,
                                   dashboard_address=None) as cluster:
         dask = play(tmp_path, f'{NS}_dask', HEADWAY_S, solver_workers=1,
-                    dask_scheduler_address=cluster.scheduler_address)
+                    dask_scheduler_address=cluster.scheduler_address,
+                    first_train_delay_s=0.00075)
         with distributed.Client(cluster.scheduler_address) as client:   # it did the work
             assert client.run_on_scheduler(
                 lambda dask_scheduler: dask_scheduler.transition_counter) > 0
@@ -197,3 +203,5 @@ def test_trains_from_a_dask_scheduler_are_the_day_s_trains(tmp_path):
     assert ord(reports[1].status[2].level) == 1                 # the flatted wheel, WARN
     site = np.array([stamp_ns(m) for m in dask['track/sleepers']])
     assert np.all(np.diff(site) == SAMPLE_NS)
+    wheels = np.array([stamp_ns(m) for m in dask['wheel/contact_force']])
+    assert site[0] == SAMPLE_NS and wheels[0] == 2 * SAMPLE_NS   # one quiet sample first

@@ -165,3 +165,34 @@ def test_a_vehicle_sweep_has_a_wheel_row_per_passage_and_axle(tmp_path):
         assert wheel['report_level'] == case['report_level']
         assert wheel['report_peak_load_kN'] == case['report_peak_load_kN']
         assert wheel['peak_contact_force_kN'] == case['peak_contact_force_kN']
+
+
+def test_the_first_train_delay_sets_the_sample_phase(tmp_path):
+    """first_train_delay_s: quiet track before the first train, which then starts between samples.
+
+    0.75 ms at 2 kHz is one and a half sample intervals: the train's first
+    step falls midway between two samples (sample_phase 0.5), and its bag
+    begins with one sample of quiet track.
+    """
+    (tmp_path / 'one.yaml').write_text(
+        'vehicles:\n  - {type: wagon, load: empty, axle_flat_lengths_mm: [0, 0, 0, 0]}\n')
+    out = tmp_path / 'out'
+    assert main(['sweep', '--out', str(out), '--workers', '0', '--bags',
+                 '--grid', 'first_train_delay_s=0,0.00075', '--set', 'vehicle_model=train',
+                 '--set', f"train_file={tmp_path / 'one.yaml'}", '--set',
+                 'train_headway_s=0']) == 0
+    rows = {r['first_train_delay_s']: r for r in load_cases(str(out)).to_pylist()}
+    assert (rows[0.0]['sample_phase'], rows[0.0]['first_step']) == (0.0, 1)
+    assert rows[0.00075]['sample_phase'] == 0.5 and rows[0.00075]['first_step'] == 16
+    wheels = pq.read_table(out / store.WHEELS).to_pylist()
+    assert {w['sample_phase'] for w in wheels} == {0.0, 0.5}
+    for delay, row in rows.items():
+        with open(next((out / 'cases' / row['case_id'] / store.BAG).glob('*.mcap')),
+                  'rb') as stream:
+            reader = make_reader(stream, decoder_factories=[DecoderFactory()])
+            first = {}
+            for _, channel, message, _ in reader.iter_decoded_messages(
+                    topics=['/track/sleepers', '/wheel/contact_force']):
+                first.setdefault(channel.topic, message.log_time)
+        quiet = first['/wheel/contact_force'] - first['/track/sleepers']
+        assert quiet == (500_000 if delay else 0)    # one quiet sample ahead of the train

@@ -61,8 +61,22 @@ class TrainDay:
                          if e.random_flat_length_mm is not None])
         self.sim = TrainSimulation(params, types.pop(), longest)
         self.integrator = self.sim.integrator
+        #: The quiet track before the day's first train, in steps (first_train_delay_s)
+        self.lead_steps = int(round(params['first_train_delay_s'] / self.integrator.dt))
         #: Where the day stands: (next solver step, its start [ns], next train's number)
         self.position = (1, 0, 0)
+
+    def train_first_step(self, k: int, step: int) -> int:
+        """Return train ``k``'s first step when the day stands at ``step`` (after the lead)."""
+        return step + self.lead_steps if k == 0 and step == 1 else step
+
+    def sample_phase(self, first_step: int, plan: SamplingPlan) -> float:
+        """Return where a train starting at ``first_step`` falls between two samples, in [0, 1).
+
+        0: its first step is a sample's; the fraction of the sample interval
+        it comes after the last sample otherwise.
+        """
+        return ((first_step - 1) % plan.sample_step) / plan.sample_step
 
     def passage_steps(self, k: int) -> int:
         """Return the solver steps of train ``k``'s passage (without its headway)."""
@@ -80,7 +94,8 @@ class TrainDay:
         if duration_s is not None:
             return int(round(duration_s / self.integrator.dt))
         count = 1 if trains is None else trains
-        return sum(self.passage_steps(k) + self.headway_steps(k) for k in range(count))
+        return self.lead_steps + sum(self.passage_steps(k) + self.headway_steps(k)
+                                     for k in range(count))
 
     def acquisition(self, plan: SamplingPlan):
         """Return a new acquisition chain for the site (None with ``sensor_model: ideal``)."""
@@ -105,7 +120,8 @@ class TrainDay:
         and noise run on from one call to the next.  ``records(k, first
         step)``, if given, returns train k's solver output computed elsewhere
         (:func:`compute_train`: a worker process) instead of running it here;
-        the chunks are the same to the last bit.  ``tap(k, passage,
+        the chunks are the same to the last bit.  The day's first train
+        comes after ``first_train_delay_s`` of quiet track.  ``tap(k, passage,
         record, slot map)``, if given, sees each of train k's solver records
         before its chunk is made (the ground truth at every recorded step).  Raises
         SolverError from the solver.
@@ -118,6 +134,17 @@ class TrainDay:
         count = 1 if trains is None and duration_s is None else trains
         step, start_ns, k = self.position
         done_total, first_k = 0, k
+        lead = int(min(self.train_first_step(k, step) - step, budget))
+        if lead > 0:                    # the quiet track before the day's first train
+            train = self.timetable.train(k)
+            info = train_info(k, start_ns, p, sim.model, train.consist, train.speed_kmh,
+                              train.headway_s)
+            yield from quiet_chunks(plan, info, record_sizes(sim.model), step, lead, columns,
+                                    acquisition)
+            step += lead
+            done_total += lead
+            start_ns += int(round(lead * plan.dt * 1e9))
+            self.position = (step, start_ns, k)
         while (count is None or k - first_k < count) and done_total < budget:
             train = self.timetable.train(k)
             passage = self.start(k)

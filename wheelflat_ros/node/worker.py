@@ -281,7 +281,7 @@ class SolverWorker:
             if owner != id(day) or number < cursor.index:    # a rebuilt day's, or done
                 self._pool.cancel(number)
                 del self._submitted[number]
-        step = cursor.step
+        step = day.train_first_step(cursor.index, cursor.step)
         for number in range(cursor.index, cursor.index + workers + 1):  # one more queued
             if number not in self._submitted:
                 self._pool.submit(number, (day.params, number, step, self.plan))

@@ -152,6 +152,10 @@ PARAMETERS: Tuple[Parameter, ...] = (
        "Quiet track between one train's last axle leaving the section and the next "
        "train's first arriving, for train_file (a timetable gives its own).", 'train',
        min=0.0, max=86400.0),
+    _p('first_train_delay_s', 'float', 0.0, 's',
+       "Quiet track at the start of the day, before its first train arrives: what "
+       "sets the trains' place on the sample grid (the sample phase), which a detector's "
+       'peak depends on.', 'train', live=False, min=0.0, max=86400.0),
     _p('section_inset_m', 'float', 2.7175, 'm',
        "Distance from each end of the rail to where a train's wheels start to pass "
        'between the static support and the rail (5 sleeper spacings: the rail end is '

@@ -135,7 +135,8 @@ def train_row(row: Dict[str, Any], p: Mapping[str, Any], summary: Mapping[str, A
     row['peak_contact_force_kN'] = summary.get('peak_contact_force_kN')
     for j, force in (summary.get('peak_pad_force_kN') or {}).items():
         row[f'peak_pad_force_kN_{j}'] = force
-    for key in ('headway_s', 'steps', 'sim_time_s', 'wall_time_s'):
+    for key in ('headway_s', 'first_step', 'sample_phase', 'steps', 'sim_time_s',
+                'wall_time_s'):
         row[key] = summary.get(key)
 
 

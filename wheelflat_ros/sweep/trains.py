@@ -139,7 +139,8 @@ def run_trains(params: Mapping[str, Any], trains: int,
         if state.get('k') != k:
             state.update(k=k, truth=PassageTruth(day.timetable.train(k).consist.axle_count,
                                                  [j - 1 for j in instrumented]),
-                         began=time.perf_counter(), steps=0, passage=passage)
+                         began=time.perf_counter(), steps=0, passage=passage,
+                         first_step=day.position[0])
         state['truth'].add(record, slots)
 
     try:
@@ -152,10 +153,13 @@ def run_trains(params: Mapping[str, Any], trains: int,
             if chunk.report is None:
                 continue
             train = day.timetable.train(state['k'])
-            summaries.append(train_summary(
+            summary = train_summary(
                 train, state['passage'], chunk.report, state['truth'], instrumented,
                 time.perf_counter() - state['began'], state['steps'],
-                state['steps'] * plan.dt))
+                state['steps'] * plan.dt)
+            summary.update(first_step=int(state['first_step']),
+                           sample_phase=day.sample_phase(state['first_step'], plan))
+            summaries.append(summary)
             angles.append([float(a) for a in train.flat_angles_deg])
         if writer is not None:
             writer.set_custom_data('wheelflat_ros.complete', 'true')

@@ -32,8 +32,8 @@ from .store import read_case, SweepDir
 
 #: What a wheel was, in column order (after the case, passage and wheel columns).
 WHEEL_LABELS = ('speed_kmh', 'load', 'static_load_kN', 'flat_length_mm', 'flat_depth_mm',
-                'flat_shape', 'flat_angle_deg', 'rail_psd', 'random_seed', 'sensor_model',
-                'vehicle_model')
+                'flat_shape', 'flat_angle_deg', 'sample_phase', 'rail_psd', 'random_seed',
+                'sensor_model', 'vehicle_model')
 #: The site report's numbers of a wheel (``report_<key>``), as the report's keys name them.
 WHEEL_REPORT_KEYS = ('peak_load_kN', 'mean_load_kN', 'dynamic_ratio', 'speed_kmh',
                      'impact_position_m', 'impact_circumference_deg', 'samples',
@@ -53,7 +53,8 @@ def _train_wheels(head: Dict[str, Any], p: Mapping[str, Any],
     for wheel in summary.get('wheels') or []:
         row = dict(head, train=summary.get('train'), car=wheel['car'], axle=wheel['axle'],
                    axle_in_train=wheel['axle_in_train'])
-        labels = dict(wheel, speed_kmh=summary.get('speed_kmh'), rail_psd=p['rail_psd'],
+        labels = dict(wheel, speed_kmh=summary.get('speed_kmh'),
+                      sample_phase=summary.get('sample_phase'), rail_psd=p['rail_psd'],
                       random_seed=p['random_seed'], sensor_model=p['sensor_model'],
                       vehicle_model=p['vehicle_model'])
         for name in WHEEL_LABELS:
@@ -77,6 +78,7 @@ def _vehicle_wheels(head: Dict[str, Any], p: Mapping[str, Any], summary: Mapping
                   'flat_length_mm': length, 'flat_depth_mm': wheel.get('flat_depth_mm'),
                   'flat_shape': p['flat_shape'] if length else '',
                   'flat_angle_deg': angles[a - 1] if angles and a <= len(angles) else None,
+                  'sample_phase': 0.0,      # the report samples a passage from its first step
                   'rail_psd': p['rail_psd'], 'random_seed': p['random_seed'],
                   'sensor_model': p['sensor_model'], 'vehicle_model': p['vehicle_model']}
         for name in WHEEL_LABELS:
