@@ -196,3 +196,27 @@ def test_the_first_train_delay_sets_the_sample_phase(tmp_path):
                 first.setdefault(channel.topic, message.log_time)
         quiet = first['/wheel/contact_force'] - first['/track/sleepers']
         assert quiet == (500_000 if delay else 0)    # one quiet sample ahead of the train
+
+
+def test_the_detected_peak_does_not_depend_on_the_sample_phase(tmp_path):
+    """The site's peak from the peak-hold channels: the same train at two phases within 5 %.
+
+    An 80 mm flat at 100 km/h through the daq chain, its train starting on
+    a sample and 0.4 of an interval after one.  From the published samples
+    alone the two peaks were 279 and 311 kN (11 % apart); each interval's
+    held values bound the load at every instant of it, so the peak is the
+    impact's whichever instants are sampled (measured 373 and 379 kN).
+    """
+    (tmp_path / 'f.yaml').write_text(
+        'vehicles:\n  - {type: wagon, axle_flat_lengths_mm: [0, 80, 0, 0],\n'
+        '     axle_flat_angles_deg: [0, 30, 0, 0]}\n')
+    out = tmp_path / 'out'
+    assert main(['sweep', '--out', str(out), '--workers', '0', '--grid',
+                 'first_train_delay_s=0,0.0002', '--set', 'vehicle_model=train', '--set',
+                 f"train_file={tmp_path / 'f.yaml'}", '--set', 'train_headway_s=0', '--set',
+                 'sensor_model=daq']) == 0
+    flat = [w for w in pq.read_table(out / store.WHEELS).to_pylist() if w['flat_length_mm']]
+    assert sorted(w['sample_phase'] for w in flat) == [0.0, 0.4]
+    peaks = [w['report_peak_load_kN'] for w in flat]
+    assert max(peaks) == pytest.approx(min(peaks), rel=0.05)
+    assert all(w['report_peak_load_kN'] < w['report_truth_peak_load_kN'] for w in flat)

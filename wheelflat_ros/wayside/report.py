@@ -28,7 +28,14 @@ The detector sees only the published samples of its sensors (exact with
   bridge: the shear there changes sign, from about -P/2 to +P/2, as the
   load passes over it (interpolated between samples).
 * **the nominal load**, the median of P over the zone (robust to the
-  impacts), **the peak load** and the **dynamic ratio** peak / nominal;
+  impacts), **the peak load** and the **dynamic ratio** peak / nominal.
+  With ``sensor_model: daq`` the peak is that of the peak-hold channels
+  (each bridge's and load cell's value of largest magnitude over the
+  sample interval, taken before the anti-alias filter): P from them,
+  S_a - S_b + F_j of each interval's held values, bounds every instant's
+  load of the interval, so the peak no longer depends on where the
+  samples fall (the sample phase) nor is flattened by the filter.  With
+  ``ideal`` sensors it is the largest of the samples;
 * **where the impact is**: along the track from the speed and the
   crossing times, and on the wheel's circumference as the rotation from
   the point in contact at the first bridge (with the nominal radius).
@@ -132,11 +139,14 @@ def _crossing(t, shear, x, xb, half_width) -> Optional[float]:
     return None
 
 
-def wheel_report(axle: int, t, x, shear, cells, site: Site, thresholds, truth) -> WheelReport:
+def wheel_report(axle: int, t, x, shear, cells, site: Site, thresholds, truth,
+                 shear_peak=None, cells_peak=None) -> WheelReport:
     """Return the report of one wheel from its samples.
 
     ``t`` (n,) s, ``x`` (n,) m the wheel's position (the gate), ``shear``
-    (n, B) N, ``cells`` (n, C) N; ``thresholds`` (warn, error) kN;
+    (n, B) N, ``cells`` (n, C) N, and the peak-hold values of each sample
+    interval ``shear_peak`` and ``cells_peak`` of the same shapes (None
+    without: the peak is then the samples'); ``thresholds`` (warn, error) kN;
     ``truth``: dict of ``speed_mps``, ``static_load_n`` and, at the
     solver's recorded steps, ``x_full`` (the wheel's position),
     ``contact_force_full`` (the exact contact force) and ``flat_angle_full``
@@ -145,10 +155,8 @@ def wheel_report(axle: int, t, x, shear, cells, site: Site, thresholds, truth) -
     segs = segments(site)
     truth_speed = truth['speed_mps']
     ff = truth['contact_force_full']
-    load = np.full(t.shape, np.nan)
-    for xa, xb, a, b, j in segs:
-        inside = (x >= xa) & (x < xb)
-        load[inside] = shear[inside, a] - shear[inside, b] + cells[inside, j]
+    load = segment_loads(x, shear, cells, segs)
+    held = load if shear_peak is None else segment_loads(x, shear_peak, cells_peak, segs)
     measured = np.isfinite(load)
     nan = math.nan
     if not segs or not measured.any():
@@ -161,8 +169,8 @@ def wheel_report(axle: int, t, x, shear, cells, site: Site, thresholds, truth) -
     t_last = _crossing(t, shear[:, last], x, site.bridge_x[last], half)
     speed = (site.bridge_x[last] - site.bridge_x[first]) / (t_last - t_first) \
         if t_first is not None and t_last is not None and t_last > t_first else nan
-    k = int(np.nanargmax(load))
-    peak = float(load[k])
+    k = int(np.nanargmax(held))
+    peak = float(held[k])
     mean = float(np.median(load[measured]))
     at = site.bridge_x[first] + speed * (t[k] - t_first) if math.isfinite(speed) else nan
     circumference = 2.0 * math.pi * site.wheel_radius
@@ -184,6 +192,25 @@ def wheel_report(axle: int, t, x, shear, cells, site: Site, thresholds, truth) -
         truth_speed_kmh=3.6 * truth_speed, truth_mean_load_kn=1e-3 * truth['static_load_n'],
         truth_peak_load_kn=1e-3 * truth_peak, truth_impact_position_m=truth_at,
         truth_impact_circumference_deg=truth_angle)
+
+
+def segment_loads(x, shear, cells, segs) -> np.ndarray:
+    """Return the wheel load P = S_a - S_b + F_j of each sample in a segment, NaN elsewhere."""
+    load = np.full(np.shape(x), np.nan)
+    for xa, xb, a, b, j in segs:
+        inside = (x >= xa) & (x < xb)
+        load[inside] = shear[inside, a] - shear[inside, b] + cells[inside, j]
+    return load
+
+
+def chunk_peaks(chunk, n: int):
+    """Return a chunk's peak-hold shear and load-cell values as (n, B), (n, C), or (None, None)."""
+    shear = getattr(chunk, 'rail_shear_force_peak', None)
+    cells = getattr(chunk, 'pad_force_peak', None)
+    if shear is None or cells is None:
+        return None, None
+    return (np.asarray(shear, dtype=np.float64).reshape(n, -1),
+            np.asarray(cells, dtype=np.float64).reshape(n, -1))
 
 
 def worst_level(reports: Sequence[WheelReport]) -> str:
@@ -214,6 +241,7 @@ class PassageReporter:
         self.static = np.atleast_1d(np.asarray(static_forces, dtype=np.float64))
         self.speed = model.speed
         self._samples = []       # per chunk: t (m,), x (m, W), shear (m, B), cells (m, C)
+        self._peaks = []         # per chunk: the peak-hold shear and cells, or None
         self._truth = []         # per chunk: x, contact force, flat angle (n, W)
 
     def add(self, record, chunk) -> None:
@@ -225,6 +253,7 @@ class PassageReporter:
                               np.column_stack(wheels) if n else np.empty((0, len(wheels))),
                               shear,
                               np.asarray(chunk.pad_force, dtype=np.float64).reshape(n, -1)))
+        self._peaks.append(chunk_peaks(chunk, n))
         self._truth.append(tuple(record.every_wheel(name).copy()
                                  for name in ('wheel_position', 'contact_force',
                                               'flat_angle')))
@@ -233,14 +262,22 @@ class PassageReporter:
         """Return the report of every wheel of the passage, axle 1 first."""
         t, x, shear, cells = (np.concatenate(parts) for parts in zip(*self._samples))
         x_full, force, angle = (np.concatenate(parts) for parts in zip(*self._truth))
+        peaks = joined_peaks(self._peaks)
         out = []
         for w in range(x.shape[1]):
             truth = dict(speed_mps=self.speed, static_load_n=float(self.static[w]),
                          x_full=x_full[:, w], contact_force_full=force[:, w],
                          flat_angle_full=angle[:, w])
             out.append(wheel_report(w + 1, t, x[:, w], shear, cells, self.site,
-                                    self.thresholds, truth))
+                                    self.thresholds, truth, *peaks))
         return out
+
+
+def joined_peaks(peaks) -> tuple:
+    """Return the chunks' peak-hold values joined, or (None, None) if a chunk had none."""
+    if not peaks or any(shear is None for shear, _ in peaks):
+        return None, None
+    return tuple(np.concatenate(parts) for parts in zip(*peaks))
 
 
 def run_report(params, model, record, static_forces, sample_step: int) -> List[WheelReport]:

@@ -37,7 +37,7 @@ from typing import List, NamedTuple, Optional
 
 import numpy as np
 
-from .report import LEVELS, site_of, wheel_report, WheelReport
+from .report import chunk_peaks, joined_peaks, LEVELS, site_of, wheel_report, WheelReport
 
 #: Axles of every vehicle of a train (the four-axle wagon).
 AXLES_PER_CAR = 4
@@ -142,6 +142,7 @@ class TrainReporter:
         self.n_slots = model.n_wheels
         self._samples = []      # per chunk: t, x (m, W), held (m, W), shear, cells
         self._truth = []        # per chunk: x, contact force, flat angle, held (n, W)
+        self._peaks = []        # per chunk: the peak-hold shear and cells, or None
 
     def add(self, record, slot_map, chunk) -> None:
         """Add one chunk: its ``record`` and ``slot_map`` (one row each), its samples.
@@ -165,6 +166,7 @@ class TrainReporter:
             t, np.column_stack(wheels) if n else np.empty((0, len(wheels))), slot_map[rows],
             np.asarray(chunk.rail_shear_force, dtype=np.float64).reshape(n, -1),
             np.asarray(chunk.pad_force, dtype=np.float64).reshape(n, -1)))
+        self._peaks.append(chunk_peaks(chunk, n))
         self._truth.append(tuple(record.every_wheel(name).copy()
                                  for name in ('wheel_position', 'contact_force',
                                               'flat_angle')) + (slot_map.copy(),))
@@ -184,6 +186,7 @@ class TrainReporter:
     def reports(self) -> TrainReport:
         """Return the report of the train: every wheel, front to back, and the summary."""
         (t, x, held, shear, cells), (x_full, force, angle, held_full) = self._gathered()
+        peaks = joined_peaks(self._peaks)
         wheels = []
         for i, vehicle in enumerate(self.consist.vehicles):
             for a in range(AXLES_PER_CAR):
@@ -193,7 +196,7 @@ class TrainReporter:
                              contact_force_full=_of_wheel(force, held_full, j),
                              flat_angle_full=_of_wheel(angle, held_full, j))
                 report = wheel_report(j + 1, t, _of_wheel(x, held, j), shear, cells,
-                                      self.site, self.thresholds, truth)
+                                      self.site, self.thresholds, truth, *peaks)
                 wheels.append(TrainWheelReport(i + 1, a + 1, vehicle.load,
                                                float(vehicle.axle_flat_lengths_mm[a]),
                                                report))
