@@ -256,6 +256,28 @@ def test_sqlite3_storage(tmp_path, capsys):
     assert 'sqlite3' in text and 'Count: 6' in text
 
 
+def test_a_compressed_bag_holds_the_same_messages(tmp_path, capsys):
+    """--compress: zstd MCAP chunks, read back (by rosbags and by mcap) as the plain bag."""
+    args = ['record', '--quiet', '--duration', '0.02']
+    assert main(args + ['--out', str(tmp_path / 'plain')]) == 0
+    assert main(args + ['--out', str(tmp_path / 'zstd'), '--compress']) == 0
+    plain, packed = bags.read(tmp_path / 'plain'), bags.read(tmp_path / 'zstd')
+    assert plain.keys() == packed.keys()
+    for topic in plain:
+        for name in plain[topic]:
+            np.testing.assert_array_equal(np.asarray(packed[topic][name]),
+                                          np.asarray(plain[topic][name]), err_msg=topic)
+    with open(next((tmp_path / 'zstd').glob('*.mcap')), 'rb') as stream:
+        reader = make_reader(stream, decoder_factories=[DecoderFactory()])
+        chunks = {c.compression for c in reader.get_summary().chunk_indexes}
+        count = sum(1 for _ in reader.iter_decoded_messages())
+    assert chunks == {'zstd'} and count == sum(
+        len(columns['stamp_ns']) for columns in plain.values() if 'stamp_ns' in columns)
+    assert main(args + ['--out', str(tmp_path / 'db'), '--compress', '--storage',
+                        'sqlite3']) == 2
+    assert '--compress' in capsys.readouterr().err and not (tmp_path / 'db').exists()
+
+
 def test_bag_info(bag, capsys, reference):
     samples, ticks = expected_counts(reference)
     assert main(['bag-info', str(bag)]) == 0

@@ -78,17 +78,23 @@ class RawBagWriter:
     :meth:`close` writes metadata.yaml (and MCAP's summary); until then the
     directory holds no metadata.yaml, which is how rosbag2 (and
     :mod:`.reader`) tell an unfinished bag.  :meth:`abort` closes without
-    metadata (for a bag that must not be presented as complete).
+    metadata (for a bag that must not be presented as complete).  With
+    ``compress`` each MCAP chunk is zstd-compressed (rosbag2's storage
+    compression; readers of MCAP decompress it themselves).
     """
 
-    def __init__(self, path, storage: str = 'mcap'):
-        from rosbags.rosbag2 import StoragePlugin, Writer
+    def __init__(self, path, storage: str = 'mcap', compress: bool = False):
+        from rosbags.rosbag2 import CompressionFormat, CompressionMode, StoragePlugin, Writer
         if storage not in STORAGES:
             raise ValueError(f'unknown storage {storage!r}, allowed {", ".join(STORAGES)}')
+        if compress and storage != 'mcap':
+            raise ValueError(f'compression is for the mcap storage, not {storage}')
         self.store = typestore()
         self.storage = storage
         plugin = StoragePlugin.MCAP if storage == 'mcap' else StoragePlugin.SQLITE3
         self._writer = Writer(path, version=9, storage_plugin=plugin)
+        if compress:                # zstd MCAP chunks, as `ros2 bag record` offers
+            self._writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
         self._connections = {}
         self.counts: Dict[str, int] = {}
         self._writer.open()
@@ -145,8 +151,8 @@ class BagWriter:
     """
 
     def __init__(self, path, plan: SamplingPlan, topics: TopicSet, storage: str = 'mcap',
-                 publish_clock: bool = True):
-        self.bag = RawBagWriter(path, storage)
+                 publish_clock: bool = True, compress: bool = False):
+        self.bag = RawBagWriter(path, storage, compress)
         self.store = self.bag.store
         self.storage = storage
         self.counts = self.bag.counts

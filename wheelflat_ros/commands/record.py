@@ -43,6 +43,9 @@ from .place import BagPlace, StopSignals
 def record_command(args) -> int:
     """``wheelflat-sim record``: validate, run the passages, write the bag into DIR."""
     params = resolve_params(args.params, args.set or [])
+    if args.compress and args.storage != 'mcap':
+        raise UsageError(f'--compress: compresses the mcap storage\'s chunks, not '
+                         f'{args.storage}; allowed with --storage mcap')
     passages = parse_count('--passages', args.passages, 1)
     duration = parse_duration(args.duration)
     out = check_out_dir(args.out)
@@ -80,6 +83,7 @@ def record_command(args) -> int:
         with StopSignals() as stop:
             place.prepare()
             writer = BagWriter(out, plan, topic_set(sim.params), storage=args.storage,
+                               compress=args.compress,
                                publish_clock=sim.params['publish_clock'])
             with open(os.path.join(out, 'params.yaml'), 'w', encoding='utf-8') as stream:
                 stream.write(params_yaml(sim.params))
@@ -185,6 +189,8 @@ def add_record(subparsers) -> None:
                         help='record S seconds of simulated time (passages one after another)')
     p.add_argument('--storage', choices=STORAGES, default='mcap',
                    help='storage plugin of the bag (default mcap, as Jazzy)')
+    p.add_argument('--compress', action='store_true',
+                   help='zstd-compress the MCAP chunks (some 9 times smaller; mcap storage only)')
     p.add_argument('--out', metavar='DIR', required=True, help='bag directory to write')
     p.add_argument('--force', action='store_true',
                    help='replace DIR if it holds a bag (never the working directory or a '
