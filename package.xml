@@ -43,6 +43,8 @@
   <exec_depend>python3-pyarrow</exec_depend>
   <!-- the table library docs/DATASETS.md loads the sweep's table with -->
   <exec_depend>python3-pandas</exec_depend>
+  <!-- wheelflat-sim score: the ROC curve and its AUC (analysis/scoring.py) -->
+  <exec_depend>python3-sklearn</exec_depend>
   <!-- for the launch files in launch/ -->
   <exec_depend>launch</exec_depend>
   <exec_depend>launch_ros</exec_depend>

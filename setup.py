@@ -46,7 +46,7 @@ setup(
     # tested ones may change them.  requirements.txt pins the tested set.
     install_requires=['setuptools', 'numpy', 'scipy', 'numba<0.69', 'PyYAML', 'matplotlib',
                       'tqdm', 'rosbags<0.12', 'mcap', 'dask', 'distributed', 'pyarrow', 'pandas',
-                      'rich'],
+                      'rich', 'scikit-learn'],
     zip_safe=True,
     maintainer='The wheelflat_ros Authors',
     maintainer_email='maintainers@wheelflat-ros.invalid',

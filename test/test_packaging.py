@@ -52,6 +52,9 @@ PYTHON_DEPENDS = {
     'dask': ('python3-dask', 'dask'),
     'distributed': ('python3-distributed', 'distributed'),
     'pyarrow': ('python3-pyarrow', 'pyarrow'),
+    # wheelflat-sim score (wheelflat_ros/analysis/scoring.py): the tables, the ROC curve
+    'pandas': ('python3-pandas', 'pandas'),
+    'sklearn': ('python3-sklearn', 'scikit-learn'),
 }
 
 
