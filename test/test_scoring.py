@@ -231,12 +231,28 @@ def test_match_refuses_a_wheel_of_the_other_split():
         scoring.match(wheels, pd.concat([detections, extra]), 'test')
 
 
+def test_match_takes_the_detections_score_over_a_column_of_the_wheels():
+    wheels = hand_wheels().assign(score=-1.0, flatted=False)
+    matched = scoring.match(wheels, hand_scores(wheels), 'test')
+    assert matched['score'].tolist() == hand_scores(wheels)['score'].tolist()
+    assert matched['flatted'].sum() == len(FLATTED)
+
+
+def test_match_refuses_a_detections_table_that_gives_a_wheel_twice():
+    wheels = hand_wheels()
+    detections = hand_scores(wheels)
+    with pytest.raises(scoring.ScoringError, match='give train 1 car 1 axle 3 twice'):
+        scoring.match(wheels, pd.concat([detections, detections.iloc[[2]]]), 'test')
+
+
 def test_read_detections_keeps_the_lines_and_ignores_other_columns(tmp_path):
     path = tmp_path / 'd.csv'
     path.write_text('axle,train,car,score,note\n1,5,2,0.5,x\n2, 5,2,1e3,\n')
     d = scoring.read_detections(str(path))
     assert d['train'].tolist() == [5, 5] and d['score'].tolist() == [0.5, 1000.0]
     assert d['line'].tolist() == [2, 3] and 'note' not in d
+    path.write_bytes(b'\xef\xbb\xbftrain,car,axle,score\n1,1,1,2.5\n')    # a byte-order mark
+    assert scoring.read_detections(str(path))['train'].tolist() == [1]
 
 
 # -- the command ---------------------------------------------------------------

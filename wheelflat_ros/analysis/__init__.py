@@ -12,4 +12,4 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Summaries, time-series files and plots of one offline run (no ROS here)."""
+"""Summaries, time-series files and plots of one offline run; a detector's scores (no ROS)."""

@@ -114,7 +114,8 @@ def read_detections(path: str) -> pd.DataFrame:
     """
     where = f'detections {path!r}'
     try:
-        raw = pd.read_csv(path, dtype=str, keep_default_na=False, skipinitialspace=True)
+        raw = pd.read_csv(path, dtype=str, keep_default_na=False, skipinitialspace=True,
+                          encoding='utf-8-sig')      # a spreadsheet's byte-order mark too
     except (OSError, UnicodeDecodeError, pd.errors.ParserError,
             pd.errors.EmptyDataError) as exc:
         why = getattr(exc, 'strerror', None) or str(exc).strip() or type(exc).__name__
@@ -219,7 +220,8 @@ def match(wheels: pd.DataFrame, detections: pd.DataFrame, split: str = 'test') -
     ``split`` is test, train or all.  Every detection must be of a wheel of
     the split and every wheel of the split must have one; otherwise
     ScoringError names how many do not, and the first (by train, car,
-    axle).  ``flatted`` is ``flat_length_mm > 0``.
+    axle).  ``flatted`` is ``flat_length_mm > 0``; columns of the wheel
+    table named score, line or flatted give way to the detections'.
     """
     if split not in SPLIT_CHOICES:
         raise ScoringError(f"split {split!r}: allowed one of {', '.join(SPLIT_CHOICES)}")
@@ -229,9 +231,15 @@ def match(wheels: pd.DataFrame, detections: pd.DataFrame, split: str = 'test') -
     if chosen.empty:
         raise ScoringError(f'{name} has no wheel')
     key = list(WHEEL_KEY)
+    missing = [c for c in DETECTION_COLUMNS if c not in detections.columns]
+    if missing:
+        raise ScoringError(f"the detections have no column {', '.join(missing)}")
+    twice = detections.duplicated(key)
+    if twice.any():
+        raise ScoringError(f'the detections give {_wheel(detections[twice].iloc[0])} twice')
     scores = detections[key + ['score'] + (['line'] if 'line' in detections else [])]
-    joined = chosen.merge(scores, on=key, how='outer', indicator=True, sort=True,
-                          validate='one_to_one')
+    chosen = chosen.drop(columns=[c for c in ('score', 'line', 'flatted') if c in chosen])
+    joined = chosen.merge(scores, on=key, how='outer', indicator=True, sort=True)
     stray = joined[joined['_merge'] == 'right_only']
     if not stray.empty:
         first = stray.iloc[0]
