@@ -24,6 +24,7 @@ count.
 
 import json
 import os
+import re
 import subprocess
 import sys
 
@@ -427,3 +428,38 @@ def test_figures_of_one_class_are_drawn(tmp_path):
     matched = scoring.match(wheels, detections, 'test')
     names = scoring.write_figures(matched, scoring.score_table(matched), str(tmp_path))
     assert sorted(names) == sorted(os.listdir(tmp_path)) == ['detection_rate.png', 'roc.png']
+
+
+# -- docs/BENCHMARK.md -----------------------------------------------------------
+
+def benchmark_section():
+    with open(os.path.join(ROOT, 'docs', 'BENCHMARK.md'), encoding='utf-8') as stream:
+        text = stream.read()
+    return text.split('\n## Scoring a detector\n', 1)[1].split('\n## ', 1)[0]
+
+
+def test_the_documented_snippet_runs(tmp_path):
+    """The pandas code of BENCHMARK.md runs, in a fresh interpreter, on a synthetic dataset."""
+    wheels = hand_wheels()
+    wheels['report_peak_load_kN'] = (100.0 + 3.0 * wheels['flat_length_mm']).astype(object)
+    wheels.loc[wheels.index[5], 'report_peak_load_kN'] = None      # a wheel not measured
+    write_dataset(tmp_path / 'results' / 'benchmark', wheels)
+    snippets = re.findall(r'```python\n(.*?)```', benchmark_section(), flags=re.S)
+    assert len(snippets) == 1
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(
+        [ROOT] + [p for p in os.environ.get('PYTHONPATH', '').split(os.pathsep) if p]))
+    done = subprocess.run([sys.executable, '-c', snippets[0]], cwd=str(tmp_path), env=env,
+                          capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert 'AUC 1.0 threshold 130.0 detection rate 1.0' in done.stdout
+    assert '60-100' in done.stdout and '130-160' in done.stdout
+
+
+def test_the_documented_keys_are_the_summarys():
+    """Every key of score.json is in BENCHMARK.md's table of keys, and no other."""
+    table = benchmark_section().split('with these keys:', 1)[1].split('\n\n', 2)[1]
+    documented = set()
+    for line in table.splitlines()[2:]:
+        documented |= set(re.findall(r'`(\w+)`', line.split('|')[1]))
+    s = scored(hand_wheels(), lambda w: w['flat_length_mm'])
+    assert documented == set(s) | {'dataset', 'detections', 'split'}
