@@ -94,7 +94,8 @@ def _locked(out: str, path: str, spec) -> store.SweepLock:
     return lock
 
 
-def _engine(args):
+def engine_of(args):
+    """Return the engine of --workers N (0: this process) or --scheduler ADDRESS."""
     if args.scheduler:
         return DaskEngine(address=args.scheduler, timeout_s=CONNECT_TIMEOUT_S)
     workers = parse_count('--workers', args.workers, 0, default=os.cpu_count() or 1)
@@ -132,7 +133,7 @@ def _sweep(args) -> int:
         base = cases[0]
     fixed = {k: v for k, v in store.base_of(base).items() if k not in grid}
     spec = store.describe(grid, fixed, passages, args.bags, len(cases))
-    engine = _engine(args)
+    engine = engine_of(args)
     made = not os.path.isdir(out)
     lock = _locked(out, args.out, spec)
     try:
@@ -146,18 +147,21 @@ def _sweep(args) -> int:
                 pass
 
 
-def _run(args, out, spec, grid, cases, passages, engine) -> int:
-    """Run the cases not finished in DIR (locked), rebuild the table; return the status."""
-    where = store.SweepDir(out)
+def say(text: str) -> None:
+    """Print one line of the command's own on stderr."""
+    print(f'{PROG}: {text}', file=sys.stderr)
+
+
+def run_on_engine(args, engine, todo, prepare, unit: str, desc: str):
+    """Run the tasks ``todo`` on ``engine`` with a progress bar; return (counts, interrupted).
+
+    ``prepare()`` runs once the engine is up (the directory's files, the
+    first line of output).  The kernels are compiled here first when the
+    workers are local.  ``args``: ``scheduler`` and ``quiet``.  A case
+    lost by the engine is said on stderr; SIGINT or SIGTERM (as
+    KeyboardInterrupt) cancels what has not run.
+    """
     quiet = args.quiet or not getattr(sys.stderr, 'isatty', lambda: False)()
-
-    def say(text):
-        print(f'{PROG}: {text}', file=sys.stderr)
-
-    began = time.perf_counter()
-    done = where.finished()
-    todo = [(out, cid, params, passages, args.bags) for cid, params in cases if cid not in done]
-    skipped = len(cases) - len(todo)
     if todo and not args.scheduler:
         warm_kernels(todo[0][2], say)       # compile here once, before the workers start
     try:
@@ -170,16 +174,13 @@ def _run(args, out, spec, grid, cases, passages, engine) -> int:
     counts = {'ok': 0, 'failed': 0, 'lost': 0, 'existed': 0}
     interrupted = False
     try:
-        where.create(spec)
-        where.clean()
-        print(f"{'cases':<24}{len(cases)}: {len(todo)} to run, {skipped} skipped "
-              f'(finished before), on {engine.description}')
+        prepare()
         sys.stdout.flush()
         if todo and args.scheduler and engine.idle():
             say(f'the scheduler at {args.scheduler} has no worker yet; the cases wait for one '
                 '(start `dask worker ADDRESS`)')
         from tqdm import tqdm
-        bar = tqdm(total=len(todo), unit='case', desc='sweep', file=sys.stderr,
+        bar = tqdm(total=len(todo), unit=unit, desc=desc, file=sys.stderr,
                    disable=quiet, dynamic_ncols=True)
         try:
             for result in engine.run(todo):
@@ -198,6 +199,24 @@ def _run(args, out, spec, grid, cases, passages, engine) -> int:
             engine.__exit__(None, None, None)
         except KeyboardInterrupt:
             interrupted = True
+    return counts, interrupted
+
+
+def _run(args, out, spec, grid, cases, passages, engine) -> int:
+    """Run the cases not finished in DIR (locked), rebuild the table; return the status."""
+    where = store.SweepDir(out)
+    began = time.perf_counter()
+    done = where.finished()
+    todo = [(out, cid, params, passages, args.bags) for cid, params in cases if cid not in done]
+    skipped = len(cases) - len(todo)
+
+    def prepare():
+        where.create(spec)
+        where.clean()
+        print(f"{'cases':<24}{len(cases)}: {len(todo)} to run, {skipped} skipped "
+              f'(finished before), on {engine.description}')
+
+    counts, interrupted = run_on_engine(args, engine, todo, prepare, 'case', 'sweep')
     # an interrupt can land between a case's temporary directory and its
     # rename (or before the case's own clean-up): nothing is writing now
     where.clean()

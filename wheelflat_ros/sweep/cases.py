@@ -160,8 +160,10 @@ def run_passages_with_bag(params: Mapping[str, Any], passages: int, bag_dir: str
 
 
 def run_case(root: str, cid: str, params: Dict[str, Any], passages: int,
-             bags: bool) -> Dict[str, Any]:
+             bags: bool, compress: bool = False) -> Dict[str, Any]:
     """Run case ``cid`` and write ``root/cases/<cid>/``; return its status.
+
+    ``compress``: a train case's bag in zstd MCAP chunks (``record --compress``).
 
     Returns ``{'case_id', 'status' ('ok', 'failed' or 'existed'), 'error',
     'wall_s'}``; raises only if the case directory cannot be written.
@@ -177,7 +179,7 @@ def run_case(root: str, cid: str, params: Dict[str, Any], passages: int,
         try:
             if params.get('vehicle_model') == 'train':
                 from .trains import run_trains
-                summaries, angles = run_trains(params, passages, bag)
+                summaries, angles = run_trains(params, passages, bag, compress)
             elif bags:
                 summaries, angles = run_passages_with_bag(params, passages, bag)
             else:

@@ -39,7 +39,7 @@ from ..compute.scheduler import connect, CONNECT_TIMEOUT_S, EngineError
 __all__ = ['CONNECT_TIMEOUT_S', 'DaskEngine', 'EngineError', 'SerialEngine', 'kernels_cached',
            'warm_kernels']
 
-Task = Tuple[str, str, dict, int, bool]     # root, case id, params, passages, bags
+Task = Tuple[str, str, dict, int, bool]     # root, case id, params, passages, bags[, compress]
 
 
 def kernels_cached() -> bool:

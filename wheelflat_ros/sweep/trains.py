@@ -113,12 +113,13 @@ def train_summary(train, passage, report, truth: PassageTruth, instrumented,
     }
 
 
-def run_trains(params: Mapping[str, Any], trains: int,
-               bag_dir: Optional[str] = None) -> Tuple[List[dict], List[List[float]]]:
+def run_trains(params: Mapping[str, Any], trains: int, bag_dir: Optional[str] = None,
+               compress: bool = False) -> Tuple[List[dict], List[List[float]]]:
     """Run a case's first ``trains`` trains; return their summaries and flat angles [deg].
 
     With ``bag_dir`` the day (trains and quiet track) is written there as
-    ``wheelflat-sim record`` writes it; a failure aborts the bag and raises.
+    ``wheelflat-sim record`` writes it (``compress``: in zstd MCAP chunks);
+    a failure aborts the bag and raises.
     """
     from ..bags.record import record_plan
     from ..bags.writer import BagWriter
@@ -129,8 +130,8 @@ def run_trains(params: Mapping[str, Any], trains: int,
     p = day.params
     plan = record_plan(p)
     instrumented = list(p['instrumented_sleepers'])
-    writer = (BagWriter(bag_dir, plan, topic_set(p), publish_clock=p['publish_clock'])
-              if bag_dir else None)
+    writer = (BagWriter(bag_dir, plan, topic_set(p), publish_clock=p['publish_clock'],
+                        compress=compress) if bag_dir else None)
     state: Dict[str, Any] = {}
     summaries: List[dict] = []
     angles: List[List[float]] = []
