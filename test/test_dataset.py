@@ -14,14 +14,18 @@
 
 """The detector benchmark's dataset: ``wheelflat-sim dataset`` with the small preset.
 
-The small preset runs once in this process (4 trains); its tables are
+The small preset runs once in this process (6 trains); its tables are
 checked against the train files it wrote and against the draws, its split
-by train, a rerun resumes and a larger one extends it; bad input is one
-line with nothing written.
+by train, the baseline detectors score it and the scorer takes their
+detections, a rerun resumes and a larger one extends it (on a copy); bad
+input is one line with nothing written.
 """
 
 import json
+import shutil
 
+import numpy as np
+import pandas as pd
 import pyarrow.parquet as pq
 import pytest
 
@@ -39,6 +43,12 @@ def small(tmp_path_factory):
     out = tmp_path_factory.mktemp('dataset') / 'small'
     assert main(['dataset', '--out', str(out), '--workers', '0', '--quiet']) == 0
     return out
+
+
+@pytest.fixture
+def original(small):
+    """The small dataset, for a test that copies it before it changes it."""
+    return small
 
 
 def _rows(path):
@@ -79,7 +89,7 @@ def test_the_labels_are_the_draws(small):
         lead = round(train.params['first_train_delay_s'] / 5e-5)
         assert row['sample_phase'] == pytest.approx((lead % step) / step)
     spec = ds.read_spec(str(small))
-    assert spec['format'] == ds.FORMAT and spec['seed'] == 1 and spec['trains'] == 4
+    assert spec['format'] == ds.FORMAT and spec['seed'] == 1 and spec['trains'] == 6
     assert spec['preset']['name'] == 'small'
 
 
@@ -109,18 +119,58 @@ def test_each_train_has_its_compressed_bag_with_its_report(small):
         assert case['train'] == 0 and case['report']['level'] == train['report_level']
 
 
-def test_a_rerun_resumes_and_more_trains_extend(small, tmp_path, capsys):
-    """The same command runs nothing; --trains 5 runs one more, the first four unchanged."""
+def test_wild_scores_each_wheel_by_the_site_report_s_peak(small, tmp_path):
+    """detect --detector wild: every wheel once, its score the report's peak load [kN]."""
+    out = tmp_path / 'wild.csv'
+    assert main(['detect', str(small), '--detector', 'wild', '--out', str(out)]) == 0
+    got = pd.read_csv(out)
+    wheels = pd.read_parquet(small / ds.WHEEL_TABLE)
+    assert list(got.columns) == ['train', 'car', 'axle', 'score'] and len(got) == len(wheels)
+    both = got.merge(wheels, on=['train', 'car', 'axle'], validate='one_to_one')
+    np.testing.assert_allclose(both['score'], both['report_peak_load_kN'], rtol=1e-8)
+
+
+def test_accel_outlier_scores_every_wheel_and_the_scorer_takes_it(small, tmp_path, capsys):
+    """detect --detector accel-outlier, then score: a finite score per wheel, the test split."""
+    out = tmp_path / 'accel.csv'
+    assert main(['detect', str(small), '--detector', 'accel-outlier', '--out', str(out),
+                 '--workers', '2']) == 0
+    got = pd.read_csv(out)
+    assert len(got) == len(pd.read_parquet(small / ds.WHEEL_TABLE))
+    assert np.all(np.isfinite(got['score'])) and np.all(got['score'] >= 0.0)
+    capsys.readouterr()
+    assert main(['score', str(small), str(out), '--json']) == 0
+    summary = json.loads(capsys.readouterr().out)
+    test_wheels = sum(1 for w in _rows(small / ds.WHEEL_TABLE) if w['split'] == 'test')
+    assert summary['wheels'] == test_wheels
+
+
+@pytest.mark.parametrize('argv, named', [
+    (['/nonexistent/dataset', '--detector', 'wild', '--out', 'x.csv'], '/nonexistent'),
+    (['DIR', '--detector', 'nope', '--out', 'x.csv'], 'nope'),
+    (['DIR', '--detector', 'wild', '--out', '/nonexistent/dir/x.csv'], '--out'),
+])
+def test_detect_refuses_bad_input_in_one_line(small, capsys, argv, named):
+    argv = [str(small) if a == 'DIR' else a for a in argv]
+    assert main(['detect'] + argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith(PREFIX) and named in err and '\n' not in err
+
+
+def test_a_rerun_resumes_and_more_trains_extend(original, tmp_path, capsys):
+    """The same command runs nothing; --trains 7 runs one more, the first six unchanged."""
+    small = tmp_path / 'copy'
+    shutil.copytree(original, small, symlinks=True)
     before = _rows(small / ds.WHEEL_TABLE)
     assert main(['dataset', '--out', str(small), '--workers', '0', '--quiet']) == 0
-    assert '0 to run, 4 finished before' in capsys.readouterr().out
+    assert '0 to run, 6 finished before' in capsys.readouterr().out
     assert main(['dataset', '--out', str(small), '--workers', '0', '--quiet',
-                 '--trains', '5']) == 0
-    assert '1 to run, 4 finished before' in capsys.readouterr().out
+                 '--trains', '7']) == 0
+    assert '1 to run, 6 finished before' in capsys.readouterr().out
     after = _rows(small / ds.WHEEL_TABLE)
-    assert after[:len(before)] == before and {w['train'] for w in after} == set(range(5))
-    for argv, named in ((['--trains', '3'], '--trains 5'), (['--seed', '2'], 'seed'),
-                        (['--preset', 'standard', '--trains', '5'], 'preset')):
+    assert after[:len(before)] == before and {w['train'] for w in after} == set(range(7))
+    for argv, named in ((['--trains', '3'], '--trains 7'), (['--seed', '2'], 'seed'),
+                        (['--preset', 'standard', '--trains', '7'], 'preset')):
         assert main(['dataset', '--out', str(small), '--workers', '0'] + argv) == 2
         err = capsys.readouterr().err.strip()
         assert err.startswith(PREFIX) and named in err and '\n' not in err
@@ -153,3 +203,27 @@ def test_the_draws_of_more_trains_begin_with_those_of_fewer():
     """Train i is drawn from (seed, i) alone: a larger dataset extends a smaller one."""
     assert draw_trains(PRESETS['standard'], 3, 5) == draw_trains(PRESETS['standard'], 3, 9)[:5]
     assert draw_trains(PRESETS['standard'], 3, 5) != draw_trains(PRESETS['standard'], 4, 5)
+
+
+def test_the_autoregressive_features_recover_a_known_process():
+    """accel_features: the AR coefficients of z_t = 0.5 z_t-1 - 0.3 z_t-2 + e, within 0.03.
+
+    20 000 samples: the least-squares estimates' standard error is about
+    1/sqrt(n) = 0.007, so 0.03 is four of them.  An impulse train added to
+    the same noise raises the crest factor and the kurtosis.
+    """
+    from wheelflat_ros.benchmark.detectors import accel_features, FEATURES
+    rng = np.random.default_rng(3)
+    e = rng.standard_normal(20_000)
+    z = np.zeros_like(e)
+    for t in range(2, z.size):
+        z[t] = 0.5 * z[t - 1] - 0.3 * z[t - 2] + e[t]
+    f = dict(zip(FEATURES, accel_features(100.0 * z, 80.0)))
+    assert [f['ar_1'], f['ar_2'], f['ar_3'], f['ar_4']] == pytest.approx(
+        [0.5, -0.3, 0.0, 0.0], abs=0.03)
+    assert f['log_speed'] == pytest.approx(np.log(80.0))
+    struck = 100.0 * z.copy()
+    struck[::2000] += 3000.0
+    g = dict(zip(FEATURES, accel_features(struck, 80.0)))
+    assert g['log_crest'] > f['log_crest'] + 1.0 and g['log_kurtosis'] > f['log_kurtosis'] + 1.0
+    assert np.all(np.isnan(accel_features(z[:10], 80.0)))      # too short: no features

@@ -222,14 +222,16 @@ def test_the_split_filter():
     assert by(train, 'by_flat_length', 'bin')['40-60']['wheels'] == 8
 
 
-def test_match_refuses_a_wheel_of_the_other_split():
+def test_match_leaves_out_the_wheels_of_the_other_split():
+    """A detector scores every wheel: the training split's detections are not scored."""
     wheels = hand_wheels()
     detections = hand_scores(wheels)
     extra = pd.DataFrame({'train': [TRAIN_SPLIT_TRAINS[0]], 'car': [1], 'axle': [2],
                           'score': [1.0]})
-    with pytest.raises(scoring.ScoringError, match=r"1 detection of no wheel of split 'test'.*"
-                       r"train 101 car 1 axle 2.*in split 'train'"):
-        scoring.match(wheels, pd.concat([detections, extra]), 'test')
+    alone = scoring.match(wheels, detections, 'test')
+    more = scoring.match(wheels, pd.concat([detections, extra]), 'test')
+    pd.testing.assert_frame_equal(more, alone)
+    assert TRAIN_SPLIT_TRAINS[0] not in set(more['train'])
 
 
 def test_match_takes_the_detections_score_over_a_column_of_the_wheels():
@@ -285,9 +287,6 @@ def bad_detections(tmp_path, wheels, kind):
         extra = pd.DataFrame({'train': [77, 78], 'car': [1, 1], 'axle': [3, 3],
                               'score': [1.0, 2.0]})
         return write_csv(path, pd.concat([d, extra]))
-    if kind == 'train_split_wheel':
-        extra = pd.DataFrame({'train': [102], 'car': [2], 'axle': [1], 'score': [1.0]})
-        return write_csv(path, pd.concat([d, extra]))
     if kind == 'missing_wheel':
         return write_csv(path, d.drop(index=d.index[[10, 11, 12]]))
     if kind == 'duplicate':
@@ -306,9 +305,8 @@ BAD_DETECTIONS = [
     ('inf_score', "line 6: score 'inf' is not a finite number"),
     ('text_score', "line 6: score 'high' is not a finite number"),
     ('float_train', "line 5: train '1.5' is not a whole number"),
-    ('unknown_wheel', "2 detections of no wheel of split 'test' of the dataset: the first is "
+    ('unknown_wheel', '2 detections of no wheel of the dataset: the first is '
                       'train 77 car 1 axle 3'),
-    ('train_split_wheel', "train 102 car 2 axle 1 (line 209), which is in split 'train'"),
     ('missing_wheel', "3 wheels of split 'test' of the dataset have no detection: the first is "
                       'train 1 car 3 axle 3'),
     ('duplicate', 'train 1 car 2 axle 1 is given twice (lines 6, 209)'),

@@ -218,9 +218,10 @@ def match(wheels: pd.DataFrame, detections: pd.DataFrame, split: str = 'test') -
     """Return the wheels of ``split`` with their detection's score and ``flatted``.
 
     ``split`` is test, train or all.  Every detection must be of a wheel of
-    the split and every wheel of the split must have one; otherwise
-    ScoringError names how many do not, and the first (by train, car,
-    axle).  ``flatted`` is ``flat_length_mm > 0``; columns of the wheel
+    the dataset (those of the other split are left out: a detector scores
+    every wheel, its training split's too) and every wheel of the split
+    must have one; otherwise ScoringError names how many do not, and the
+    first (by train, car, axle).  ``flatted`` is ``flat_length_mm > 0``; columns of the wheel
     table named score, line or flatted give way to the detections'.
     """
     if split not in SPLIT_CHOICES:
@@ -239,17 +240,15 @@ def match(wheels: pd.DataFrame, detections: pd.DataFrame, split: str = 'test') -
         raise ScoringError(f'the detections give {_wheel(detections[twice].iloc[0])} twice')
     scores = detections[key + ['score'] + (['line'] if 'line' in detections else [])]
     chosen = chosen.drop(columns=[c for c in ('score', 'line', 'flatted') if c in chosen])
-    joined = chosen.merge(scores, on=key, how='outer', indicator=True, sort=True)
-    stray = joined[joined['_merge'] == 'right_only']
+    known = scores.merge(wheels[key], on=key, how='left', indicator=True, sort=True)
+    stray = known[known['_merge'] == 'left_only']
     if not stray.empty:
         first = stray.iloc[0]
-        other = wheels[(wheels[key] == first[key]).all(axis=1)]
-        where = (f", which is in split {other['split'].iloc[0]!r}" if not other.empty
-                 else ', which is not in the dataset')
         line = f" (line {int(first['line'])})" if 'line' in stray else ''
         count = len(stray)
         raise ScoringError(f"{count} detection{'s' if count > 1 else ''} of no wheel of "
-                           f'{name}: the first is {_wheel(first)}{line}{where}')
+                           f'the dataset: the first is {_wheel(first)}{line}')
+    joined = chosen.merge(scores, on=key, how='left', indicator=True, sort=True)
     unscored = joined[joined['_merge'] == 'left_only']
     if not unscored.empty:
         count = len(unscored)

@@ -34,6 +34,8 @@ case is never run again), a failing train recorded and the others run.
 """
 
 import datetime
+import hashlib
+import json
 import os
 from dataclasses import asdict, dataclass
 from typing import Any, Dict, List, Mapping, Optional, Sequence
@@ -78,6 +80,20 @@ def train_path(root: str, index: int) -> str:
     return os.path.join(os.path.abspath(root), TRAINS, f'train_{index:05d}.yaml')
 
 
+def drawn_case_id(preset: Preset, seed: int, drawn: DrawnTrain) -> str:
+    """Return a train's case id: 16 hex digits of the SHA-256 of what was drawn for it.
+
+    Of the draw alone (the preset, the seed, the train's consist and
+    parameters), not of the resolved parameters: a dataset moved to
+    another directory, or read by a version of the package with more
+    parameters, still finds its finished trains.
+    """
+    text = json.dumps({'format': FORMAT, 'preset': asdict(preset), 'seed': int(seed),
+                       'train': drawn.index, 'vehicles': list(drawn.vehicles),
+                       'params': drawn.params}, sort_keys=True)
+    return hashlib.sha256(text.encode('utf-8')).hexdigest()[:16]
+
+
 def plan(root: str, preset: Preset, seed: int, count: int) -> List[PlannedTrain]:
     """Return the first ``count`` trains of the dataset with their cases' parameters.
 
@@ -88,7 +104,7 @@ def plan(root: str, preset: Preset, seed: int, count: int) -> List[PlannedTrain]
         path = train_path(root, drawn.index)
         values = dict(drawn.params, vehicle_model='train', train_file=path)
         params = schema.resolve(values)
-        out.append(PlannedTrain(drawn, path, params, store.case_id(params, 1)))
+        out.append(PlannedTrain(drawn, path, params, drawn_case_id(preset, seed, drawn)))
     return out
 
 

@@ -82,11 +82,11 @@ class Preset:
 
 
 PRESETS: Dict[str, Preset] = {
-    'small': Preset('small', trains=4, wagons=(1, 2), speed_kmh=(40.0, 160.0),
-                    loaded_probability=0.6, flat_probability=0.2,
+    'small': Preset('small', trains=6, wagons=(1, 2), speed_kmh=(40.0, 160.0),
+                    loaded_probability=0.6, flat_probability=0.15,
                     flat_length_mm=(1.0, 100.0), sample_rates_hz=(2000.0,),
-                    test_fraction=0.5, headway_s=0.1),
-    'standard': Preset('standard', trains=1000, wagons=(2, 5), speed_kmh=(40.0, 160.0),
+                    test_fraction=0.35, headway_s=0.1),
+    'standard': Preset('standard', trains=800, wagons=(2, 5), speed_kmh=(40.0, 160.0),
                        loaded_probability=0.6, flat_probability=0.08,
                        flat_length_mm=(1.0, 100.0), sample_rates_hz=(2000.0,),
                        test_fraction=0.3, headway_s=0.1),
