@@ -12,7 +12,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.wheelflat_ros-installed
 COLCON_WS := build-colcon
 
-.PHONY: help venv run paper test test-quick bench bench-node params colcon clean distclean
+.PHONY: help venv run paper test test-quick bench bench-node benchmark params colcon clean distclean
 
 help:
 	@echo 'make run         set up .venv if needed, start the node track_sim with the defaults (Ctrl-C stops)'
@@ -21,6 +21,7 @@ help:
 	@echo 'make test-quick  the tests without the slow paper-length runs'
 	@echo 'make bench       time the solver (wheelflat-sim bench)'
 	@echo 'make bench-node  time the ROS node (tools/bench_node.py)'
+	@echo 'make benchmark   the detector benchmark: the standard dataset (about an hour), the baselines scored, docs/BENCHMARK.md'"'"'s tables'
 	@echo 'make params      regenerate config/params.yaml and docs/PARAMETERS.md from the schema'
 	@echo 'make colcon      colcon-build the package into $(COLCON_WS)/ (manual check)'
 	@echo 'make clean       remove build outputs and caches; make distclean also .venv, results'
@@ -65,6 +66,19 @@ bench: venv
 
 bench-node: venv
 	$(PY) tools/bench_node.py
+
+# The detector benchmark (docs/BENCHMARK.md): the standard dataset (resumes
+# if interrupted), each baseline's detections and score, the doc's tables.
+BENCHMARK_DIR := results/benchmark
+benchmark: venv
+	$(VENV)/bin/wheelflat-sim dataset --preset standard --out $(BENCHMARK_DIR)
+	for d in wild accel-outlier; do \
+	  $(VENV)/bin/wheelflat-sim detect $(BENCHMARK_DIR) --detector $$d \
+	    --out $(BENCHMARK_DIR)/detections-$$d.csv && \
+	  $(VENV)/bin/wheelflat-sim score $(BENCHMARK_DIR) $(BENCHMARK_DIR)/detections-$$d.csv \
+	    --out $(BENCHMARK_DIR)/scores/$$d $$( [ $$d = wild ] && echo --thresholds ) || exit 1; \
+	done
+	$(PY) tools/benchmark_report.py $(BENCHMARK_DIR)
 
 params: venv
 	$(PY) -c 'from wheelflat_ros import schema; print(schema.to_yaml(project=True), end="")' > config/params.yaml.tmp

@@ -22,6 +22,7 @@ input is one line with nothing written.
 """
 
 import json
+import pathlib
 import shutil
 
 import numpy as np
@@ -47,7 +48,7 @@ def small(tmp_path_factory):
 
 @pytest.fixture
 def original(small):
-    """The small dataset, for a test that copies it before it changes it."""
+    """Return the small dataset, for a test that copies it before it changes it."""
     return small
 
 
@@ -120,7 +121,7 @@ def test_each_train_has_its_compressed_bag_with_its_report(small):
 
 
 def test_wild_scores_each_wheel_by_the_site_report_s_peak(small, tmp_path):
-    """detect --detector wild: every wheel once, its score the report's peak load [kN]."""
+    """The wild detector scores every wheel once, by the report's peak load [kN]."""
     out = tmp_path / 'wild.csv'
     assert main(['detect', str(small), '--detector', 'wild', '--out', str(out)]) == 0
     got = pd.read_csv(out)
@@ -131,7 +132,7 @@ def test_wild_scores_each_wheel_by_the_site_report_s_peak(small, tmp_path):
 
 
 def test_accel_outlier_scores_every_wheel_and_the_scorer_takes_it(small, tmp_path, capsys):
-    """detect --detector accel-outlier, then score: a finite score per wheel, the test split."""
+    """The accel-outlier detector, then score: a finite score per wheel, the test split."""
     out = tmp_path / 'accel.csv'
     assert main(['detect', str(small), '--detector', 'accel-outlier', '--out', str(out),
                  '--workers', '2']) == 0
@@ -227,3 +228,25 @@ def test_the_autoregressive_features_recover_a_known_process():
     g = dict(zip(FEATURES, accel_features(struck, 80.0)))
     assert g['log_crest'] > f['log_crest'] + 1.0 and g['log_kurtosis'] > f['log_kurtosis'] + 1.0
     assert np.all(np.isnan(accel_features(z[:10], 80.0)))      # too short: no features
+
+
+def test_the_benchmark_tables_are_written_from_a_scored_dataset(small, tmp_path):
+    """tools/benchmark_report.py fills docs/BENCHMARK.md's regions from the scores (a copy)."""
+    import subprocess
+    import sys
+    root = pathlib.Path(__file__).resolve().parents[1]
+    for name in ('wild', 'accel-outlier'):
+        csv = tmp_path / f'{name}.csv'
+        assert main(['detect', str(small), '--detector', name, '--out', str(csv)]) == 0
+        assert main(['score', str(small), str(csv), '--split', 'all', '--out',
+                     str(small / 'scores' / name)]) == 0
+    doc = tmp_path / 'BENCHMARK.md'
+    shutil.copy(root / 'docs' / 'BENCHMARK.md', doc)
+    subprocess.run([sys.executable, str(root / 'tools' / 'benchmark_report.py'), str(small),
+                    '--doc', str(doc)], check=True, capture_output=True)
+    text = doc.read_text()
+    wild = json.loads((small / 'scores' / 'wild' / 'score.json').read_text())
+    assert f"| `wild` | {wild['roc_auc']:.3f} |" in text
+    trains = len(_rows(small / ds.TRAIN_TABLE))
+    assert '| trains | ' in text and f' | {trains} |\n' in text
+    assert text.count('(run `make benchmark` to fill this table)') == 0

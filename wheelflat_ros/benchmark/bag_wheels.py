@@ -48,20 +48,26 @@ def _slot_topics(slots: int) -> list:
 
 
 def read_train_bag(bag_dir: str, accelerometers: int, slots: int = 12,
-                   gravity_mps2: float = 9.81) -> TrainBag:
+                   gravity_mps2: float = None) -> TrainBag:
     """Read a train's bag (``wheelflat-sim dataset``'s or ``record``'s) into a :class:`TrainBag`.
 
     ``accelerometers``: how many ``track/rail_accel_k`` topics the site has;
-    ``slots``: the model's wheel slots (12 on the default section).
+    ``slots``: the model's wheel slots (12 on the default section);
+    ``gravity_mps2``: what the accelerometers read at rest (the schema's
+    default if None).
     """
+    if gravity_mps2 is None:
+        from .. import schema
+        gravity_mps2 = schema.defaults()['gravity_mps2']
     accel_topics = ['/' + t for t in rail_accel_topics(accelerometers)]
     state = _slot_topics(slots)
     data = read(bag_dir, topics=['/train/wheel_slots', '/track/shear_bridges',
                                  '/track/sleepers'] + state + accel_topics)
     site = data['/track/shear_bridges']
     stamps = np.asarray(site['stamp_ns'], dtype=np.int64)
-    accel = np.column_stack([np.asarray(data[t]['linear_acceleration'])[:, 2] - gravity_mps2
-                             for t in accel_topics]) if accel_topics else np.empty((stamps.size, 0))
+    accel = (np.column_stack([np.asarray(data[t]['linear_acceleration'])[:, 2] - gravity_mps2
+                              for t in accel_topics])
+             if accel_topics else np.empty((stamps.size, 0)))
     labels = data['/train/wheel_slots']
     wheel_stamps = np.asarray(labels['stamp_ns'], dtype=np.int64)
     rows = np.searchsorted(stamps, wheel_stamps)

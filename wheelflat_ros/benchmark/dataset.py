@@ -155,7 +155,8 @@ def write_spec(root: str, spec: Mapping[str, Any]) -> None:
     old = read_spec(root)
     if old is not None:
         spec = dict(old, trains=spec['trains'])
-    head = '# A wheelflat_ros detector-benchmark dataset (wheelflat-sim dataset; docs/BENCHMARK.md)\n'
+    head = ('# A wheelflat_ros detector-benchmark dataset (wheelflat-sim dataset; '
+            'docs/BENCHMARK.md)\n')
     store.atomic_write(os.path.join(root, SPEC),
                        head + yaml.safe_dump(store._normal(dict(spec)), sort_keys=False))
 

@@ -169,4 +169,3 @@ def detect(root: str, name: str, wheels, workers: int = 1):
     if name == 'accel-outlier':
         return accel_outlier_scores(root, wheels, workers)
     raise ValueError(f'unknown detector {name!r}, allowed {", ".join(DETECTORS)}')
-
