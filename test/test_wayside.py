@@ -77,6 +77,45 @@ def test_two_bridges_differ_by_the_pad_force_less_the_rails_inertia(bay):
     assert np.abs(inertia_w).max() > 1e-3 * scale
 
 
+@pytest.mark.parametrize('speed_kmh, flat_mm', [(60.0, 60.0), (100.0, 80.0), (140.0, 40.0)])
+def test_the_rails_inertia_from_accelerometers_closes_the_under_reading(speed_kmh, flat_mm):
+    """P = S_a - S_b + F_j - m a (the segment's equilibrium) reads the impact's contact force.
+
+    Exact values at every solver step, an accelerometer at each bridge and
+    each instrumented sleeper: the rail's inertia between two bridges is
+    rho A times the integral of the acceleration over the segment, here by
+    Simpson's rule on its three accelerometers (upwards positive, so the
+    inertia is subtracted).  The corrected peak is the contact force's
+    within 8 % (measured 0.4-5 %: the rule's error on an acceleration
+    concentrated under the wheel), where the detector's own
+    S_a - S_b + F_j reads 30-35 % low.
+    """
+    spacing = schema.defaults()['sleeper_spacing_m']
+    sleepers = [(j - 1) * spacing for j in range(27, 37)]
+    cribs = [(c - 0.5) * spacing for c in range(26, 37)]
+    sim = Simulation({'speed_kmh': speed_kmh, 'flat_length_mm': flat_mm,
+                      'flat_angle_deg': 200.0,
+                      'rail_accelerometer_positions_m': sleepers + cribs})
+    result = sim.run()
+    record, p = result.record, sim.params
+    from wheelflat_ros.wayside.report import segments, site_of
+    x, force = record.wheel_position, record.contact_force
+    cells = record.pad_force[:, [j - 1 for j in p['instrumented_sleepers']]]
+    shear, accel = record.rail_shear_force, record.rail_acceleration
+    mass = p['rail_density_kg_m3'] * p['rail_area_m2']
+    plain, corrected = np.full(x.shape, np.nan), np.full(x.shape, np.nan)
+    segs = segments(site_of(p, result.model))
+    for xa, xb, a, b, j in segs:
+        inside = (x >= xa) & (x < xb)
+        plain[inside] = shear[inside, a] - shear[inside, b] + cells[inside, j]
+        mean = (accel[inside, 10 + a] + 4.0 * accel[inside, j] + accel[inside, 10 + b]) / 6.0
+        corrected[inside] = plain[inside] - mass * (xb - xa) * mean
+    zone = (x >= segs[0][0]) & (x < segs[-1][1])
+    truth = force[zone].max()
+    assert np.nanmax(corrected) == pytest.approx(truth, rel=0.08)
+    assert np.nanmax(plain) < 0.75 * truth
+
+
 def test_a_bridge_reads_about_half_the_load_either_side_of_a_passing_wheel():
     """A round wheel over crib 30: the shear there turns from about -P/2 to +P/2.
 
