@@ -210,3 +210,28 @@ def test_stop_ends_the_worker(running):
     steps = running.stats.steps
     time.sleep(0.2)
     assert running.stats.steps == steps
+
+
+def test_a_change_under_trains_is_taken_at_the_next_train(tmp_path):
+    """A day of trains: the log names the train a change applies from; a new model if needed."""
+    (tmp_path / 'one.yaml').write_text(
+        'vehicles:\n  - {type: wagon, load: empty, axle_flat_lengths_mm: [0, 0, 0, 0]}\n')
+    run = Running({'vehicle_model': 'train', 'train_file': str(tmp_path / 'one.yaml'),
+                   'train_headway_s': 0.01, 'real_time_factor': 0.0, 'speed_kmh': 160.0})
+    try:
+        first = run.next()
+        now = first.info.index
+        builds = run.builds()
+        run.gate.commit({'report_warn_kn': 150.0})
+        rest = run.until_passage(now + 1)
+        assert ('info', f'train {now + 1}: applying report_warn_kn = 150.0 (was 350.0)') \
+            in run.log.lines
+        assert run.builds() == builds
+        run.gate.commit({'speed_kmh': 150.0})
+        later = run.until_passage(rest[-1].info.index + 1)
+        assert run.builds() == builds + 1
+        assert ('info', f'train {later[-1].info.index}: applying speed_kmh = 150.0 (was '
+                '160.0)') in run.log.lines
+        assert later[-1].info.speed_mps == pytest.approx(150 / 3.6)
+    finally:
+        assert run.end()

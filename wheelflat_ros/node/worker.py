@@ -159,7 +159,8 @@ class SolverWorker:
         names = schema.changed(cursor.active, pending)
         if not names:
             return
-        self._log.info(f'passage {cursor.index}: applying ' + ', '.join(
+        unit = 'train' if pending['vehicle_model'] == 'train' else 'passage'
+        self._log.info(f'{unit} {cursor.index}: applying ' + ', '.join(
             f'{n} = {pending[n]!r} (was {cursor.active[n]!r})' for n in names))
         if any(n not in NO_REBUILD for n in names):
             cursor.sim = None
@@ -175,7 +176,8 @@ class SolverWorker:
         from ..compute.day import TrainDay
         from ..solver.simulation import Simulation
         first = cursor.index == 0 and cursor.step == 1
-        what = STARTING if first else (f'rebuilding the model for passage {cursor.index} '
+        unit = 'train' if cursor.active['vehicle_model'] == 'train' else 'passage'
+        what = STARTING if first else (f'rebuilding the model for {unit} {cursor.index} '
                                        '(a parameter change)')
         with self._stats.lock:
             self._stats.building = what
