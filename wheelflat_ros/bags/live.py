@@ -72,10 +72,14 @@ def default_topics(n_wheels: int = 1) -> List[str]:
 
 
 def site_topics(graph_topics) -> List[str]:
-    """Return the node's site topics (bridges, rail accelerometers, peak-hold) in the graph."""
-    from ..topics.catalogue import base_topic, SITE_TOPIC_TYPES
+    """Return the node's site topics in the graph: bridges, rail accelerometers, peak-hold.
+
+    And a train's ``train/wheel_slots`` (the labels of the wheel slots).
+    """
+    from ..topics.catalogue import base_topic, SITE_TOPIC_TYPES, TRAIN_TOPIC_TYPES
     return sorted(t for t in set(graph_topics)
-                  if t.startswith('/') and base_topic(t[1:]) in SITE_TOPIC_TYPES)
+                  if t.startswith('/') and (base_topic(t[1:]) in SITE_TOPIC_TYPES
+                                            or t[1:] in TRAIN_TOPIC_TYPES))
 
 
 def node_wheels(graph_topics) -> int:

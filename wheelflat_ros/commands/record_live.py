@@ -528,8 +528,8 @@ def add_record_live(subparsers) -> None:
                     'stamps missing from their grid.')
     p.add_argument('topics', metavar='TOPIC', nargs='*',
                    help="topic to record (default: the node's /clock and sample topics, "
-                        "with a wagon's axle_k/ topics); a relative name is taken in the "
-                        'root namespace')
+                        "with a wagon's axle_k/ topics and a train's wheel slots); a "
+                        'relative name is taken in the root namespace')
     p.add_argument('--all', action='store_true',
                    help='record every topic with a publisher (hidden ones excepted, as '
                         'ros2 bag), also those that appear later')
