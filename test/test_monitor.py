@@ -238,3 +238,23 @@ def test_the_monitor_in_a_terminal_beside_a_node(node, tmp_path, quit_keys):
         assert 'Traceback' not in terminal.screen()
     finally:
         terminal.close()
+
+
+def test_a_train_s_report_shows_the_train_and_its_worst_wheels():
+    """A train's report: its own status, then its wheels by level and peak, the rest counted."""
+    from types import SimpleNamespace
+    from wheelflat_ros.node.monitor import report_lines, TRAIN_WHEELS_SHOWN
+
+    def status(level, message, **values):
+        kvs = [SimpleNamespace(key=k, value=str(v)) for k, v in values.items()]
+        return SimpleNamespace(level=bytes([level]), message=message, values=kvs)
+    wheels = [status(0, f'car {k // 4 + 1} axle {k % 4 + 1}', train=3, peak_load_kN=100 + k)
+              for k in range(12)]
+    wheels[5] = status(1, 'car 2 axle 2: WARN', train=3, peak_load_kN=360.0)
+    lines = report_lines([status(1, 'train 3: 3 cars, worst WARN', train=3)] + wheels)
+    assert lines[0] == 'train 3: 3 cars, worst WARN'
+    assert lines[1] == 'car 2 axle 2: WARN'                    # the worst level first
+    assert lines[2:1 + TRAIN_WHEELS_SHOWN] == ['car 3 axle 4', 'car 3 axle 3', 'car 3 axle 2']
+    assert lines[-1] == f'(and {12 - TRAIN_WHEELS_SHOWN} more wheels)'
+    passage = report_lines([status(0, 'axle 1: peak 120 kN', passage=7)])
+    assert passage == ['passage 7, axle 1: peak 120 kN']

@@ -75,6 +75,35 @@ SHOWN_PARAMETERS = ('vehicle_model', 'speed_kmh', 'flat_shape', 'flat_length_mm'
                     'sample_rate_hz', 'real_time_factor', 'n_sleepers', 'instrumented_sleepers')
 
 
+#: A train's report shows its own status and at most this many of its wheels'.
+TRAIN_WHEELS_SHOWN = 4
+
+
+def report_lines(statuses) -> list:
+    """Return the lines of the site's report: a passage's every wheel, or a train's worst.
+
+    A passage's statuses carry its number (key ``passage``); a train's
+    first status is the train's own (key ``train``), shown with its
+    :data:`TRAIN_WHEELS_SHOWN` wheels of the highest level and peak.
+    """
+    keys = {kv.key: kv.value for status in statuses[:1] for kv in status.values}
+    if 'train' not in keys:
+        return [f"passage {keys.get('passage', '?')}, {status.message}" for status in statuses]
+
+    def rank(status):
+        level = int.from_bytes(status.level, 'little') if isinstance(status.level, bytes) \
+            else int(status.level)
+        peak = next((kv.value for kv in status.values if kv.key == 'peak_load_kN'), 'nan')
+        try:
+            return level, float(peak)
+        except ValueError:
+            return level, float('-inf')
+    worst = sorted(statuses[1:], key=rank, reverse=True)[:TRAIN_WHEELS_SHOWN]
+    hidden = len(statuses) - 1 - len(worst)
+    return ([statuses[0].message] + [status.message for status in worst]
+            + ([f'(and {hidden} more wheels)'] if hidden > 0 else []))
+
+
 class MonitorError(Exception):
     """The monitor cannot go on: ROS does not start, or no node appears within the wait."""
 
@@ -484,12 +513,9 @@ class Monitor:
                 self.view.message = status.message
 
     def _report(self, msg) -> None:
-        passage = next((kv.value for status in msg.status[:1] for kv in status.values
-                        if kv.key == 'passage'), '?')
-        self.view.report_lines = [f'passage {passage}, {status.message}'
-                                  for status in msg.status]
+        self.view.report_lines = report_lines(msg.status)
 
     def _log(self, msg) -> None:
         logger = self.fqn.strip('/').replace('/', '.')
-        if msg.name == logger and msg.msg.startswith('passage '):
+        if msg.name == logger and msg.msg.startswith(('passage ', 'train ')):
             self.view.passage_line = msg.msg
