@@ -23,6 +23,7 @@ the samples' grid with ``ideal``.  ``record-live`` subscribes to the report
 by default.
 """
 
+import numpy as np
 import pytest
 from wheelflat_ros import bags
 from wheelflat_ros.bags.live import default_topics
@@ -44,11 +45,21 @@ def _summaries(settings, passages):
     return [run_summary(sim.run()) for _ in range(passages)]
 
 
-def _entry_values(entry, passage):
+def _entry_values(entry, passage, sample_phase=0.0):
     """Return a summary's site_report entry as its status carries it (keys in order, as text)."""
     values = {k: statuses.value_text(v) for k, v in entry.items()
               if k not in ('level', 'message')}
-    return {'passage': str(passage), **values}
+    return {'passage': str(passage), **values, 'sample_phase': statuses.value_text(sample_phase)}
+
+
+def _phase_of_passage(data, k):
+    """Return passage k's sample phase from its samples: stamp less passage time, on the grid."""
+    state = data['/wheel/state']
+    first = int(np.flatnonzero(np.asarray(state['passage_index']) == k)[0])
+    start_ns = int(state['stamp_ns'][first]) - round(float(state['passage_time'][first]) * 1e9)
+    dt_ns, sample_ns = 50_000, int(state['stamp_ns'][1] - state['stamp_ns'][0])
+    steps, per_sample = round(start_ns / dt_ns), sample_ns // dt_ns
+    return (steps % per_sample) / per_sample
 
 
 @pytest.fixture(scope='module', params=['ideal', 'daq'])
@@ -89,6 +100,7 @@ def test_the_bag_holds_one_report_per_passage_equal_to_the_summary(recorded):
         else:               # a later one: its truth (its samples are on the node's grid)
             for key in ('truth_speed_kmh', 'truth_mean_load_kN', 'axle'):
                 assert values[key] == statuses.value_text(entry[key]), key
+            assert values['sample_phase'] == statuses.value_text(_phase_of_passage(data, k))
     # stamped at the passage's last sample, received then
     ends = [int(report['stamp_ns'][0]), int(report['stamp_ns'][1])]
     assert ends[0] in set(samples.tolist()) and ends[1] == int(samples[-1])

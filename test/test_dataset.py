@@ -239,7 +239,8 @@ def test_the_benchmark_tables_are_written_from_a_scored_dataset(small, tmp_path)
         csv = tmp_path / f'{name}.csv'
         assert main(['detect', str(small), '--detector', name, '--out', str(csv)]) == 0
         assert main(['score', str(small), str(csv), '--split', 'all', '--out',
-                     str(small / 'scores' / name)]) == 0
+                     str(small / 'scores' / name)] + (['--thresholds'] if name == 'wild'
+                                                      else [])) == 0
     doc = tmp_path / 'BENCHMARK.md'
     shutil.copy(root / 'docs' / 'BENCHMARK.md', doc)
     subprocess.run([sys.executable, str(root / 'tools' / 'benchmark_report.py'), str(small),

@@ -196,6 +196,9 @@ def test_the_first_train_delay_sets_the_sample_phase(tmp_path):
                 first.setdefault(channel.topic, message.log_time)
         quiet = first['/wheel/contact_force'] - first['/track/sleepers']
         assert quiet == (500_000 if delay else 0)    # one quiet sample ahead of the train
+        (train_status,) = [s for s in _reports(out / 'cases' / row['case_id'] / store.BAG)[0]
+                           if s[0].endswith('train 0')]
+        assert train_status[2]['sample_phase'] == ('0.5' if delay else '0')
 
 
 def test_the_detected_peak_does_not_depend_on_the_sample_phase(tmp_path):

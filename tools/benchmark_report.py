@@ -20,8 +20,10 @@ DIR is a dataset (``wheelflat-sim dataset``) whose baselines were scored
 into ``DIR/scores/<detector>/score.json`` (``make benchmark`` does both).
 The tables replace what lies between ``<!-- benchmark:NAME -->`` and
 ``<!-- /benchmark:NAME -->`` in the document: ``balance`` (the dataset's
-classes), ``baselines`` (each detector's numbers on the test split) and
-``wild-bias`` (the site detector's peak against the truth, by speed).
+classes), ``baselines`` (each detector's numbers on the test split),
+``wild-bias`` (the site detector's peak against the truth, by speed) and
+``wild-confusion`` (its alarm levels against the truth; scored with
+``--thresholds``).
 """
 
 import argparse
@@ -84,6 +86,18 @@ def baselines_table(scores: dict) -> str:
     return '\n'.join(lines)
 
 
+def confusion_table(score: dict) -> str:
+    """Return the markdown table of the alarm levels by truth (score.json's ``confusion``)."""
+    c = score['confusion']
+    lines = [f"| truth | wheels | OK (< {c['warn']:g} kN) | WARN | ERROR (>= {c['error']:g} kN) |",
+             '| --- | --- | --- | --- | --- |']
+    for row in c['rows']:
+        name = row['truth'] if row['truth'] == 'sound' else f"flat {row['truth']} mm"
+        lines.append(f"| {name} | {row['wheels']} | {row['OK']} | {row['WARN']} | "
+                     f"{row['ERROR']} |")
+    return '\n'.join(lines)
+
+
 def wild_bias_table(wheels: pd.DataFrame) -> str:
     """Return the site detector's peak against the truth's, by speed band (median, 10-90 %)."""
     lines = ['| speed [km/h] | flatted wheels | peak / truth, median | 10–90 % | sound wheels '
@@ -128,6 +142,7 @@ def main(argv=None) -> int:
     text = replace_region(text, 'balance', balance_table(wheels, trains))
     text = replace_region(text, 'baselines', baselines_table(scores))
     text = replace_region(text, 'wild-bias', wild_bias_table(wheels))
+    text = replace_region(text, 'wild-confusion', confusion_table(scores['wild']))
     with open(args.doc, 'w', encoding='utf-8') as stream:
         stream.write(text)
     print(f'{args.doc}: the benchmark tables rewritten from {args.dir}')

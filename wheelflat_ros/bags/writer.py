@@ -210,7 +210,8 @@ class BagWriter:
         written = 0
         if chunk.report is not None:
             self._write_array(TOPIC_REPORT, ns,
-                              statuses.statuses_for(chunk.report, chunk.info.index))
+                              statuses.statuses_for(chunk.report, chunk.info.index,
+                                                    chunk.info.sample_phase))
             written += 1
         tally['passages'] += 1
         tally['samples_total'] += tally['samples']

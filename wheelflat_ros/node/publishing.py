@@ -67,7 +67,7 @@ def report_array(reports, info: PassageInfo, ns: Optional[int]) -> DiagnosticArr
 
     The fields are :func:`wheelflat_ros.topics.report.statuses_for`' (the bag writer's too).
     """
-    return _array(statuses_for(reports, info.index), ns)
+    return _array(statuses_for(reports, info.index, info.sample_phase), ns)
 
 
 def _array(statuses, ns: Optional[int]) -> DiagnosticArray:

@@ -51,6 +51,7 @@ class PassageInfo(NamedTuple):
     scenario: str            # one line for /diagnostics
     flat_entry_angles: tuple = ()  # rad, every wheel's, axle 1 first (empty: one wheel)
     headline: str = ''       # speed and flats in words (passage_log.headline)
+    sample_phase: float = 0.0    # where its first step falls between two samples, [0, 1)
 
     def entry_angle(self, axle: int) -> float:
         """Return the flat entry angle of ``axle`` (1-based) [rad]."""
@@ -104,6 +105,19 @@ class Chunk:
         return len(self.stamps)
 
 
+def sample_phase_at(start_ns: int, params) -> float:
+    """Return where a passage starting at ``start_ns`` falls between two samples, in [0, 1).
+
+    0: its first step is on the sample grid's; the fraction of the sample
+    interval since the last sample otherwise (the node's grid runs on from
+    its first step across passages and trains).
+    """
+    from ..wayside.sampling import sampling_plan
+    plan = sampling_plan(params)
+    steps = int(round(start_ns / (plan.dt * 1e9)))
+    return (steps % plan.sample_step) / plan.sample_step
+
+
 def passage_info(index: int, start_ns: int, params, model, flat_angle_rad: float,
                  flat_angles_rad: Sequence[float] = ()) -> PassageInfo:
     """Return the :class:`PassageInfo` of passage ``index`` of a model built from ``params``.
@@ -116,7 +130,7 @@ def passage_info(index: int, start_ns: int, params, model, flat_angle_rad: float
         gravity_mps2=params['gravity_mps2'], flat_entry_angle=flat_angle_rad,
         rtf=params['real_time_factor'], scenario=scenario_line(index, params, flat_angle_rad),
         flat_entry_angles=tuple(float(a) for a in flat_angles_rad),
-        headline=passage_log.headline(params))
+        headline=passage_log.headline(params), sample_phase=sample_phase_at(start_ns, params))
 
 
 def train_info(index: int, start_ns: int, params, model, consist, speed_kmh: float,
@@ -131,7 +145,8 @@ def train_info(index: int, start_ns: int, params, model, consist, speed_kmh: flo
     return PassageInfo(index=index, start_ns=start_ns, speed_mps=model.speed,
                        spin_rad_s=model.spin, gravity_mps2=params['gravity_mps2'],
                        flat_entry_angle=0.0, rtf=params['real_time_factor'],
-                       scenario=scenario, headline=scenario.partition(': ')[2])
+                       scenario=scenario, headline=scenario.partition(': ')[2],
+                       sample_phase=sample_phase_at(start_ns, params))
 
 
 def scenario_line(index: int, p, angle_rad: float) -> str:

@@ -70,24 +70,31 @@ def status(level: int, name: str, message: str, values: Sequence[Tuple[str, Any]
                   tuple((key, value_text(value)) for key, value in values))
 
 
-def report_statuses(reports, passage: int) -> List[Status]:
-    """Return the statuses of the site's report of passage ``passage``: one per wheel."""
+def report_statuses(reports, passage: int, sample_phase: float = 0.0) -> List[Status]:
+    """Return the statuses of the site's report of passage ``passage``: one per wheel.
+
+    Each with the passage's number and its sample phase (chunks.PassageInfo).
+    """
     return [status(LEVELS[r.level], f'wheel impact load detector: axle {r.axle}', r.line(),
-                   [('passage', passage)] + r.key_values()) for r in reports]
+                   [('passage', passage)] + r.key_values() + [('sample_phase', sample_phase)])
+            for r in reports]
 
 
-def train_report_statuses(report) -> List[Status]:
-    """Return the statuses of a train's report: the train's first, then one per wheel."""
+def train_report_statuses(report, sample_phase: float = 0.0) -> List[Status]:
+    """Return the statuses of a train's report: the train's first, then one per wheel.
+
+    The train's status carries its sample phase (chunks.PassageInfo).
+    """
     train = [('train', report.train)]
     first = status(LEVELS[report.level], f'wheel impact load detector: train {report.train}',
-                   report.line(), train + report.key_values())
+                   report.line(), train + report.key_values() + [('sample_phase', sample_phase)])
     return [first] + [
         status(LEVELS[r.level], f'wheel impact load detector: car {r.car} axle {r.axle_in_car}',
                r.line(), train + r.key_values()) for r in report.wheels]
 
 
-def statuses_for(report, passage: int) -> List[Status]:
+def statuses_for(report, passage: int, sample_phase: float = 0.0) -> List[Status]:
     """Return the statuses of a chunk's report: a train's (wayside.train_report) or a passage's."""
     if isinstance(report, TrainReport):
-        return train_report_statuses(report)
-    return report_statuses(report, passage)
+        return train_report_statuses(report, sample_phase)
+    return report_statuses(report, passage, sample_phase)
