@@ -22,6 +22,7 @@ input is one line with nothing written.
 """
 
 import json
+import os
 import pathlib
 import shutil
 
@@ -251,3 +252,21 @@ def test_the_benchmark_tables_are_written_from_a_scored_dataset(small, tmp_path)
     trains = len(_rows(small / ds.TRAIN_TABLE))
     assert '| trains | ' in text and f' | {trains} |\n' in text
     assert text.count('(run `make benchmark` to fill this table)') == 0
+
+
+def test_the_dataset_card_s_snippet_runs(small, tmp_path):
+    """BENCHMARK.md's "Loading it" code runs, in a fresh interpreter, on the small dataset."""
+    import re
+    import subprocess
+    import sys
+    root = pathlib.Path(__file__).resolve().parents[1]
+    text = (root / 'docs' / 'BENCHMARK.md').read_text()
+    section = text.split('\n### Loading it\n', 1)[1].split('\n### ', 1)[0]
+    (snippet,) = re.findall(r'```python\n(.*?)```', section, flags=re.S)
+    (tmp_path / 'results').mkdir()
+    (tmp_path / 'results' / 'benchmark').symlink_to(small)
+    done = subprocess.run([sys.executable, '-c', snippet], cwd=str(tmp_path),
+                          capture_output=True, text=True, timeout=300,
+                          env={**os.environ, 'PYTHONPATH': str(root)})
+    assert done.returncode == 0, done.stderr
+    assert 'report_truth_peak_load_kN' in done.stdout
