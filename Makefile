@@ -72,7 +72,7 @@ bench-node: venv
 BENCHMARK_DIR := results/benchmark
 benchmark: venv
 	$(VENV)/bin/wheelflat-sim dataset --preset standard --out $(BENCHMARK_DIR)
-	for d in wild accel-outlier; do \
+	for d in wild wild-inertia accel-outlier; do \
 	  $(VENV)/bin/wheelflat-sim detect $(BENCHMARK_DIR) --detector $$d \
 	    --out $(BENCHMARK_DIR)/detections-$$d.csv && \
 	  $(VENV)/bin/wheelflat-sim score $(BENCHMARK_DIR) $(BENCHMARK_DIR)/detections-$$d.csv \

@@ -236,7 +236,7 @@ def test_the_benchmark_tables_are_written_from_a_scored_dataset(small, tmp_path)
     import subprocess
     import sys
     root = pathlib.Path(__file__).resolve().parents[1]
-    for name in ('wild', 'accel-outlier'):
+    for name in ('wild', 'wild-inertia', 'accel-outlier'):
         csv = tmp_path / f'{name}.csv'
         assert main(['detect', str(small), '--detector', name, '--out', str(csv)]) == 0
         assert main(['score', str(small), str(csv), '--split', 'all', '--out',
@@ -270,3 +270,26 @@ def test_the_dataset_card_s_snippet_runs(small, tmp_path):
                           env={**os.environ, 'PYTHONPATH': str(root)})
     assert done.returncode == 0, done.stderr
     assert 'report_truth_peak_load_kN' in done.stdout
+
+
+def test_wild_inertia_puts_back_the_rails_inertia_between_the_bridges(small, tmp_path):
+    """inertia_peak: S_a - S_b + F_j - m L a_j of the segment holding the wheel, its peak.
+
+    A made-up bag of three samples over two segments: the peak by hand.  And
+    on the small dataset the detector scores every wheel, finitely.
+    """
+    from wheelflat_ros.benchmark.bag_wheels import TrainBag
+    from wheelflat_ros.benchmark.detectors import inertia_peak
+    bag = TrainBag(stamp_ns=np.arange(3), accel=np.array([[0.0, 0.0], [10.0, 0.0], [0.0, -5.0]]),
+                   shear=np.array([[5e4, -5e4, 0.0], [6e4, -6e4, 0.0], [0.0, 4e4, -4e4]]),
+                   cells=np.array([[1e4, 0.0], [2e4, 0.0], [0.0, 1e4]]), wheels={})
+    segs = [(0.0, 1.0, 0, 1, 0), (1.0, 2.0, 1, 2, 1)]
+    rows, positions = np.array([0, 1, 2]), np.array([0.2, 0.6, 1.5])
+    # segment 1: 110 kN, 140 kN - 100 kg/m x 1 m x 10 m/s^2; segment 2: 90 kN + 0.5 kN
+    assert inertia_peak(bag, rows, positions, segs, 100.0, [0, 1]) == pytest.approx(139.0)
+    assert np.isnan(inertia_peak(bag, rows, positions + 5.0, segs, 100.0, [0, 1]))
+    out = tmp_path / 'inertia.csv'
+    assert main(['detect', str(small), '--detector', 'wild-inertia', '--out', str(out)]) == 0
+    got = pd.read_csv(out)
+    assert len(got) == len(pd.read_parquet(small / ds.WHEEL_TABLE))
+    assert np.all(np.isfinite(got['score'])) and got['score'].min() > 0.0

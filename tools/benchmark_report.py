@@ -133,7 +133,7 @@ def main(argv=None) -> int:
     wheels = pd.read_parquet(os.path.join(args.dir, 'wheels.parquet'))
     trains = pd.read_parquet(os.path.join(args.dir, 'trains.parquet'))
     scores = {}
-    for name in ('wild', 'accel-outlier'):
+    for name in ('wild', 'wild-inertia', 'accel-outlier'):
         path = os.path.join(args.dir, 'scores', name, 'score.json')
         with open(path, encoding='utf-8') as stream:
             scores[name] = json.load(stream)

@@ -19,6 +19,12 @@
   bridges plus the load cell, its peak from the peak-hold channels, so
   it does not depend on the sample phase.  Read from the dataset's wheel
   table (the report each train's bag holds).
+* ``wild-inertia``: the same differential shear with the rail's inertia
+  between the bridges put back, from the accelerometer over the segment's
+  sleeper: S_a - S_b + F_j - rho A (x_b - x_a) a_j at each published
+  sample (all three through the same anti-alias filter), its peak [kN]
+  (:func:`inertia_peak`).  It needs an accelerometer over each
+  instrumented sleeper, as the dataset's site has.
 * ``accel-outlier``: an unsupervised detector in the manner of the
   virtual wayside systems of the literature (features of the rail
   accelerations per wheel, an outlier distance from the sound wheels).
@@ -37,7 +43,7 @@ that ``wheelflat-sim score`` takes.
 import math
 import os
 from concurrent.futures import ProcessPoolExecutor
-from typing import List
+from typing import List, Sequence
 
 import numpy as np
 
@@ -45,7 +51,7 @@ from .bag_wheels import read_train_bag
 from ..sweep import store
 
 #: The detectors :func:`detect` knows.
-DETECTORS = ('wild', 'accel-outlier')
+DETECTORS = ('wild', 'wild-inertia', 'accel-outlier')
 #: The order of the autoregressive model of a wheel's acceleration signal.
 AR_ORDER = 4
 #: Names of the features of :func:`accel_features`, in order.
@@ -98,16 +104,91 @@ def zone_signal(positions: np.ndarray, rows: np.ndarray, accel: np.ndarray,
     return accel[rows[inside], nearest]
 
 
-def _train_features(job) -> List[tuple]:
-    """Return (train, car, axle, features) of every wheel of one train's bag (a worker's task)."""
-    bag_dir, train, wheels, accelerometers_m = job
-    bag = read_train_bag(bag_dir, len(accelerometers_m))
+def site_segments(params) -> list:
+    """Return the site's bridge segments (wayside.report.segments) of a case's parameters."""
+    from ..wayside.report import segments, Site
+    spacing = params['sleeper_spacing_m']
+    return segments(Site(
+        bridge_x=np.array([(c - 0.5) * spacing for c in params['shear_bridge_cribs']]),
+        cell_x=np.array([(j - 1) * spacing for j in params['instrumented_sleepers']]),
+        wheel_radius=params['wheel_radius_m']))
+
+
+def inertia_peak(bag, rows: np.ndarray, positions: np.ndarray, segs, mass_per_m: float,
+                 accelerometer_of_cell: Sequence[int]) -> float:
+    """Return a wheel's peak of S_a - S_b + F_j - m (x_b - x_a) a_j over the segments [kN].
+
+    The rail segment's equilibrium (accelerations upwards positive); a_j
+    from the accelerometer over cell j.  NaN if the wheel was in no segment.
+    """
+    best = -math.inf
+    for xa, xb, a, b, j in segs:
+        r = rows[(positions >= xa) & (positions < xb)]
+        if r.size:
+            load = (bag.shear[r, a] - bag.shear[r, b] + bag.cells[r, j]
+                    - mass_per_m * (xb - xa) * bag.accel[r, accelerometer_of_cell[j]])
+            best = max(best, float(load.max()))
+    return best / 1e3 if math.isfinite(best) else math.nan
+
+
+def _train_scores(job) -> List[tuple]:
+    """Return (train, car, axle, features or score) of each wheel of one train (a worker's task).
+
+    ``kind`` 'features' (accel-outlier's) or 'inertia' (wild-inertia's peak).
+    """
+    kind, bag_dir, train, wheels, params = job
+    accelerometers_m = np.asarray(params['rail_accelerometer_positions_m'], dtype=np.float64)
+    bag = read_train_bag(bag_dir, accelerometers_m.size)
+    if kind == 'inertia':
+        segs = site_segments(params)
+        cells = [(j - 1) * params['sleeper_spacing_m'] for j in params['instrumented_sleepers']]
+        of_cell = [int(np.argmin(np.abs(accelerometers_m - x))) for x in cells]
+        if np.max(np.abs(accelerometers_m[of_cell] - np.array(cells))) > 1e-6:
+            raise ValueError('wild-inertia needs a rail accelerometer over each instrumented '
+                             'sleeper (rail_accelerometer_positions_m), as the dataset has')
+        mass = params['rail_density_kg_m3'] * params['rail_area_m2']
     out = []
     for car, axle, axle_in_train, speed in wheels:
         rows, positions = bag.wheels.get(int(axle_in_train), (np.empty(0, int), np.empty(0)))
-        signal = zone_signal(positions, rows, bag.accel, np.asarray(accelerometers_m))
-        out.append((train, car, axle, accel_features(signal, speed)))
+        if kind == 'inertia':
+            value = inertia_peak(bag, rows, positions, segs, mass, of_cell)
+        else:
+            value = accel_features(zone_signal(positions, rows, bag.accel, accelerometers_m),
+                                   speed)
+        out.append((train, car, axle, value))
     return out
+
+
+def _per_train(root: str, wheels, kind: str, workers: int) -> List[tuple]:
+    """Return :func:`_train_scores` of every train of the dataset, in train order."""
+    import pandas as pd
+    jobs = []
+    for train, rows in wheels.groupby('train', sort=True):
+        case = rows['case_id'].iloc[0]
+        params = store.read_case(store.SweepDir(root).case(case))['params']
+        speeds = pd.to_numeric(rows['report_speed_kmh'], errors='coerce')
+        jobs.append((kind, os.path.join(root, store.CASES, case, store.BAG), int(train),
+                     [(int(c), int(a), int(t), float(s)) for c, a, t, s in
+                      zip(rows['car'], rows['axle'], rows['axle_in_train'], speeds)],
+                     params))
+    results: List[tuple] = []
+    if workers > 1:
+        with ProcessPoolExecutor(max_workers=workers) as pool:
+            for part in pool.map(_train_scores, jobs):
+                results.extend(part)
+    else:
+        for job in jobs:
+            results.extend(_train_scores(job))
+    return results
+
+
+def wild_inertia_scores(root: str, wheels, workers: int = 1):
+    """Return the ``wild-inertia`` detections: each wheel's corrected peak [kN]."""
+    import pandas as pd
+    results = _per_train(root, wheels, 'inertia', workers)
+    table = pd.DataFrame(results, columns=['train', 'car', 'axle', 'score'])
+    # a wheel in no segment scores below every measured one
+    return table.fillna({'score': 0.0})
 
 
 def wild_scores(wheels) -> 'object':
@@ -124,24 +205,7 @@ def accel_outlier_scores(root: str, wheels, workers: int = 1):
     """Return the ``accel-outlier`` detections of the dataset in ``root`` (module docstring)."""
     import pandas as pd
     from sklearn.covariance import LedoitWolf
-    jobs = []
-    for train, rows in wheels.groupby('train', sort=True):
-        case = rows['case_id'].iloc[0]
-        params = store.read_case(store.SweepDir(root).case(case))['params']
-        positions = [float(x) for x in params['rail_accelerometer_positions_m']]
-        speeds = pd.to_numeric(rows['report_speed_kmh'], errors='coerce')
-        jobs.append((os.path.join(root, store.CASES, case, store.BAG), int(train),
-                     [(int(c), int(a), int(t), float(s)) for c, a, t, s in
-                      zip(rows['car'], rows['axle'], rows['axle_in_train'], speeds)],
-                     positions))
-    results: List[tuple] = []
-    if workers > 1:
-        with ProcessPoolExecutor(max_workers=workers) as pool:
-            for part in pool.map(_train_features, jobs):
-                results.extend(part)
-    else:
-        for job in jobs:
-            results.extend(_train_features(job))
+    results = _per_train(root, wheels, 'features', workers)
     keys = pd.DataFrame([(t, c, a) for t, c, a, _ in results], columns=['train', 'car', 'axle'])
     features = np.array([f for *_, f in results])
     table = wheels.set_index(['train', 'car', 'axle'])
@@ -166,6 +230,8 @@ def detect(root: str, name: str, wheels, workers: int = 1):
     """Return the detections (train, car, axle, score) of detector ``name`` on the dataset."""
     if name == 'wild':
         return wild_scores(wheels)
+    if name == 'wild-inertia':
+        return wild_inertia_scores(root, wheels, workers)
     if name == 'accel-outlier':
         return accel_outlier_scores(root, wheels, workers)
     raise ValueError(f'unknown detector {name!r}, allowed {", ".join(DETECTORS)}')
