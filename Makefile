@@ -10,6 +10,9 @@ SHELL := /bin/bash
 VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.wheelflat_ros-installed
+# The Foxglove WebSocket client of test/test_view.py (npm packages, pinned by its lock file).
+NPM_CLIENT := test/foxglove_client
+NPM_STAMP := $(NPM_CLIENT)/node_modules/.wheelflat_ros-installed
 COLCON_WS := build-colcon
 
 .PHONY: help venv run paper test test-quick bench bench-node benchmark params colcon clean distclean
@@ -26,7 +29,7 @@ help:
 	@echo 'make colcon      colcon-build the package into $(COLCON_WS)/ (manual check)'
 	@echo 'make clean       remove build outputs and caches; make distclean also .venv, results'
 
-venv: $(STAMP)
+venv: $(STAMP) $(NPM_STAMP)
 
 # Re-runs when the pins or the packaging change.  A .venv that is not
 # Python 3.12 is replaced.  The editable install keeps the sources (and
@@ -44,6 +47,17 @@ $(STAMP): requirements.txt setup.py setup.cfg
 	$(PY) -m pip install --no-deps --no-build-isolation -e .
 	$(PY) -m wheelflat_ros.solver.precompile
 	@touch $@
+
+# npm ci installs exactly the lock file's versions.  Without npm, or with the
+# registry out of reach, the set-up goes on and test/test_view.py says why it
+# skips its client tests (it tries npm ci itself first).
+$(NPM_STAMP): $(NPM_CLIENT)/package.json $(NPM_CLIENT)/package-lock.json
+	@if command -v npm >/dev/null 2>&1; then \
+	    if npm ci --prefix $(NPM_CLIENT) --no-audit --no-fund; then touch $@; \
+	    else echo "warning: npm ci in $(NPM_CLIENT) failed: test/test_view.py will retry it"; fi; \
+	else \
+	    echo "warning: no npm on PATH: test/test_view.py skips its Foxglove client tests"; \
+	fi
 
 run: venv
 	$(VENV)/bin/track_sim --ros-args --params-file config/params.yaml
@@ -93,4 +107,4 @@ clean:
 	find . -path ./$(VENV) -prune -o -type d -name __pycache__ -prune -exec rm -rf {} +  # numba caches too
 
 distclean: clean
-	rm -rf $(VENV) results
+	rm -rf $(VENV) results $(NPM_CLIENT)/node_modules

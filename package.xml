@@ -45,6 +45,8 @@
   <exec_depend>python3-pandas</exec_depend>
   <!-- wheelflat-sim score: the ROC curve and its AUC (analysis/scoring.py) -->
   <exec_depend>python3-sklearn</exec_depend>
+  <!-- wheelflat-sim view: the Foxglove SDK's WebSocket server (node/foxglove_bridge.py) -->
+  <exec_depend>python3-foxglove-sdk</exec_depend>
   <!-- for the launch files in launch/ -->
   <exec_depend>launch</exec_depend>
   <exec_depend>launch_ros</exec_depend>

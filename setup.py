@@ -35,6 +35,8 @@ setup(
         # the example trains and timetables (a timetable names its trains as ../trains/...)
         ('share/' + PACKAGE + '/config/trains', sorted(glob('config/trains/*.yaml'))),
         ('share/' + PACKAGE + '/config/timetables', sorted(glob('config/timetables/*.yaml'))),
+        # the Foxglove/Lichtblick layout of wheelflat-sim view and of the bags (docs/VIEW.md)
+        ('share/' + PACKAGE + '/config/foxglove', sorted(glob('config/foxglove/*.json'))),
         # The launch files may not exist yet: an empty glob is fine.
         ('share/' + PACKAGE + '/launch', sorted(glob('launch/*.launch.py'))),
     ],
@@ -46,7 +48,7 @@ setup(
     # tested ones may change them.  requirements.txt pins the tested set.
     install_requires=['setuptools', 'numpy', 'scipy', 'numba<0.69', 'PyYAML', 'matplotlib',
                       'tqdm', 'rosbags<0.12', 'mcap', 'dask', 'distributed', 'pyarrow', 'pandas',
-                      'rich', 'scikit-learn'],
+                      'rich', 'scikit-learn', 'foxglove-sdk'],
     zip_safe=True,
     maintainer='The wheelflat_ros Authors',
     maintainer_email='maintainers@wheelflat-ros.invalid',

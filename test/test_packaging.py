@@ -55,6 +55,8 @@ PYTHON_DEPENDS = {
     # wheelflat-sim score (wheelflat_ros/analysis/scoring.py): the tables, the ROC curve
     'pandas': ('python3-pandas', 'pandas'),
     'sklearn': ('python3-sklearn', 'scikit-learn'),
+    # wheelflat-sim view (wheelflat_ros/node/foxglove_bridge.py): the Foxglove SDK's server
+    'foxglove': ('python3-foxglove-sdk', 'foxglove-sdk'),
 }
 
 
@@ -119,7 +121,7 @@ def test_colcon_build(tmp_path):
     share = prefix / 'share' / PACKAGE
     assert (share / 'package.xml').is_file()
     assert (share / 'config' / 'params.yaml').read_text() == read('config', 'params.yaml')
-    for folder in ('trains', 'timetables'):      # the examples, with their relative paths
+    for folder in ('trains', 'timetables', 'foxglove'):    # the examples; the Foxglove layout
         shipped = sorted(os.listdir(os.path.join(ROOT, 'config', folder)))
         assert shipped and sorted(os.listdir(share / 'config' / folder)) == shipped
     assert (prefix / 'share' / 'ament_index' / 'resource_index' / 'packages'
