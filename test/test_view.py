@@ -299,8 +299,13 @@ def stamp_ns(message):
 def test_channels_and_schemas(npm_client, site, protocols):
     wait_for_samples(npm_client, site)
     lines = run_client(npm_client, site.url, '--protocols', ','.join(protocols),
-                       '--seconds', '1.5')
+                       '--subscribe', 'all', '--count', '--seconds', '1.5')
     assert {'event': 'open', 'protocol': protocols[0]} in lines
+    assert not [e for e in lines if e['event'] in ('status', 'error')], lines   # no refusal
+    (counts,) = [e['counts'] for e in lines if e['event'] == 'counts']
+    sample_topics = {t for t in CHANNELS if t not in ('/diagnostics', '/site/passage_report',
+                                                      '/track/markers')}
+    assert sample_topics <= set(counts), counts      # each subscription delivers
     (info,) = [e['info'] for e in lines if e['event'] == 'serverInfo']
     assert 'time' in info['capabilities'] and info['supportedEncodings'] == ['cdr']
     channels = {e['channel']['topic']: e['channel'] for e in lines if e['event'] == 'advertise'}
@@ -485,3 +490,86 @@ def test_the_node_restarting(npm_client, site):
         watcher.close()
     assert site.bridge.proc.poll() is None
     wait_for_samples(npm_client, site)                     # a new client too
+
+
+# -- the layout ------------------------------------------------------------------------------
+
+LAYOUT = os.path.join(ROOT, 'config', 'foxglove', 'site.json')
+
+
+def layout_paths():
+    """Return every message path of the shipped layout's panels: (panel, topic, fields)."""
+    with open(LAYOUT, encoding='utf-8') as stream:
+        layout = json.load(stream)
+    found = []
+    for panel, config in layout['configById'].items():
+        texts = [p['value'] for p in config.get('paths', [])]
+        texts += [config[k] for k in ('topicPath', 'topicToRender') if config.get(k)]
+        texts += list(config.get('topics', {}))
+        for text in texts:
+            topic, _, fields = text.partition('.')
+            found.append((panel, topic, fields))
+    return layout, found
+
+
+def resolve_fields(store, msgtype, fields):
+    """Return the type a message path's fields reach from ``msgtype``; fail if one is not there."""
+    from rosbags.typesys.store import Nodetype
+    current = ('name', msgtype)
+    for part in [p for p in fields.replace('[', '.[').split('.') if p]:
+        if part.startswith('['):
+            assert current[0] == 'array', (msgtype, fields, part)
+            current = current[1]
+            continue
+        assert current[0] == 'name', (msgtype, fields, part)
+        names = dict(store.fielddefs[current[1]][1])
+        assert part in names, f'{msgtype} has no field {part!r} ({fields})'
+        kind, detail = names[part]
+        if kind in (Nodetype.ARRAY, Nodetype.SEQUENCE):
+            sub_kind, sub = detail[0]
+            current = ('array', ('name', sub) if sub_kind == Nodetype.NAME else ('base', sub))
+        elif kind == Nodetype.NAME:
+            current = ('name', detail)
+        else:
+            current = ('base', detail)
+    return current
+
+
+def test_the_layout_shows_the_nodes_channels():
+    """Each path of each panel is a channel of the node, and its fields are in the type."""
+    layout, paths = layout_paths()
+    store = typestore()
+    assert set(layout) >= {'configById', 'layout', 'globalVariables', 'userNodes'}
+    kinds = {panel.split('!')[0] for panel, _, _ in paths}
+    assert kinds >= {'3D', 'Plot', 'Table', 'StateTransitions', 'DiagnosticSummary'}
+    for panel, topic, fields in paths:
+        assert topic in CHANNELS, (panel, topic)
+        end = resolve_fields(store, CHANNELS[topic], fields)
+        if panel.startswith(('Plot', 'StateTransitions')):
+            assert end[0] == 'base', (panel, topic, fields)          # a number to draw
+    placed = json.dumps(layout['layout'])
+    assert all(f'"{panel}"' in placed for panel in layout['configById'])
+    topics = {topic for _, topic, _ in paths}
+    assert {'/track/markers', '/wheel/contact_force', '/track/sleepers', '/axlebox/imu',
+            '/track/rail_accel_1', '/track/shear_bridges', '/site/passage_report',
+            '/diagnostics'} <= topics
+
+
+def test_a_bag_of_record_holds_the_layouts_topics(tmp_path):
+    """A bag of ``wheelflat-sim record``: the layout's topics (but the live markers), alike."""
+    from mcap.reader import make_reader
+    from bag_scenario import record_argv
+    out = tmp_path / 'bag'
+    assert main(record_argv(out, passages=1)) == 0
+    (path,) = out.glob('*.mcap')
+    with open(path, 'rb') as stream:
+        summary = make_reader(stream).get_summary()
+    schemas = {s.id: s for s in summary.schemas.values()}
+    bag = {c.topic: schemas[c.schema_id] for c in summary.channels.values()}
+    store = typestore()
+    _, paths = layout_paths()
+    for topic in {t for _, t, _ in paths} - {'/track/markers'}:
+        assert topic in bag, topic
+        schema = bag[topic]
+        assert (schema.name, schema.encoding) == (CHANNELS[topic], 'ros2msg'), topic
+        assert schema.data.decode() == store.generate_msgdef(CHANNELS[topic], ros_version=2)[0]

@@ -27,6 +27,12 @@ offers only ``foxglove.websocket.v1`` it asks the SDK for
 Nothing after the handshake is looked at.  A client that offers an SDK name
 passes unchanged; one that offers neither gets the SDK's own refusal.
 
+The SDK (0.26 to 0.30 at least) sends a new client the advertisement of
+its channels before it records them as advertised to that client, so a
+subscription that comes back at once can find the channel unknown ("Unknown
+channel ID").  The front holds what a new client sends for :data:`HOLD_S`
+(the advertisement is recorded by then) and relays it after.
+
 The relay is two threads per connection with blocking sends: a client that
 reads nothing stops its relay thread, the SDK's socket to it fills, and the
 SDK's bounded per-client queue drops that client's oldest messages, so the
@@ -47,6 +53,8 @@ MAX_HEAD = 65536
 HANDSHAKE_S = 10.0
 #: Bytes one relay read takes at most.
 CHUNK = 65536
+#: Seconds a new connection's client-to-server bytes wait before they are relayed.
+HOLD_S = 0.1
 
 
 def offered_subprotocols(head: bytes) -> List[str]:
@@ -213,6 +221,7 @@ class SubprotocolFront:
         back = threading.Thread(target=_pump, args=(inner, client), name='ws-front-out',
                                 daemon=True)
         back.start()
+        self._stopped.wait(HOLD_S)          # the SDK's record of its advertisement first
         _pump(client, inner)
         back.join()
         with self._lock:
