@@ -37,7 +37,8 @@ from ..schema import ParameterError, params_yaml
 from ..sweep.store import usual_mode
 
 __all__ = ['add_parameter_options', 'check_out_dir', 'CommandError', 'EXIT_FAILED', 'EXIT_USAGE',
-           'OUT_ALLOWED', 'params_yaml', 'parse_count', 'parse_duration', 'parse_seconds', 'PROG',
+           'OUT_ALLOWED', 'params_yaml', 'parse_count', 'parse_duration', 'parse_namespace',
+           'parse_seconds', 'PROG',
            'read_params', 'resolve_params', 'UsageError', 'write_staged']
 
 PROG = 'wheelflat-sim'
@@ -127,6 +128,20 @@ def parse_count(option: str, text: Optional[str], minimum: int, what: str = 'a w
     if value < minimum:
         raise UsageError(f'{option}: got {text!r}, allowed {what} >= {minimum}')
     return value
+
+
+def parse_namespace(option: str, text: str) -> str:
+    """Return ``text`` as an absolute ROS namespace ending in '/' ('/' itself for the root).
+
+    Raises UsageError naming ``option`` for anything but names of letters, digits and
+    underscores, not starting with a digit, separated by '/'.
+    """
+    names = [part for part in text.strip().split('/') if part]
+    if any(not name.replace('_', 'a').isalnum() or not name.isascii() or name[0].isdigit()
+           for name in names):
+        raise UsageError(f'{option}: got {text!r}, allowed a ROS namespace such as '
+                         "'/' or '/site_a'")
+    return '/' + ''.join(f'{name}/' for name in names)
 
 
 def parse_duration(text: Optional[str]) -> Optional[float]:

@@ -26,7 +26,7 @@ import os
 import select
 import sys
 
-from .common import CommandError, PROG, UsageError
+from .common import CommandError, parse_namespace, PROG, UsageError
 from .place import StopSignals
 
 #: Default seconds to wait for the node before giving up.
@@ -49,15 +49,6 @@ def add_monitor(subparsers) -> None:
     p.set_defaults(handler=_run)
 
 
-def _namespace(text: str) -> str:
-    """Return ``text`` as an absolute namespace ending in '/' ('/' itself for the root)."""
-    names = [part for part in text.strip().split('/') if part]
-    if any(not name.replace('_', 'a').isalnum() or name[0].isdigit() for name in names):
-        raise UsageError(f'--namespace: got {text!r}, allowed a ROS namespace such as '
-                         "'/' or '/site_a'")
-    return '/' + ''.join(f'{name}/' for name in names)
-
-
 def _wait_seconds(text) -> float:
     """Return --wait's seconds (0: for ever), or raise UsageError naming what is allowed."""
     if text is None:
@@ -75,7 +66,7 @@ def _wait_seconds(text) -> float:
 def _run(args) -> int:
     """``wheelflat-sim monitor``: show the node until q, Ctrl-C or SIGTERM."""
     from ..node.monitor import Monitor, MonitorError
-    namespace = _namespace(args.namespace)
+    namespace = parse_namespace('--namespace', args.namespace)
     wait_s = _wait_seconds(args.wait)
     with StopSignals() as signals, _Keys() as keys:
         try:
