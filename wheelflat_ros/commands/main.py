@@ -37,7 +37,7 @@ from typing import Any, Dict, List
 from .. import __version__, schema
 from ..schema import ParameterError
 from . import (bench, dataset, detect, monitor, plot, profile, record, record_live, score,
-               sweep)
+               score_live, sweep)
 from .common import (add_parameter_options, check_out_dir, CommandError, EXIT_USAGE,
                      OUT_ALLOWED, params_yaml, parse_duration, PROG, resolve_params, UsageError,
                      write_staged)
@@ -239,7 +239,7 @@ def add_params(subparsers) -> None:
 SUBCOMMANDS = (add_run, add_params, profile.add_profile, bench.add_bench, record.add_record,
                record.add_bag_info, plot.add_plot, record_live.add_record_live,
                monitor.add_monitor, sweep.add_sweep, dataset.add_dataset, detect.add_detect,
-               score.add_score)
+               score.add_score, score_live.add_score_live)
 
 
 def build_parser() -> argparse.ArgumentParser:
