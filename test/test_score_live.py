@@ -310,7 +310,8 @@ def test_the_live_score_prints_and_publishes_a_line_per_train(day, live):
 
 def test_the_live_score_is_the_offline_score_of_its_out_dir(day, live, capsys):
     out = day['root'] / 'live'
-    assert sorted(os.listdir(out)) == ['detections.csv', 'score_live.json', 'wheels.parquet']
+    assert sorted(os.listdir(out)) == ['detections.csv', 'missed.csv', 'score_live.json',
+                                      'wheels.parquet']
     wheels = pd.read_parquet(out / 'wheels.parquet')
     assert len(wheels) == TRAINS * AXLES and set(wheels['split']) == {'test'}
     status, scored = offline(capsys, out)
@@ -331,14 +332,12 @@ def test_a_missing_and_an_unknown_detection_are_counted(faked):
 def test_the_fake_score_is_the_offline_score_of_the_wheels_scored(day, faked, capsys):
     out = day['root'] / 'fake'
     wheels = pd.read_parquet(out / 'wheels.parquet')
-    assert len(wheels) == TRAINS * AXLES
-    missed = wheels[wheels['split'] == 'train']
+    assert len(wheels) == TRAINS * AXLES - 1 and set(wheels['split']) == {'test'}
+    missed = pd.read_csv(out / 'missed.csv')
     assert [tuple(r) for r in missed[['train', 'car', 'axle']].to_numpy()] == [SKIPPED]
     status, scored = offline(capsys, out)
     assert status == 0
     assert {k: scored[k] for k in NUMBERS} == {k: faked['scores'][k] for k in NUMBERS}
-    status, refusal = offline(capsys, out, 'all')           # the missed wheel has no score
-    assert status == 2 and '1 wheel of the dataset has no detection' in refusal
 
 
 # -- the tallies, ROS-free -------------------------------------------------------------

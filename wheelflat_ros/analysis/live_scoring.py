@@ -70,7 +70,7 @@ WHEEL_VALUES = ('train', 'car', 'axle', 'axle_in_train', 'load', 'flat_length_mm
 #: The values a detection needs.
 DETECTION_VALUES = ('train', 'car', 'axle', 'score')
 #: The split of the wheel table: a wheel with a detection, and one without.
-SCORED_SPLIT, MISSED_SPLIT = 'test', 'train'
+SCORED_SPLIT = 'test'
 
 
 class Entry(NamedTuple):
@@ -322,22 +322,24 @@ class LiveScore:
         out['scores'] = score_table(matched, self.false_alarm_rate) if len(matched) else None
         return out
 
-    def tables(self) -> Tuple[pd.DataFrame, pd.DataFrame]:
-        """Return (the wheel table, the detections) to write as wheels.parquet, detections.csv.
+    def tables(self) -> Tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame]:
+        """Return the wheel table, the detections and the missed wheels, to write.
 
-        One wheel row per wheel that passed, in report order, its split ``test`` with a
-        detection and ``train`` without one; the detections of the wheels that passed,
-        in the same order, with the columns train, car, axle, score.
+        wheels.parquet: one row per wheel that passed and has a detection, in
+        report order, its split ``test``; detections.csv: their detections
+        (train, car, axle, score), in the same order; missed.csv: the wheels
+        that passed without one, with their truth.
         """
         columns = list(_columns(self.truth))
-        wheels = pd.DataFrame([self.truth[k] for k in self.truth], columns=columns)
-        scored = [k in self.scores for k in self.truth]
-        wheels.insert(columns.index('speed_kmh') + 1, 'split',
-                      [SCORED_SPLIT if s else MISSED_SPLIT for s in scored])
+        every = pd.DataFrame([self.truth[k] for k in self.truth], columns=columns)
+        scored = np.array([k in self.scores for k in self.truth], dtype=bool)
+        wheels = every[scored].reset_index(drop=True)
+        wheels.insert(columns.index('speed_kmh') + 1, 'split', SCORED_SPLIT)
+        missed = every[~scored].reset_index(drop=True)
         detections = pd.DataFrame([dict(_wheel(k), score=self.scores[k])
                                    for k in self.truth if k in self.scores],
                                   columns=list(WHEEL_KEY) + ['score'])
-        return wheels, detections
+        return wheels, detections, missed
 
 
 def _wheel(key: Key) -> Dict[str, int]:

@@ -46,6 +46,7 @@ DEFAULT_GRACE_S = 5.0
 DEFAULT_WAIT_S = 10.0
 #: The files of ``--out DIR``.
 WHEELS_FILE, DETECTIONS_FILE, SUMMARY_FILE = 'wheels.parquet', 'detections.csv', 'score_live.json'
+MISSED_FILE = 'missed.csv'
 #: What the command ended on, in words.
 ENDED = {'trains': 'the trains given', 'duration': 'the duration', 'stopped': 'a signal'}
 
@@ -144,15 +145,16 @@ def _listen(namespace, topic, score, on_line, stop, trains, duration, grace, wai
 
 def _write(out: str, given: str, score, text: str) -> list:
     """Write the wheel table, the detections and the summary into ``out``, staged."""
-    wheels, detections = score.tables()
+    wheels, detections, missed = score.tables()
 
     def write(tmp: str):
         wheels.to_parquet(os.path.join(tmp, WHEELS_FILE), index=False)
         exact = detections.assign(score=[repr(float(v)) for v in detections['score']])
         exact.to_csv(os.path.join(tmp, DETECTIONS_FILE), index=False)
+        missed.to_csv(os.path.join(tmp, MISSED_FILE), index=False)
         with open(os.path.join(tmp, SUMMARY_FILE), 'w', encoding='utf-8') as stream:
             stream.write(text + '\n')
-        return [WHEELS_FILE, DETECTIONS_FILE, SUMMARY_FILE]
+        return [WHEELS_FILE, DETECTIONS_FILE, MISSED_FILE, SUMMARY_FILE]
     try:
         return write_staged(out, write)
     except OSError as exc:

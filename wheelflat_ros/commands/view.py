@@ -24,8 +24,7 @@ reaches that address can read the streams.  docs/VIEW.md.
 import ipaddress
 import sys
 
-from .common import CommandError, PROG, UsageError
-from .monitor import _namespace
+from .common import CommandError, parse_namespace, PROG, UsageError
 from .place import StopSignals
 
 #: The Foxglove WebSocket protocol's customary port.
@@ -80,7 +79,7 @@ def exposure_warning(address: str):
 
 def _run(args) -> int:
     """``wheelflat-sim view``: serve the node until Ctrl-C or SIGTERM."""
-    namespace = _namespace(args.namespace)
+    namespace = parse_namespace('--namespace', args.namespace)
     port = _port(args.port)
     address = _address(args.address)
     from ..node.foxglove_bridge import BridgeError, FoxgloveBridge
