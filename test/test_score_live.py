@@ -311,7 +311,7 @@ def test_the_live_score_prints_and_publishes_a_line_per_train(day, live):
 def test_the_live_score_is_the_offline_score_of_its_out_dir(day, live, capsys):
     out = day['root'] / 'live'
     assert sorted(os.listdir(out)) == ['detections.csv', 'missed.csv', 'score_live.json',
-                                      'wheels.parquet']
+                                       'wheels.parquet']
     wheels = pd.read_parquet(out / 'wheels.parquet')
     assert len(wheels) == TRAINS * AXLES and set(wheels['split']) == {'test'}
     status, scored = offline(capsys, out)
