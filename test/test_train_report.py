@@ -212,3 +212,13 @@ def test_the_reporter_refuses_samples_not_of_its_record(train):
     chunk.t = [t + 0.5 * plan.dt for t in chunk.t]
     with pytest.raises(ValueError, match='not rows of its record'):
         reporter.add(record, slot_map, chunk)
+
+
+def test_a_chunk_of_no_sample_adds_nothing_and_breaks_nothing():
+    """A passage's last chunk can end before its first sample (fewer steps than a sample's)."""
+    from wheelflat_ros.wayside.report import as_rows
+    assert as_rows([], 0).shape == (0, 0)
+    assert as_rows(np.zeros((0, 11)), 0).shape == (0, 11)
+    assert as_rows(np.arange(6.0), 2).shape == (2, 3)
+    with pytest.raises(ValueError):
+        np.zeros((0, 11)).reshape(0, -1)         # what numpy does without it

@@ -203,14 +203,21 @@ def segment_loads(x, shear, cells, segs) -> np.ndarray:
     return load
 
 
+def as_rows(values, n: int) -> np.ndarray:
+    """Return a chunk's channel as an (n, width) float array, also for a chunk of no sample."""
+    a = np.asarray(values, dtype=np.float64)
+    if n:
+        return a.reshape(n, -1)
+    return a.reshape(0, a.shape[-1] if a.ndim >= 2 else 0)
+
+
 def chunk_peaks(chunk, n: int):
     """Return a chunk's peak-hold shear and load-cell values as (n, B), (n, C), or (None, None)."""
     shear = getattr(chunk, 'rail_shear_force_peak', None)
     cells = getattr(chunk, 'pad_force_peak', None)
     if shear is None or cells is None:
         return None, None
-    return (np.asarray(shear, dtype=np.float64).reshape(n, -1),
-            np.asarray(cells, dtype=np.float64).reshape(n, -1))
+    return as_rows(shear, n), as_rows(cells, n)
 
 
 def worst_level(reports: Sequence[WheelReport]) -> str:
@@ -248,11 +255,11 @@ class PassageReporter:
         """Add one chunk: ``record`` its recorded steps, ``chunk`` its samples."""
         wheels = [chunk.wheel_position] + [axle['wheel_position'] for axle in chunk.axles]
         n = chunk.n_samples
-        shear = np.asarray(chunk.rail_shear_force, dtype=np.float64).reshape(n, -1)
+        shear = as_rows(chunk.rail_shear_force, n)
         self._samples.append((np.asarray(chunk.t, dtype=np.float64),
                               np.column_stack(wheels) if n else np.empty((0, len(wheels))),
                               shear,
-                              np.asarray(chunk.pad_force, dtype=np.float64).reshape(n, -1)))
+                              as_rows(chunk.pad_force, n)))
         self._peaks.append(chunk_peaks(chunk, n))
         self._truth.append(tuple(record.every_wheel(name).copy()
                                  for name in ('wheel_position', 'contact_force',

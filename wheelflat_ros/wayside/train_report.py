@@ -37,7 +37,8 @@ from typing import List, NamedTuple, Optional
 
 import numpy as np
 
-from .report import chunk_peaks, joined_peaks, LEVELS, site_of, wheel_report, WheelReport
+from .report import (as_rows, chunk_peaks, joined_peaks, LEVELS, site_of, wheel_report,
+                     WheelReport)
 
 #: Axles of every vehicle of a train (the four-axle wagon).
 AXLES_PER_CAR = 4
@@ -164,8 +165,7 @@ class TrainReporter:
         wheels = [chunk.wheel_position] + [axle['wheel_position'] for axle in chunk.axles]
         self._samples.append((
             t, np.column_stack(wheels) if n else np.empty((0, len(wheels))), slot_map[rows],
-            np.asarray(chunk.rail_shear_force, dtype=np.float64).reshape(n, -1),
-            np.asarray(chunk.pad_force, dtype=np.float64).reshape(n, -1)))
+            as_rows(chunk.rail_shear_force, n), as_rows(chunk.pad_force, n)))
         self._peaks.append(chunk_peaks(chunk, n))
         self._truth.append(tuple(record.every_wheel(name).copy()
                                  for name in ('wheel_position', 'contact_force',
