@@ -74,7 +74,7 @@ FLAT_RETRY_M = 0.1
 FLAT_CLEAR_M = 1e-9
 AXLES = 4
 #: The kinds of the passage's events, in the order they apply at one place.
-FREE, TAKE, FLAT_ON, FLAT_OFF, COUPLE = 0, 1, 2, 3, 4
+FREE, TAKE, FLAT_ON, FLAT_OFF = 0, 1, 2, 3
 
 
 class Slot(NamedTuple):
@@ -286,11 +286,7 @@ class TrainPassage(PassageClock):
         for j in np.flatnonzero(wheels.tables != 0):
             self.events.append((ramp[1] + wheels.offsets[j], FLAT_ON, int(j)))
             self.events.append((ramp[2] + wheels.offsets[j], FLAT_OFF, int(j)))
-        for j in range(wheels.offsets.size):       # onto the section and off it
-            self.events.append((ramp[0] + wheels.offsets[j], COUPLE, j))
-            self.events.append((ramp[3] + wheels.offsets[j], COUPLE, j))
         self.events.sort()
-        self._x_events = float(ramp[0])
         self.x_start = float(ramp[0])
         self.x_end = float(ramp[3] + wheels.offsets[-1])
         m = self.model
@@ -429,15 +425,9 @@ class TrainPassage(PassageClock):
         m.point_stride[w] = self._stride[table]
 
     def _set_pairs(self) -> None:
-        """Point each two coupled wheels at the band of their distance (-1: not coupled).
+        """Point each two held wheels at the band of their distance (-1: too far or parked).
 
-        Two held wheels from the entry ramp's start to before the exit
-        ramp's end (where the event being applied puts them; the next step
-        ends past it) are coupled through the rail when at most
-        PAIR_REACH_M apart.  A wheel wholly on the static support (support
-        weight 0) puts nothing on the rail, so its couplings are exactly
-        zero and are left out.  Also each held wheel's influence on the
-        others' support (solver.support).
+        Also each held wheel's influence on the others' support (solver.support).
         """
         integ, m = self.sim.integrator, self.model
         pair_of, shifts = integ.pair_of, integ.cross_shift
@@ -447,12 +437,9 @@ class TrainPassage(PassageClock):
         offsets = m.axle_offsets[held]
         m.support_influence[np.ix_(held, held)] = self.sim.line.at(
             offsets[:, None] - offsets[None, :])
-        ramp, margin = self.sim.ramp, 1e-9
-        x = self._x_events - m.axle_offsets[held]
-        coupled = held[(x >= ramp[0] - margin) & (x < ramp[3] - margin)]
         le = m.element_length
-        for w in coupled:
-            for v in coupled:
+        for w in held:
+            for v in held:
                 if v <= w:
                     continue
                 d = m.axle_offsets[v] - m.axle_offsets[w]
@@ -496,10 +483,8 @@ class TrainPassage(PassageClock):
         """Apply every event at or before ``x_front`` (frees before takes)."""
         while self._next_event < len(self.events) and \
                 self.events[self._next_event][0] <= x_front + 1e-12:
-            self._x_events, kind, i = self.events[self._next_event]
-            if kind == COUPLE:
-                self._set_pairs()
-            elif kind == TAKE:
+            _, kind, i = self.events[self._next_event]
+            if kind == TAKE:
                 free = np.flatnonzero(self.slot_vehicle < 0)
                 if free.size == 0:
                     raise SolverError(f'no free wagon slot for vehicle {i}')
