@@ -153,3 +153,20 @@ def refused(capsys, status, named, prefix=PREFIX):
     assert len(err) == 1 and err[0].startswith(prefix) and named in err[0], err
     assert captured.out == ''
     return err[0]
+
+
+def same_message(a: bytes, b: bytes, msgtype: str = None) -> bool:
+    """Tell whether two CDR messages are the same: byte for byte, or, of ``msgtype``, decoded.
+
+    CDR leaves the content of its alignment padding undefined, and rclpy's
+    serialiser does not always zero it (a live DiagnosticArray's padding
+    after a string held a stray byte): a message of ``msgtype`` of the same
+    length whose decoded fields are equal is the same message.
+    """
+    if a == b:
+        return True
+    if msgtype is None or len(a) != len(b):
+        return False
+    from rosbags.typesys import get_typestore, Stores
+    store = get_typestore(Stores.ROS2_JAZZY)
+    return repr(store.deserialize_cdr(a, msgtype)) == repr(store.deserialize_cdr(b, msgtype))

@@ -47,7 +47,7 @@ from rosbags.highlevel import AnyReader  # noqa: E402
 from rosbags.typesys import get_typestore, Stores  # noqa: E402
 from bag_scenario import (PREFIX, record_argv, SAMPLE_NS, SETTINGS,  # noqa: E402
                           STATUS_TYPES, TYPES)
-from harness import Process, refused, wait_for  # noqa: E402
+from harness import Process, refused, same_message, wait_for  # noqa: E402
 from wheelflat_ros import bags  # noqa: E402
 from wheelflat_ros.bags.stamps import cdr_time_ns, stamp_gaps  # noqa: E402
 from wheelflat_ros.commands.common import resolve_params  # noqa: E402
@@ -64,6 +64,8 @@ START_TIMEOUT_S = 300.0
 RECORD_S = 3.0
 #: The site's report, which record-live records by default.
 REPORT = '/site/passage_report'
+#: Its message type.
+STATUS_ARRAY = 'diagnostic_msgs/msg/DiagnosticArray'
 
 
 # -- the stamp grid ---------------------------------------------------------------
@@ -479,7 +481,8 @@ def test_live_samples_equal_the_offline_bag(live, tmp_path):
     for topic, by_stamp in got.items():
         assert set(by_stamp) <= set(want[topic]), topic
         for ns, raw in by_stamp.items():
-            assert raw == want[topic][ns], (topic, ns)
+            kind = STATUS_ARRAY if topic == '/site/passage_report' else None
+            assert same_message(raw, want[topic][ns], kind), (topic, ns)
     print({t: len(v) for t, v in got.items()}, 'messages equal, up to', last_ns * 1e-9, 's')
 
 

@@ -23,9 +23,9 @@ import math
 import os
 import threading
 
+from harness import same_message
 import numpy as np
 import pytest
-
 from wheelflat_ros import bags, schema
 from wheelflat_ros.bags.live import default_topics, node_wheels, site_topics
 from wheelflat_ros.commands.common import resolve_params
@@ -36,6 +36,7 @@ from wheelflat_ros.solver.simulation import Simulation
 #: A short wagon recording: distinct entry angles, so that each axle's state differs.
 WAGON_SETTINGS = ['vehicle_model=wagon', 'axle_flat_angles_deg=[10, 100, 200, 300]']
 DURATION_S = 0.02
+STATUS_ARRAY = 'diagnostic_msgs/msg/DiagnosticArray'
 AXLE_TYPES = {'contact_force': 'geometry_msgs/msg/WrenchStamped',
               'imu': 'sensor_msgs/msg/Imu', 'state': 'sensor_msgs/msg/JointState'}
 
@@ -264,4 +265,5 @@ def test_record_live_of_a_wagon_node_is_the_offline_bag(tmp_path):
     for topic, by_stamp in got.items():
         assert set(by_stamp) <= set(want[topic]), topic
         for ns, raw in by_stamp.items():
-            assert raw == want[topic][ns], (topic, ns)
+            kind = STATUS_ARRAY if topic == '/site/passage_report' else None
+            assert same_message(raw, want[topic][ns], kind), (topic, ns)

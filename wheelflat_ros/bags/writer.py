@@ -240,8 +240,9 @@ class BagWriter:
                 level=f.level, name=f.name, message=f.message, hardware_id=f.hardware_id,
                 values=[t['diagnostic_msgs/msg/KeyValue'](key=k, value=v) for k, v in f.values])
                 for f in fields])
-        self.bag.write(bag_topic(topic), ns,
-                       self.store.serialize_cdr(msg, statuses.DIAGNOSTIC_ARRAY))
+        raw = self.store.serialize_cdr(msg, statuses.DIAGNOSTIC_ARRAY)
+        # as rclpy (and so a live recording) has it: padded to a multiple of 4 bytes
+        self.bag.write(bag_topic(topic), ns, bytes(raw) + b'\x00' * (-len(raw) % 4))
 
     def flush(self) -> None:
         """Put every message written so far into the file."""
