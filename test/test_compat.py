@@ -151,18 +151,18 @@ def test_raise_in_thread_ends_a_sleeping_thread():
 
 #: A parent that starts a child, prints its pid once the child says it is
 #: tied (or not), and sleeps; the child sleeps a minute.
-PARENT = r'''
+PARENT = r"""
 import subprocess, sys, time
 child = subprocess.Popen([sys.executable, '-c', CHILD], stdout=subprocess.PIPE, text=True)
 print(child.pid, child.stdout.readline().strip(), flush=True)
 time.sleep(60)
-'''
-CHILD = r'''
+"""
+CHILD = r"""
 import os, sys, time
 from wheelflat_ros.compat import end_with_parent
 print(end_with_parent(int(sys.argv[1]) if len(sys.argv) > 1 else os.getppid()), flush=True)
 time.sleep(60)
-'''
+"""
 
 
 def _alive(pid):
@@ -209,7 +209,7 @@ def test_end_with_parent_ends_at_once_when_the_parent_is_gone_already():
 #: A process that starts a forkserver child, which ties itself to its parent
 #: (the server) and releases the server's lifeline; prints the child's pid,
 #: the server's, what the child's release returned and what its own returned.
-FORKSERVER_CLIENT = r'''
+FORKSERVER_CLIENT = r"""
 import multiprocessing, os, time
 from wheelflat_ros import compat
 
@@ -227,7 +227,7 @@ if __name__ == '__main__':
     pid, server, released = ours.recv()
     print(pid, server, released, compat.release_forkserver_lifeline(), flush=True)
     time.sleep(60)
-'''
+"""
 
 
 @pytest.mark.skipif(not sys.platform.startswith('linux') or not os.path.exists('/proc/self'),

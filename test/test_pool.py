@@ -241,7 +241,7 @@ def test_close_ends_the_workers_and_threads(workers, tmp_path):
 
 #: The pool's process: a ProcessPool(2), one worker busy, the other asked for the
 #: forkserver's pid; prints the workers' and the server's pids, then sleeps.
-POOL_PROCESS = r'''
+POOL_PROCESS = r"""
 import pathlib, sys, time
 from pool_tasks import call
 from wheelflat_ros.compute.pool import ProcessPool
@@ -254,7 +254,7 @@ pool.submit('pids', ('pids', None))
 _, server = pool.result('pids', timeout=60)
 print(*pool.worker_pids(), server, flush=True)
 time.sleep(600)
-'''
+"""
 
 
 @pytest.mark.skipif(not sys.platform.startswith('linux') or not os.path.exists('/proc/self'),

@@ -462,7 +462,7 @@ def test_a_client_that_reads_nothing(npm_client, site, ros):
         ros.destroy_subscription(sub)
     assert (2, b'\x01') in frames                     # binary, op 1: message data
     print(f'bridge memory {before:.1f} MB, {peak:.1f} MB with a client reading nothing; '
-          f'the node\'s real-time factor meanwhile: {factors}')
+          f"the node's real-time factor meanwhile: {factors}")
     assert peak - before < MEMORY_BOUND_MB
     stamps = [stamp_ns(e['message']) for e in lines if e['event'] == 'message']
     assert len(stamps) > 100

@@ -71,7 +71,7 @@ def plot_site_sensors(site: Optional[SiteSeries], like: Series, out_dir: str) ->
         return paths
     if site.shear_force is not None:
         fig, axes = _figure(1, 'Site: shear force in the rail at the cribs (shear bridges, '
-                            'EI w\'\'\')', like, SHEAR, width=10.5)
+                            "EI w''')", like, SHEAR, width=10.5)
         colours = _sleeper_colours(len(site.cribs))
         for k, (crib, colour) in enumerate(zip(site.cribs, colours)):
             _line(axes[0], site.t, site.shear_force[:, k] / 1e3, 'shear force [kN]', '',

@@ -123,7 +123,7 @@ def report_rows(entries: Sequence[Entry]) -> Tuple[int, List[Dict[str, Any]]]:
     a report whose first status is not a train's.
     """
     if not entries or not entries[0].name.startswith(TRAIN_STATUS):
-        raise LiveScoreError('a site report that is not a train\'s (its first status is '
+        raise LiveScoreError("a site report that is not a train's (its first status is "
                              f"{entries[0].name if entries else 'missing'!r}): score-live "
                              'scores trains, vehicle_model train')
     train = _whole(entries[0].values.get('train'))

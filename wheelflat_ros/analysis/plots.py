@@ -51,8 +51,8 @@ SPECTRUM_MAX_HZ = 3000.0
 DPI = 120
 #: Fig. 11's note on the pads' negative forces.
 TENSION_NOTE = ('pad force < 0: tension, the rail bent by an impact lifts here and pulls the '
-                'sleeper up through the pad;\nthe model\'s pads are linear springs and carry it '
-                '(a real pad only up to its fastening\'s clamping force)')
+                "sleeper up through the pad;\nthe model's pads are linear springs and carry it "
+                "(a real pad only up to its fastening's clamping force)")
 VOIDED_NOTE = '; the pads of voided_sleepers {} (with a gap) carry none'
 
 

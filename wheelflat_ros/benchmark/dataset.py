@@ -38,7 +38,7 @@ import hashlib
 import json
 import os
 from dataclasses import asdict, dataclass
-from typing import Any, Dict, List, Mapping, Optional, Sequence
+from typing import Any, Dict, Iterator, List, Mapping, Optional, Sequence
 
 import yaml
 
@@ -140,7 +140,7 @@ def check_existing(root: str, spec: Mapping[str, Any]) -> None:
                                'choose a new or empty directory')
         return
     if not isinstance(old, dict) or old.get('format') != FORMAT:
-        raise DatasetError(f'its {SPEC} is not a wheelflat_ros dataset\'s')
+        raise DatasetError(f"its {SPEC} is not a wheelflat_ros dataset's")
     for key in ('preset', 'seed'):
         if store._normal(old.get(key)) != store._normal(spec[key]):
             raise DatasetError(f'holds a dataset of another {key} ({SPEC}); rerun its own '
@@ -179,15 +179,19 @@ def _labels(train: PlannedTrain) -> Dict[str, Any]:
     return {name: p[name] for name in DRAWN}
 
 
-def train_table_rows(root: str, trains: Sequence[PlannedTrain]) -> List[Dict[str, Any]]:
-    """Return one row per finished train: its labels, then its case's train row."""
+def finished_cases(root: str, trains: Sequence[PlannedTrain]) -> Iterator[tuple]:
+    """Yield (train, its case's data: store.read_case) of every finished train, in order."""
     where = store.SweepDir(root)
     done = where.finished()
-    rows = []
     for train in trains:
-        if train.case_id not in done:
-            continue
-        data = store.read_case(where.case(train.case_id))
+        if train.case_id in done:
+            yield train, store.read_case(where.case(train.case_id))
+
+
+def train_table_rows(root: str, trains: Sequence[PlannedTrain]) -> List[Dict[str, Any]]:
+    """Return one row per finished train: its labels, then its case's train row."""
+    rows = []
+    for train, data in finished_cases(root, trains):
         (row,) = case_rows(train.case_id, data, ()) or [{}]
         head = {'train': train.drawn.index, 'split': train.drawn.split,
                 'track_class': train.drawn.track_class, 'status': row.get('status'),
@@ -201,13 +205,8 @@ def train_table_rows(root: str, trains: Sequence[PlannedTrain]) -> List[Dict[str
 
 def wheel_table_rows(root: str, trains: Sequence[PlannedTrain]) -> List[Dict[str, Any]]:
     """Return one row per wheel of every finished train, with the train's labels and split."""
-    where = store.SweepDir(root)
-    done = where.finished()
     rows = []
-    for train in trains:
-        if train.case_id not in done:
-            continue
-        data = store.read_case(where.case(train.case_id))
+    for train, data in finished_cases(root, trains):
         for row in wheel_rows(train.case_id, data, ()):
             head = {'train': train.drawn.index, 'car': row.pop('car'), 'axle': row.pop('axle'),
                     'axle_in_train': row.pop('axle_in_train'), 'split': train.drawn.split,

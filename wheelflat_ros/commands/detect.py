@@ -60,7 +60,7 @@ def add_detect(subparsers) -> None:
         'detect', help="a baseline detector's score of every wheel of a dataset",
         description="Run a baseline detector on the dataset in DIR (wheelflat-sim dataset) "
                     'and write its detections CSV (train,car,axle,score; higher = more '
-                    'likely flatted) for wheelflat-sim score.  wild: the site\'s impact load '
+                    "likely flatted) for wheelflat-sim score.  wild: the site's impact load "
                     'detector (its peak wheel load, kN); wild-inertia: the same with the '
                     "rail's inertia from the accelerometers; accel-outlier: rail-acceleration "
                     'features per wheel, their Mahalanobis distance from the sound wheels '

@@ -89,8 +89,8 @@ def classify(samples) -> List[PassageInfo]:
 
 def index_text(infos: List[PassageInfo], samples, folder: str) -> str:
     """Return index.txt: one line per passage, what it is and where its figures are."""
-    lines = [f"# bag {samples.name!r}: {len(infos)} passage(s); sets of figures: "
-             f"{len({i.drawn_as for i in infos if i.drawn_as is not None})}",
+    lines = [f'# bag {samples.name!r}: {len(infos)} passage(s); sets of figures: '
+             f'{len({i.drawn_as for i in infos if i.drawn_as is not None})}',
              '# passage  samples  passage_time [s]     coverage  figures']
     for i in infos:
         t = samples.passage_time[i.rows]

@@ -44,7 +44,7 @@ def record_command(args) -> int:
     """``wheelflat-sim record``: validate, run the passages, write the bag into DIR."""
     params = resolve_params(args.params, args.set or [])
     if args.compress and args.storage != 'mcap':
-        raise UsageError(f'--compress: compresses the mcap storage\'s chunks, not '
+        raise UsageError(f"--compress: compresses the mcap storage's chunks, not "
                          f'{args.storage}; allowed with --storage mcap')
     passages = parse_count('--passages', args.passages, 1)
     duration = parse_duration(args.duration)

@@ -203,9 +203,9 @@ def summary_text(s: Dict[str, Any]) -> list:
 def add_score_live(subparsers) -> None:
     """Register ``score-live``."""
     p = subparsers.add_parser(
-        'score-live', help='score a detector node live against the running node\'s reports',
+        'score-live', help="score a detector node live against the running node's reports",
         description="Subscribe to the running node's site report (NS/site/passage_report: "
-                    'the truth of every wheel that passed) and to a detector\'s detections '
+                    "the truth of every wheel that passed) and to a detector's detections "
                     '(a diagnostic_msgs/DiagnosticArray per train, a status per wheel with '
                     'the values train, car, axle and score), match them by wheel, print a '
                     'line per train and the final scores (docs/BENCHMARK.md, "A detector '
