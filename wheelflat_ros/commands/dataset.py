@@ -28,9 +28,9 @@ tables and exits with 130 or 143.
 import os
 import time
 
-from .common import check_out_dir, CommandError, OUT_ALLOWED, parse_count, UsageError
+from .common import check_out_dir, CommandError, parse_count, UsageError
 from .place import StopSignals
-from .sweep import engine_of, EXIT_INTERRUPTED, run_on_engine, say
+from .sweep import engine_of, EXIT_INTERRUPTED, lock_dir, run_on_engine, say
 from ..schema import ParameterError
 from ..sweep import store
 
@@ -55,22 +55,16 @@ def _dataset(args) -> int:
         raise UsageError(f'--preset {preset.name} --seed {seed}: a drawn train is refused: '
                          f'{exc}') from None
     spec = ds.describe(preset, seed, count)
-    try:
-        ds.check_existing(out, spec)
-    except ds.DatasetError as exc:
-        raise UsageError(f'--out {args.out!r}: {exc}') from None
+
+    def check():
+        try:
+            ds.check_existing(out, spec)
+        except ds.DatasetError as exc:
+            raise UsageError(f'--out {args.out!r}: {exc}') from None
+
     engine = engine_of(args)
     made = not os.path.isdir(out)
-    try:
-        os.makedirs(out, exist_ok=True)
-    except OSError as exc:
-        raise UsageError(f'--out {args.out!r}: cannot make it ({exc.strerror or exc}), '
-                         f'{OUT_ALLOWED}') from None
-    lock = store.SweepLock(out)
-    try:
-        lock.__enter__()
-    except store.Busy as exc:
-        raise UsageError(f'{args.out}: {exc}') from None
+    lock = lock_dir(out, args.out, check)
     try:
         return _run(args, out, spec, trains, preset, seed, engine)
     finally:

@@ -70,9 +70,13 @@ def _check_dir(out: str, path: str, spec) -> store.SweepDir:
     return where
 
 
-def _locked(out: str, path: str, spec) -> store.SweepLock:
-    """Take DIR's lock (making DIR) and check DIR again under it; or raise UsageError."""
-    _check_dir(out, path, spec)           # refused before anything is made
+def lock_dir(out: str, path: str, check) -> store.SweepLock:
+    """Take DIR's lock (making DIR), ``check()`` before and again under it; or raise UsageError.
+
+    ``check`` raises UsageError for a DIR that cannot take this run; under
+    the lock it sees what another run left before it let go.
+    """
+    check()                               # refused before anything is made
     try:
         os.makedirs(out, exist_ok=True)
     except OSError as exc:
@@ -87,7 +91,7 @@ def _locked(out: str, path: str, spec) -> store.SweepLock:
         raise UsageError(f'--out {path!r}: cannot lock it ({exc.strerror or exc}), '
                          f'{OUT_ALLOWED}') from None
     try:
-        _check_dir(out, path, spec)       # what another sweep left before it let go
+        check()
     except BaseException:
         lock.__exit__(None, None, None)
         raise
@@ -135,7 +139,7 @@ def _sweep(args) -> int:
     spec = store.describe(grid, fixed, passages, args.bags, len(cases))
     engine = engine_of(args)
     made = not os.path.isdir(out)
-    lock = _locked(out, args.out, spec)
+    lock = lock_dir(out, args.out, lambda: _check_dir(out, args.out, spec))
     try:
         return _run(args, out, spec, grid, list(zip(ids, cases)), passages, engine)
     finally:
